@@ -1,0 +1,199 @@
+"""Base class and registry of critical-distance models ``rho(v, v1)`` (MATH.md section 3).
+
+A model is a frozen, keyword-only dataclass whose fields are its parameters (exact
+``Fraction`` values), registered by name::
+
+    @register_rho_model
+    @dataclass(frozen=True, kw_only=True)
+    class TimeHeadway(AbstractRhoModel):
+        name: ClassVar[str] = "time-headway"
+        parameters: ClassVar[tuple[ParamSpec, ...]] = (
+            ParamSpec("d0", "m", "standstill gap", ">= 0"),
+            ParamSpec("T", "s", "time headway", "> 0"),
+        )
+        d0: Fraction
+        T: Fraction
+
+Every model provides, and the conformance tests check they agree:
+
+* :meth:`branches` -- the exact form: a list of :class:`RhoBranch`, each a sympy
+  expression in ``v, v1`` (from :mod:`controllers.symbols`) with rational coefficients,
+  valid on the closure of its region (a tuple of sympy expressions ``g >= 0``). The
+  branches' regions cover the quadrant ``v >= 0, v1 >= 0``; where they overlap the
+  branches agree in value. Polynomial branches are what the verifier can prove over;
+  a non-polynomial branch (``sqrt``) is still evaluated exactly but only falsified.
+* :meth:`expression` -- one sympy expression (``Piecewise`` where needed).
+* :meth:`__call__`, :meth:`rho_v`, :meth:`rho_v1` -- vectorised numpy evaluation [m],
+  [s], [s] (branch-wise partials; at a kink either one-sided value may be returned).
+* :meth:`exact` -- exact evaluation at rational ``(v, v1)``: ``(rho, rho_v, rho_v1)``
+  as Fractions, using the branch active there.
+"""
+
+from __future__ import annotations
+
+import difflib
+from dataclasses import dataclass, fields
+from fractions import Fraction
+from typing import Callable, ClassVar, Iterator
+
+import numpy as np
+import sympy
+
+from controllers.errors import ConfigError, UnknownNameError
+from controllers.symbols import v as V_SYM, v1 as V1_SYM
+
+__all__ = [
+    "ParamSpec",
+    "RhoBranch",
+    "AbstractRhoModel",
+    "register_rho_model",
+    "get_rho_model",
+    "rho_model_names",
+    "iter_rho_models",
+]
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """Documentation of one model parameter: name, unit, meaning and rule (for listings)."""
+
+    name: str
+    unit: str
+    meaning: str
+    rule: str = ""
+
+
+@dataclass(frozen=True, kw_only=True)
+class RhoBranch:
+    """One branch of a piecewise critical distance.
+
+    Attributes
+    ----------
+    expr : sympy.Expr
+        ``rho`` on this branch [m], in ``v, v1`` with rational coefficients.
+    region : tuple of sympy.Expr
+        The branch holds on the closure of ``{g >= 0 for g in region}`` (in ``v, v1``).
+    meaning : str
+        The branch in words, e.g. ``"lead brakes harder than needed: rho = d0 + tau v"``.
+    """
+
+    expr: sympy.Expr
+    region: tuple[sympy.Expr, ...] = ()
+    meaning: str = ""
+
+    @property
+    def is_polynomial(self) -> bool:
+        return bool(self.expr.is_polynomial(V_SYM, V1_SYM)) and all(
+            g.is_polynomial(V_SYM, V1_SYM) for g in self.region
+        )
+
+    def rho_v(self) -> sympy.Expr:
+        return sympy.diff(self.expr, V_SYM)
+
+    def rho_v1(self) -> sympy.Expr:
+        return sympy.diff(self.expr, V1_SYM)
+
+    def contains(self, v: Fraction, v1: Fraction) -> bool:
+        """Exactly: is ``(v, v1)`` in the closure region of this branch?"""
+        subs = {V_SYM: sympy.Rational(v.numerator, v.denominator),
+                V1_SYM: sympy.Rational(v1.numerator, v1.denominator)}
+        return all(bool(sympy.nsimplify(g.subs(subs)) >= 0) for g in self.region)
+
+
+@dataclass(frozen=True, kw_only=True)
+class AbstractRhoModel:
+    """A critical-distance model. Subclasses are frozen kw-only dataclasses (fields = parameters)."""
+
+    name: ClassVar[str] = ""
+    parameters: ClassVar[tuple[ParamSpec, ...]] = ()
+    source: ClassVar[str] = ""
+    formula: ClassVar[str] = ""  #: human-readable formula for listings
+
+    # ---- exact form -------------------------------------------------------------------
+    def branches(self) -> list[RhoBranch]:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def expression(self) -> sympy.Expr:
+        """One sympy expression in ``v, v1`` (``Piecewise`` over the branches)."""
+        brs = self.branches()
+        if len(brs) == 1:
+            return brs[0].expr
+        pieces = []
+        for br in brs:
+            cond = sympy.And(*[g >= 0 for g in br.region]) if br.region else sympy.true
+            pieces.append((br.expr, cond))
+        return sympy.Piecewise(*pieces)
+
+    def exact(self, v: Fraction, v1: Fraction) -> tuple[Fraction, Fraction, Fraction]:
+        """``(rho, rho_v, rho_v1)`` at rational ``(v, v1)``, from the first branch containing it."""
+        v, v1 = Fraction(v), Fraction(v1)
+        subs = {V_SYM: sympy.Rational(v.numerator, v.denominator),
+                V1_SYM: sympy.Rational(v1.numerator, v1.denominator)}
+        for br in self.branches():
+            if br.contains(v, v1):
+                vals = [sympy.nsimplify(e.subs(subs)) for e in (br.expr, br.rho_v(), br.rho_v1())]
+                if all(x.is_Rational for x in vals):
+                    return tuple(Fraction(int(x.p), int(x.q)) for x in vals)  # type: ignore
+                raise ConfigError(
+                    f"rho model {self.name!r}: not rational at v={v}, v1={v1}; exact evaluation "
+                    "needs a polynomial branch"
+                )
+        raise ConfigError(f"rho model {self.name!r}: no branch contains v={v}, v1={v1}")
+
+    # ---- numpy ------------------------------------------------------------------------
+    def __call__(self, v: np.ndarray, v1: np.ndarray) -> np.ndarray:  # pragma: no cover
+        raise NotImplementedError
+
+    def rho_v(self, v: np.ndarray, v1: np.ndarray) -> np.ndarray:  # pragma: no cover
+        raise NotImplementedError
+
+    def rho_v1(self, v: np.ndarray, v1: np.ndarray) -> np.ndarray:  # pragma: no cover
+        raise NotImplementedError
+
+    # ---- helpers ----------------------------------------------------------------------
+    def params(self) -> dict[str, object]:
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+_REGISTRY: dict[str, type[AbstractRhoModel]] = {}
+
+
+def register_rho_model(cls: type[AbstractRhoModel]) -> type[AbstractRhoModel]:
+    """Class decorator: add a model to the registry under ``cls.name``."""
+    if not cls.name:
+        raise TypeError(f"{cls.__name__} needs a non-empty class attribute 'name'")
+    if cls.name in _REGISTRY and _REGISTRY[cls.name] is not cls:
+        raise TypeError(f"rho model name {cls.name!r} is already registered")
+    _REGISTRY[cls.name] = cls
+    return cls
+
+
+def _load_entry_points() -> None:
+    from importlib.metadata import entry_points
+
+    for ep in entry_points(group="cbfcert.rho_models"):
+        ep.load()
+
+
+def get_rho_model(name: str) -> type[AbstractRhoModel]:
+    """Look a model up by name; an unknown name raises with close-match suggestions."""
+    if name not in _REGISTRY:
+        _load_entry_points()
+    try:
+        return _REGISTRY[name]
+    except KeyError:
+        close = difflib.get_close_matches(name, list(_REGISTRY), n=3, cutoff=0.5)
+        hint = f"; did you mean {', '.join(repr(c) for c in close)}?" if close else ""
+        raise UnknownNameError(
+            f"model = {name!r}: no such critical-distance model{hint} "
+            f"(known: {', '.join(sorted(_REGISTRY))}; `cbfcert models` lists them)"
+        ) from None
+
+
+def rho_model_names() -> list[str]:
+    return sorted(_REGISTRY)
+
+
+def iter_rho_models() -> Iterator[type[AbstractRhoModel]]:
+    for n in rho_model_names():
+        yield _REGISTRY[n]
