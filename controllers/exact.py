@@ -40,7 +40,7 @@ def to_fraction(value: object, name: str = "value") -> Fraction:
     if isinstance(value, float):
         if not math.isfinite(value):
             raise ConfigError(f"{name} = {value!r}: must be a finite number")
-        return Fraction(repr(value))
+        return Fraction(repr(float(value)))  # float(): numpy 2 repr is "np.float64(...)"
     if isinstance(value, str):
         return parse_fraction(value, name)
     try:  # sympy Rational, numpy scalars
