@@ -1,0 +1,499 @@
+"""Exact Bernstein branch-and-bound: prove ``p >= 0`` on a box intersected with ``{g_i >= 0}``.
+
+Method (the LP program of the engine, MATH.md section 4; Garloff 1986, Nataraj & Arounassalame
+2007 for Bernstein range enclosure; the multipliers are the S-procedure / a degree-0
+Handelman certificate). On the unit cube the Bernstein coefficients of a polynomial bound
+it: all coefficients ``>= 0`` imply ``p >= 0`` there, and a coefficient at a vertex *equals*
+the value there, so a margin that touches zero at a box vertex (standstill ``h = d0,
+v = v1 = 0``) is no numerical dead end. The box is bisected (de Casteljau) until every leaf is
+
+* ``P``: all Bernstein coefficients of ``p`` are ``>= 0``;
+* ``X i``: all coefficients of ``g_i`` are ``< 0``: the leaf misses the region;
+* ``L``: ``p - sum_i lambda_i g_i`` has coefficients ``>= 0`` with exact ``lambda_i >= 0``, so
+  ``p >= sum lambda_i g_i >= 0`` on the region. Multipliers are found exactly (an interval of
+  admissible values for one constraint) or by an LP (cvxpy + Clarabel) for several, then
+  rounded to rationals; either way the exact check below decides.
+
+The search runs in floating point (vectorised numpy); the resulting tree is then re-checked
+in exact integer arithmetic (:func:`check_tree`), which is also what ``verify-certificate``
+runs. A float decision is never a proof.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from fractions import Fraction
+from functools import lru_cache, reduce
+from math import comb
+from typing import Sequence
+
+import numpy as np
+
+from controllers.errors import CertificateError
+from controllers.exact import fraction_str, parse_fraction
+
+from .polynomial import UnitPolynomial
+
+__all__ = ["BernsteinTree", "search_tree", "check_tree", "tree_to_json", "tree_from_json",
+           "Leaf", "simplest_between"]
+
+
+# ---------------------------------------------------------------------------------------
+# exact integer matrices
+@lru_cache(maxsize=None)
+def _bern_matrix_int(d: int) -> tuple[np.ndarray, int]:
+    """Power -> Bernstein on [0, 1], scaled by L = lcm C(d, m): returns (M, L), beta*L = M a."""
+    L = reduce(math.lcm, (comb(d, m) for m in range(d + 1)), 1)
+    M = np.empty((d + 1, d + 1), dtype=object)
+    for j in range(d + 1):
+        for m in range(d + 1):
+            M[j, m] = comb(j, m) * (L // comb(d, m)) if m <= j else 0
+    return M, L
+
+
+@lru_cache(maxsize=None)
+def _halving_int(d: int) -> tuple[np.ndarray, np.ndarray]:
+    """de Casteljau halving scaled by 2^d: (left, right) integer matrices."""
+    Lm = np.empty((d + 1, d + 1), dtype=object)
+    Rm = np.empty((d + 1, d + 1), dtype=object)
+    for i in range(d + 1):
+        for k in range(d + 1):
+            Lm[i, k] = comb(i, k) * 2 ** (d - i) if k <= i else 0
+            Rm[i, k] = comb(d - i, k - i) * 2 ** i if k >= i else 0
+    return Lm, Rm
+
+
+@lru_cache(maxsize=None)
+def _halving_float(d: int) -> tuple[np.ndarray, np.ndarray]:
+    Lm, Rm = _halving_int(d)
+    s = float(2 ** d)
+    return (Lm.astype(float) / s, Rm.astype(float) / s)
+
+
+def _apply_axis(M: np.ndarray, T: np.ndarray, axis: int) -> np.ndarray:
+    return np.moveaxis(np.tensordot(M, T, axes=([1], [axis])), 0, axis)
+
+
+def bernstein_int(up: UnitPolynomial) -> np.ndarray:
+    """Integer tensor proportional (positive factor) to the Bernstein coefficients on [0,1]^n."""
+    T = up.coeffs
+    for ax, n in enumerate(T.shape):
+        M, _ = _bern_matrix_int(n - 1)
+        T = _apply_axis(M, T, ax)
+    return T
+
+
+# ---------------------------------------------------------------------------------------
+# tree
+@dataclass(frozen=True)
+class Leaf:
+    """A leaf decision: ``kind`` in {"P", "X", "L"}; ``index`` for X; ``lambdas`` for L."""
+
+    kind: str
+    index: int = -1
+    lambdas: tuple[tuple[int, Fraction], ...] = ()
+
+
+@dataclass
+class BernsteinTree:
+    """Preorder tree: ``("S", axis)`` for a bisection (left half first) or a :class:`Leaf`."""
+
+    nodes: list = field(default_factory=list)
+
+    @property
+    def n_leaves(self) -> int:
+        return sum(1 for x in self.nodes if isinstance(x, Leaf))
+
+
+def tree_to_json(tree: BernsteinTree) -> list:
+    out: list = []
+    for node in tree.nodes:
+        if isinstance(node, Leaf):
+            if node.kind == "P":
+                out.append("P")
+            elif node.kind == "X":
+                out.append(["X", node.index])
+            else:
+                out.append(["L", [[i, fraction_str(lam)] for i, lam in node.lambdas]])
+        else:
+            out.append(["S", node[1]])
+    return out
+
+
+def tree_from_json(data: object, n_vars: int, n_constraints: int) -> BernsteinTree:
+    if not isinstance(data, list) or not data:
+        raise CertificateError("bernstein tree: must be a non-empty list of nodes")
+    nodes: list = []
+    for item in data:
+        if item == "P":
+            nodes.append(Leaf("P"))
+        elif isinstance(item, list) and len(item) == 2 and item[0] == "S":
+            if not (isinstance(item[1], int) and 0 <= item[1] < n_vars):
+                raise CertificateError(f"bernstein tree node {item!r}: split axis out of range")
+            nodes.append(("S", item[1]))
+        elif isinstance(item, list) and len(item) == 2 and item[0] == "X":
+            if not (isinstance(item[1], int) and 0 <= item[1] < n_constraints):
+                raise CertificateError(f"bernstein tree node {item!r}: constraint index out of range")
+            nodes.append(Leaf("X", index=item[1]))
+        elif isinstance(item, list) and len(item) == 2 and item[0] == "L" and isinstance(item[1], list):
+            lams = []
+            for pair in item[1]:
+                if not (isinstance(pair, list) and len(pair) == 2 and isinstance(pair[0], int)
+                        and 0 <= pair[0] < n_constraints and isinstance(pair[1], str)):
+                    raise CertificateError(f"bernstein tree node {item!r}: bad multiplier {pair!r}")
+                lams.append((pair[0], parse_fraction(pair[1], "lambda")))
+            nodes.append(Leaf("L", lambdas=tuple(lams)))
+        else:
+            raise CertificateError(f"bernstein tree node {item!r}: unknown node")
+    return BernsteinTree(nodes)
+
+
+def _gcd_normalise(tensors: list[np.ndarray]) -> list[np.ndarray]:
+    g = 0
+    for T in tensors:
+        for x in T.flat:
+            g = math.gcd(g, x)
+            if g == 1:
+                return tensors
+    if g <= 1:
+        return tensors
+    return [T // g for T in tensors]
+
+
+def check_tree(tree: BernsteinTree, p: UnitPolynomial, gs: Sequence[UnitPolynomial]) -> None:
+    """Exactly re-check a tree for ``p >= 0`` on ``[0,1]^n ∩ {g_i >= 0}``.
+
+    All polynomials must share one degree tuple (the same tensor shape). Raises
+    :class:`CertificateError` naming the failing leaf.
+    """
+    shape = p.coeffs.shape
+    for g in gs:
+        if g.coeffs.shape != shape:
+            raise CertificateError("bernstein check: polynomials must share one degree tuple")
+    nodes = tree.nodes
+    # which polynomials each subtree needs (0 = p, i + 1 = g_i)
+    need: list[set[int]] = [set() for _ in nodes]
+    ends: list[int] = [0] * len(nodes)
+
+    def scan(i: int) -> int:
+        if i >= len(nodes):
+            raise CertificateError("bernstein tree: ends early (truncated preorder)")
+        node = nodes[i]
+        if isinstance(node, Leaf):
+            s = {0} if node.kind in ("P", "L") else {node.index + 1}
+            s |= {j + 1 for j, _ in node.lambdas}
+            need[i] = s
+            ends[i] = i + 1
+            return i + 1
+        j = scan(i + 1)
+        k = scan(j)
+        need[i] = need[i + 1] | need[j]
+        ends[i] = k
+        return k
+
+    import sys
+
+    sys.setrecursionlimit(max(10000, sys.getrecursionlimit()))
+    if scan(0) != len(nodes):
+        raise CertificateError("bernstein tree: extra nodes after the root's subtree")
+    scales = [p.scale] + [g.scale for g in gs]
+    root = {0: bernstein_int(p)}
+    for i, g in enumerate(gs):
+        root[i + 1] = bernstein_int(g)
+
+    def walk(i: int, tens: dict[int, np.ndarray], path: str) -> None:
+        node = nodes[i]
+        if isinstance(node, Leaf):
+            _check_leaf(node, tens, scales, path)
+            return
+        ax = node[1]
+        d = shape[ax] - 1
+        Lm, Rm = _halving_int(d)
+        left_i, right_i = i + 1, ends[i + 1]
+        keys_l, keys_r = need[left_i], need[right_i]
+        keys = sorted(keys_l | keys_r)
+        lt = [_apply_axis(Lm, tens[k], ax) for k in keys]
+        rt = [_apply_axis(Rm, tens[k], ax) for k in keys]
+        lt = _gcd_normalise(lt)
+        rt = _gcd_normalise(rt)
+        walk(left_i, {k: t for k, t in zip(keys, lt) if k in keys_l}, path + f"{ax}L")
+        walk(right_i, {k: t for k, t in zip(keys, rt) if k in keys_r}, path + f"{ax}R")
+
+    walk(0, {k: root[k] for k in need[0]}, "")
+
+
+def _check_leaf(leaf: Leaf, tens: dict[int, np.ndarray], scales: list[Fraction], path: str) -> None:
+    where = f"leaf at {path or 'root'}"
+    if leaf.kind == "P":
+        if min(tens[0].flat) < 0:
+            raise CertificateError(f"bernstein check: {where}: a coefficient of p is negative")
+    elif leaf.kind == "X":
+        if max(tens[leaf.index + 1].flat) >= 0:
+            raise CertificateError(
+                f"bernstein check: {where}: constraint g{leaf.index} is not negative on the box")
+    else:
+        # p - sum lambda_i g_i  with p = P/S_p, g_i = G_i/S_i  ->  P - sum lambda_i S_p/S_i G_i
+        mus = []
+        for j, lam in leaf.lambdas:
+            if lam < 0:
+                raise CertificateError(f"bernstein check: {where}: multiplier of g{j} is negative")
+            mus.append((j, lam * scales[0] / scales[j + 1]))
+        D = reduce(math.lcm, (mu.denominator for _, mu in mus), 1)
+        acc = tens[0] * D
+        for j, mu in mus:
+            acc = acc - tens[j + 1] * int(mu * D)
+        if min(acc.flat) < 0:
+            raise CertificateError(
+                f"bernstein check: {where}: p - sum lambda_i g_i has a negative coefficient")
+
+
+# ---------------------------------------------------------------------------------------
+# float search
+def simplest_between(lo: Fraction, hi: Fraction) -> Fraction:
+    """The rational with the smallest denominator in ``[lo, hi]`` (Stern-Brocot), ``lo <= hi``."""
+    if lo > hi:
+        raise ValueError("empty interval")
+    fl = math.floor(lo)
+    if Fraction(fl) == lo:
+        return Fraction(fl)
+    if fl + 1 <= hi:
+        return Fraction(fl + 1)
+    # lo, hi in (fl, fl + 1): recurse on reciprocals of fractional parts
+    a, b = lo - fl, hi - fl
+    return fl + 1 / simplest_between(1 / b, 1 / a)
+
+
+def _exact_single_lambda(Bp: np.ndarray, Bg: np.ndarray) -> Fraction | None:
+    """Exact mu >= 0 with Bp - mu Bg >= 0 elementwise, or None."""
+    lo, hi = Fraction(0), None
+    for a, c in zip(Bp.flat, Bg.flat):
+        if c > 0:
+            r = Fraction(a, c)
+            hi = r if hi is None or r < hi else hi
+        elif c < 0:
+            r = Fraction(a, c)
+            if r > lo:
+                lo = r
+        elif a < 0:
+            return None
+    if hi is not None and lo > hi:
+        return None
+    if hi is None:
+        return simplest_between(lo, lo + 1) if lo.denominator > 10**6 else lo
+    return simplest_between(lo, hi)
+
+
+@dataclass
+class SearchResult:
+    tree: BernsteinTree | None
+    boxes: int
+    counterexamples: list[tuple[float, ...]]  # unit-cube points where p < 0 and all g >= 0
+    reason: str = ""
+
+
+def _float_bernstein(up: UnitPolynomial) -> np.ndarray:
+    B = bernstein_int(up)
+    m = max((abs(x) for x in B.flat), default=0)
+    if m == 0:
+        return np.zeros(B.shape)
+    return np.array([float(Fraction(x, m)) for x in B.flat]).reshape(B.shape)
+
+
+def search_tree(p: UnitPolynomial, gs: Sequence[UnitPolynomial], *, max_boxes: int = 200_000,
+                max_level: int = 40, deadline: float | None = None,
+                stop_on_counterexample: bool = True) -> SearchResult:
+    """Find a Bernstein tree in floating point; the caller re-checks it exactly."""
+    shape = p.coeffs.shape
+    n = len(shape)
+    k = len(gs)
+    Pb = _float_bernstein(p)[None]
+    Gb = [_float_bernstein(g)[None] for g in gs]
+    # per box: level and index per axis (exact position in the unit cube)
+    level = np.zeros((1, n), dtype=np.int64)
+    index = np.zeros((1, n), dtype=np.int64)
+    ids = np.zeros(1, dtype=np.int64)
+    decided: dict[int, object] = {}
+    children: dict[int, tuple[int, int, int]] = {}
+    next_id = 1
+    total = 0
+    cex: list[tuple[float, ...]] = []
+    corner_idx = [tuple((0 if (c >> a) & 1 == 0 else shape[a] - 1) for a in range(n))
+                  for c in range(2 ** n)]
+    active_axes = [a for a in range(n) if shape[a] > 1]
+    while len(ids):
+        N = len(ids)
+        total += N
+        if total > max_boxes:
+            return SearchResult(None, total, cex, f"more than {max_boxes} boxes")
+        if deadline is not None and time.perf_counter() > deadline:
+            return SearchResult(None, total, cex, "time budget exhausted")
+        P2 = Pb.reshape(N, -1)
+        pabs = np.abs(P2).max(axis=1)
+        pmin = P2.min(axis=1)
+        proven = pmin >= -1e-12 * pabs
+        undecided = ~proven
+        excl_by = np.full(N, -1)
+        lam_by = np.full(N, -1)
+        for i in range(k):
+            G2 = Gb[i].reshape(N, -1)
+            gabs = np.abs(G2).max(axis=1)
+            ex = (G2.max(axis=1) < -1e-10 * gabs) & undecided & (excl_by < 0)
+            excl_by[ex] = i
+        undecided &= excl_by < 0
+        if k and undecided.any():
+            for i in range(k):
+                sel = undecided & (lam_by < 0)
+                if not sel.any():
+                    break
+                P2s = P2[sel]
+                G2 = Gb[i].reshape(N, -1)[sel]
+                tiny = 1e-13 * np.maximum(np.abs(G2).max(axis=1, keepdims=True), 1e-300)
+                pos = G2 > tiny
+                neg = G2 < -tiny
+                zer = ~(pos | neg)
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    ratio = P2s / G2
+                U = np.where(pos, ratio, np.inf).min(axis=1)
+                L = np.maximum(np.where(neg, ratio, -np.inf).max(axis=1), 0.0)
+                ptol = 1e-12 * np.abs(P2s).max(axis=1, keepdims=True)
+                zero_ok = np.where(zer, P2s >= -ptol, True).all(axis=1)
+                ok = zero_ok & (L <= U * (1 + 1e-9) + 1e-300)
+                idx = np.nonzero(sel)[0][ok]
+                lam_by[idx] = i
+            undecided &= lam_by < 0
+        # counterexample hints at box corners
+        if undecided.any():
+            corners_p = np.stack([Pb[(slice(None),) + c] for c in corner_idx], axis=1)
+            inside = np.ones(corners_p.shape, dtype=bool)
+            for i in range(k):
+                corners_g = np.stack([Gb[i][(slice(None),) + c] for c in corner_idx], axis=1)
+                inside &= corners_g >= 0
+            bad = (corners_p < -1e-9 * pabs[:, None]) & inside & undecided[:, None]
+            for bi, ci in zip(*np.nonzero(bad)):
+                if len(cex) >= 8:
+                    break
+                c = corner_idx[ci]
+                pt = tuple(float(index[bi, a] + (1 if c[a] else 0)) / 2.0 ** level[bi, a]
+                           for a in range(n))
+                cex.append(pt)
+            if cex and stop_on_counterexample:
+                return SearchResult(None, total, cex, "counterexample candidate")
+        for j in np.nonzero(proven)[0]:
+            decided[int(ids[j])] = Leaf("P")
+        for j in np.nonzero(excl_by >= 0)[0]:
+            decided[int(ids[j])] = Leaf("X", index=int(excl_by[j]))
+        for j in np.nonzero(lam_by >= 0)[0]:
+            decided[int(ids[j])] = ("L1", int(lam_by[j]))
+        und = np.nonzero(undecided)[0]
+        if not len(und):
+            break
+        if not active_axes:
+            return SearchResult(None, total, cex, "constant polynomial is negative")
+        # choose split axis: largest normalised Bernstein variation (p and undecided g's)
+        var = np.zeros((len(und), n))
+        Pu = Pb[und]
+        scale_p = np.maximum(np.abs(Pu.reshape(len(und), -1)).max(axis=1), 1e-300)
+        for a in active_axes:
+            var[:, a] = np.abs(np.diff(Pu, axis=a + 1)).reshape(len(und), -1).max(axis=1) / scale_p
+        for i in range(k):
+            Gu = Gb[i][und]
+            G2 = Gu.reshape(len(und), -1)
+            mixed = (G2.max(axis=1) >= 0) & (G2.min(axis=1) < 0)
+            sg = np.maximum(np.abs(G2).max(axis=1), 1e-300)
+            for a in active_axes:
+                var[:, a] += mixed * np.abs(np.diff(Gu, axis=a + 1)).reshape(len(und), -1).max(axis=1) / sg
+        # never split an axis beyond max_level; prefer coarse axes when variations tie
+        lv = level[und]
+        var = var * (1.0 + 1e-6 * (max_level - lv))
+        var[lv >= max_level] = -1.0
+        for a in range(n):
+            if a not in active_axes:
+                var[:, a] = -2.0
+        axis = var.argmax(axis=1)
+        if (var.max(axis=1) < 0).any():
+            return SearchResult(None, total, cex, f"box side below 2^-{max_level}")
+        newP, newG = [], [[] for _ in range(k)]
+        newL, newI, newIds = [], [], []
+        for a in active_axes:
+            sel = und[axis == a]
+            if not len(sel):
+                continue
+            Lm, Rm = _halving_float(shape[a] - 1)
+            for M, off in ((Lm, 0), (Rm, 1)):
+                newP.append(np.moveaxis(np.tensordot(M, Pb[sel], axes=([1], [a + 1])), 0, a + 1))
+                for i in range(k):
+                    newG[i].append(np.moveaxis(np.tensordot(M, Gb[i][sel], axes=([1], [a + 1])), 0, a + 1))
+                lvl = level[sel].copy()
+                lvl[:, a] += 1
+                ind = index[sel].copy()
+                ind[:, a] = 2 * ind[:, a] + off
+                newL.append(lvl)
+                newI.append(ind)
+            cnt = len(sel)
+            left_ids = np.arange(next_id, next_id + cnt)
+            right_ids = np.arange(next_id + cnt, next_id + 2 * cnt)
+            next_id += 2 * cnt
+            for pid, lid, rid in zip(ids[sel], left_ids, right_ids):
+                children[int(pid)] = (a, int(lid), int(rid))
+            newIds.append(left_ids)
+            newIds.append(right_ids)
+        # keep the same order as newP (left block then right block per axis)
+        Pb = np.concatenate(newP)
+        Gb = [np.concatenate(x) for x in newG] if k else []
+        level = np.concatenate(newL)
+        index = np.concatenate(newI)
+        ids = np.concatenate(newIds)
+    # build preorder
+    nodes: list = []
+    stack = [0]
+    while stack:
+        nid = stack.pop()
+        if nid in children:
+            a, l, r = children[nid]
+            nodes.append(("S", a))
+            stack.append(r)
+            stack.append(l)
+        else:
+            nodes.append(decided[nid])
+    return SearchResult(BernsteinTree(nodes), total, cex)
+
+
+def finalize_tree(tree: BernsteinTree, p: UnitPolynomial, gs: Sequence[UnitPolynomial]) -> BernsteinTree:
+    """Turn float ``("L1", i)`` leaves into exact multipliers by an exact walk.
+
+    Raises :class:`CertificateError` if a leaf fails exactly (the caller may refine).
+    """
+    nodes = tree.nodes
+    out = list(nodes)
+    scales = [p.scale] + [g.scale for g in gs]
+    shape = p.coeffs.shape
+    pos = [0]
+
+    def walk(tens: list[np.ndarray], path: str) -> None:
+        i = pos[0]
+        pos[0] += 1
+        node = nodes[i]
+        if isinstance(node, tuple) and node[0] == "S":
+            ax = node[1]
+            Lm, Rm = _halving_int(shape[ax] - 1)
+            walk(_gcd_normalise([_apply_axis(Lm, t, ax) for t in tens]), path + f"{ax}L")
+            walk(_gcd_normalise([_apply_axis(Rm, t, ax) for t in tens]), path + f"{ax}R")
+            return
+        if isinstance(node, tuple) and node[0] == "L1":
+            gi = node[1]
+            mu = _exact_single_lambda(tens[0], tens[gi + 1])
+            if mu is None:
+                raise CertificateError(f"exact multiplier for g{gi} failed at {path or 'root'}")
+            lam = mu * scales[gi + 1] / scales[0]
+            leaf = Leaf("L", lambdas=((gi, lam),))
+            out[i] = leaf
+            _check_leaf(leaf, {0: tens[0], gi + 1: tens[gi + 1]}, scales, path)
+            return
+        tmap = {j: t for j, t in enumerate(tens)}
+        _check_leaf(node, tmap, scales, path)
+
+    roots = [bernstein_int(p)] + [bernstein_int(g) for g in gs]
+    walk(roots, "")
+    return BernsteinTree(out)

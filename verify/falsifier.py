@@ -1,0 +1,215 @@
+"""Sampling falsifier of the CBF condition, with exact confirmation of every counterexample.
+
+The margin ``m = (v1 - v) - rho_v u_eff - rho_v1 a1 + gamma b`` (eq:app_CBF, MATH.md
+section 4) is evaluated in vectorised numpy over ``C ∩ D`` with ``h = rho + b``: a dense
+grid, uniform random states, states on the breakpoints ``h in {h_st, h_go, h_CC}`` (both
+sides of the jump), both ends of ``a1``, then local refinement around the worst states. A
+float result is only a candidate: :func:`exact_margin` re-evaluates it in rational
+arithmetic and only a negative exact margin is reported.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from fractions import Fraction
+
+import numpy as np
+
+from controllers.ccc_law import ccc_command, ccc_command_exact
+from controllers.exact import fraction_str
+from controllers.saturation import effective_input, effective_input_exact
+
+__all__ = ["Counterexample", "margin_numpy", "exact_margin", "falsify", "FalsifierStats"]
+
+
+@dataclass(frozen=True, kw_only=True)
+class Counterexample:
+    """A state and lead acceleration where the exact CBF margin is negative.
+
+    All fields exact: ``h`` [m], ``v``, ``v1`` [m/s], ``a1`` [m/s^2], ``margin`` [m/s],
+    ``b = h - rho`` [m], ``u_ccc`` the commanded and ``u_eff`` the applied acceleration,
+    ``u_allowed`` the largest acceleration the condition allows there (``None`` if
+    ``rho_v <= 0``).
+    """
+
+    h: Fraction
+    v: Fraction
+    v1: Fraction
+    a1: Fraction
+    margin: Fraction
+    b: Fraction
+    rho: Fraction
+    u_ccc: Fraction
+    u_eff: Fraction
+    u_allowed: Fraction | None
+
+    def to_json(self) -> dict:
+        out = {k: fraction_str(getattr(self, k)) for k in
+               ("h", "v", "v1", "a1", "margin", "b", "rho", "u_ccc", "u_eff")}
+        out["u_allowed"] = None if self.u_allowed is None else fraction_str(self.u_allowed)
+        out["float"] = {k: float(getattr(self, k)) for k in ("h", "v", "v1", "a1", "margin")}
+        return out
+
+
+@dataclass(frozen=True)
+class FalsifierStats:
+    states: int
+    seconds: float
+    min_margin: float
+
+    @property
+    def states_per_second(self) -> float:
+        return self.states / self.seconds if self.seconds > 0 else float("inf")
+
+
+def margin_numpy(config, b, v, v1, a1):
+    """CBF margin [m/s] at ``h = rho(v, v1) + b`` (float64, vectorised)."""
+    rho = config.rho(v, v1)
+    h = rho + b
+    u = ccc_command(config.ccc, h, v, v1)
+    ueff = effective_input(u, v, config.limits)
+    return (v1 - v) - config.rho.rho_v(v, v1) * ueff - config.rho.rho_v1(v, v1) * a1 + float(config.gamma) * b
+
+
+def exact_margin(config, h: Fraction, v: Fraction, v1: Fraction, a1: Fraction) -> Counterexample | None:
+    """Exact margin at a rational state, or ``None`` if the state is not admissible.
+
+    Admissible: ``(v, v1)`` in the domain (incl. ``closing_max``), ``h >= max(rho, 0)``, ``a1`` in
+    range, and the boundary rules ``v1 = v1_min => a1 >= 0``, ``v1 = v1_max => a1 <= 0``.
+    """
+    dom = config.domain
+    if not (dom.v[0] <= v <= dom.v[1] and dom.v1[0] <= v1 <= dom.v1[1] and dom.a1[0] <= a1 <= dom.a1[1]):
+        return None
+    if dom.closing_max is not None and abs(v - v1) > dom.closing_max:
+        return None
+    if (v1 == dom.v1[0] and a1 < 0) or (v1 == dom.v1[1] and a1 > 0):
+        return None
+    try:
+        rho, rv, rv1 = config.rho.exact(v, v1)
+    except Exception:
+        return None
+    if h < rho or h < 0:
+        return None
+    u = ccc_command_exact(config.ccc, h, v, v1)
+    ueff = effective_input_exact(u, v, config.limits)
+    b = h - rho
+    m = (v1 - v) - rv * ueff - rv1 * a1 + config.gamma * b
+    allowed = ((v1 - v) - rv1 * a1 + config.gamma * b) / rv if rv > 0 else None
+    return Counterexample(h=h, v=v, v1=v1, a1=a1, margin=m, b=b, rho=rho, u_ccc=u, u_eff=ueff,
+                          u_allowed=allowed)
+
+
+def _nice(x: float, lo: Fraction, hi: Fraction) -> list[Fraction]:
+    """Short rationals near ``x`` (for readable counterexamples), then ``x`` itself exactly."""
+    out = []
+    for den in (1, 2, 4, 10, 100, 1000, 10**6):
+        f = Fraction(round(x * den), den)
+        if lo <= f <= hi:
+            out.append(f)
+    out.append(min(max(Fraction(x), lo), hi))
+    return out
+
+
+def confirm(config, b: float, v: float, v1: float, a1: float) -> Counterexample | None:
+    """Exact confirmation of a float candidate (tries short rationals first)."""
+    dom = config.domain
+    for vq in _nice(v, *dom.v):
+        for v1q in _nice(v1, *dom.v1):
+            try:
+                rho = config.rho.exact(vq, v1q)[0]
+            except Exception:
+                continue
+            for bq in _nice(b, Fraction(0), Fraction(10**9)):
+                a1q = Fraction(a1).limit_denominator(10**6)
+                if not (dom.a1[0] <= a1q <= dom.a1[1]):
+                    a1q = Fraction(a1)
+                hq = rho + bq
+                cx = exact_margin(config, hq, vq, v1q, a1q)
+                if cx is not None and cx.margin < 0:
+                    return cx
+    return None
+
+
+def falsify(config, *, b_max: float, n_grid: int = 48, n_random: int = 200_000,
+            seed: int = 0, refine_rounds: int = 6, deadline: float | None = None,
+            max_confirm: int = 20) -> tuple[Counterexample | None, FalsifierStats]:
+    """Search for a state with a negative margin; return an exactly confirmed one, or None."""
+    t0 = time.perf_counter()
+    rng = np.random.default_rng(seed)
+    dom = config.domain
+    vlo, vhi = float(dom.v[0]), float(dom.v[1])
+    v1lo, v1hi = float(dom.v1[0]), float(dom.v1[1])
+    a1s = [float(dom.a1[0]), float(dom.a1[1])]
+    cm = None if dom.closing_max is None else float(dom.closing_max)
+    ccc = config.ccc
+    h_breaks = [float(ccc.h_st), float(ccc.h_go)] + ([float(ccc.h_cc)] if ccc.variant.value == "tapered" else [])
+    total = 0
+    worst: list[tuple[float, float, float, float, float]] = []
+
+    def evaluate(b, v, v1):
+        nonlocal total
+        ok = np.ones_like(v, dtype=bool)
+        if cm is not None:
+            ok &= np.abs(v - v1) <= cm
+        b, v, v1 = b[ok], v[ok], v1[ok]
+        for a1 in a1s:
+            a1v = np.full_like(v, a1)
+            # boundary rules for the lead at the ends of its speed range
+            if a1 < 0:
+                a1v = np.where(v1 <= v1lo, 0.0, a1v)
+            if a1 > 0:
+                a1v = np.where(v1 >= v1hi, 0.0, a1v)
+            m = margin_numpy(config, b, v, v1, a1v)
+            total += m.size
+            if m.size:
+                k = min(16, m.size)
+                idx = np.argpartition(m, k - 1)[:k]
+                for i in idx:
+                    worst.append((float(m[i]), float(b[i]), float(v[i]), float(v1[i]), float(a1v[i])))
+
+    # dense grid (b = 0 plane densely: the boundary of C)
+    g = np.linspace(0.0, 1.0, n_grid)
+    bb = np.concatenate([[0.0], np.geomspace(1e-3, 1.0, n_grid - 1)]) * b_max
+    B_, V_, W_ = np.meshgrid(bb, vlo + (vhi - vlo) * g, v1lo + (v1hi - v1lo) * g, indexing="ij")
+    evaluate(B_.ravel(), V_.ravel(), W_.ravel())
+    # states on the controller breakpoints h = h_st, h_go, h_CC (and just above the jump)
+    Vg, Wg = np.meshgrid(vlo + (vhi - vlo) * np.linspace(0, 1, 4 * n_grid),
+                         v1lo + (v1hi - v1lo) * np.linspace(0, 1, 4 * n_grid), indexing="ij")
+    Vg, Wg = Vg.ravel(), Wg.ravel()
+    rho_g = config.rho(Vg, Wg)
+    for hb in h_breaks:
+        for eps in (0.0, 1e-6, -1e-6):
+            bh = hb + eps - rho_g
+            sel = bh >= 0
+            evaluate(bh[sel], Vg[sel], Wg[sel])
+    # random states
+    n = n_random
+    evaluate(rng.uniform(0, 1, n) ** 2 * b_max, rng.uniform(vlo, vhi, n), rng.uniform(v1lo, v1hi, n))
+    # local refinement around the worst states
+    for r in range(refine_rounds):
+        if deadline is not None and time.perf_counter() > deadline:
+            break
+        worst.sort()
+        seeds = worst[:32]
+        worst = worst[:64]
+        scale = 0.1 / (3 ** r)
+        for m0, b0, v0, w0, a0 in seeds:
+            k = 2000
+            bq = np.clip(b0 + rng.normal(0, scale * b_max + 1e-9, k), 0, b_max)
+            bq[: k // 4] = 0.0
+            vq = np.clip(v0 + rng.normal(0, scale * (vhi - vlo), k), vlo, vhi)
+            wq = np.clip(w0 + rng.normal(0, scale * (v1hi - v1lo), k), v1lo, v1hi)
+            evaluate(bq, vq, wq)
+    worst.sort()
+    seconds = time.perf_counter() - t0
+    stats = FalsifierStats(states=total, seconds=seconds, min_margin=worst[0][0] if worst else float("nan"))
+    tried = 0
+    for m0, b0, v0, w0, a0 in worst:
+        if m0 >= 0 or tried >= max_confirm:
+            break
+        tried += 1
+        cx = confirm(config, b0, v0, w0, a0)
+        if cx is not None:
+            return cx, stats
+    return None, stats

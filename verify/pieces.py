@@ -1,0 +1,365 @@
+"""From a configuration to a finite list of polynomial pieces (MATH.md section 4).
+
+The claim: ``m(x, a1) = (v1 - v) - rho_v u_eff - rho_v1 a1 + gamma b >= 0`` on ``C ∩ D`` for
+admissible ``a1``. With the substitution ``h = rho(v, v1) + b`` (``b >= 0``) the safe set
+becomes a box in ``(b, v, v1)``. The margin is split into pieces, each "``p >= 0`` on a box
+∩ ``{g_i >= 0}``" with ``p`` a polynomial, along:
+
+* the branches of ``rho`` (each on the closure of its region);
+* the pieces of the CCC law (``controllers.ccc_law.ccc_law_pieces``; at the jump
+  ``h = h_CC`` both laws are pieces that include the boundary);
+* the regimes of ``sat`` (eq:adeslimits): braking at ``-u_low`` where ``u <= -u_low``;
+  linear where ``-u_low <= u <= min(u_up, P/(m_eff v))``; accelerating at ``u_up`` for
+  ``v <= v_P = P/(m_eff u_up)``; power-limited ``u_eff = P/(m_eff v)`` for ``v >= v_P``, whose
+  margin is multiplied by ``v > 0`` so that it is polynomial. The regions are the closed
+  regimes, so no assumption on the sign of ``rho_v`` is needed;
+* the ends of ``a1`` (the margin is affine in ``a1``: checking both ends is exact; one
+  piece when ``rho_v1 = 0``);
+* the face ``v = 0`` (when the domain contains it): a stopped truck does not reverse,
+  ``u_eff = max(sat(u), 0)``, which adds the pieces "``u <= 0`` at ``v = 0``: ``m`` with
+  ``u_eff = 0``". Where ``u >= 0`` the face is the closure of the ``v > 0`` pieces.
+
+Coverage: rho branches cover the quadrant, law pieces cover ``h >= 0, v1 >= 0``, the
+saturation regimes cover every ``u`` and both ``a1`` ends are enumerated, so the pieces'
+regions cover ``C ∩ D ∩ {b <= b_max}``. Box constraints that are axis-aligned (``v1 <= v_max``,
+``v <= v_P``, ``v <= a_e tau`` ...) shrink the box; a piece whose box has zero width along
+an axis is dropped because a neighbouring piece, which agrees with it by continuity of
+``rho``, ``W`` and ``min(u_up, P/(m_eff v))``, contains that face. (The one discontinuity,
+``h = h_CC``, is not axis-aligned in ``(b, v, v1)`` and is never dropped.)
+
+Tail (unbounded ``h``): beyond ``h_law`` (``h_CC`` tapered, ``h_go`` plain/molnar) the law does
+not depend on ``h`` and ``gamma b`` grows with ``h``; so every state with
+``b > b_max = h_law - min_D rho`` has ``h > h_law`` and a margin at least that of the state
+``(max(h_law, rho), v, v1)``, which has ``b <= b_max`` and is covered. The certificate thus
+covers every ``h >= 0``. ``H* = max(h_law, max_D rho)`` is reported as in MATH.md.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from fractions import Fraction
+from typing import Sequence
+
+import sympy
+
+from controllers.ccc import CCCVariant
+from controllers.ccc_law import ccc_law_pieces
+from controllers.exact import fraction_str
+from controllers.symbols import b as B, h as H, v as V, v1 as V1
+
+from .polynomial import Poly, poly_degrees, poly_from_sympy, poly_to_str, to_unit_box
+from .bernstein import bernstein_int
+
+__all__ = ["Piece", "PieceSet", "build_pieces", "rho_bounds", "VARS3", "VARS_FACE",
+           "rat", "domain_box_constraints"]
+
+VARS3 = (B, V, V1)
+VARS_FACE = (B, V1)
+
+
+def rat(x: Fraction | int) -> sympy.Rational:
+    x = Fraction(x)
+    return sympy.Rational(x.numerator, x.denominator)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Piece:
+    """``p >= 0`` on ``box ∩ {g >= 0 for g in constraints}``, exact.
+
+    Attributes
+    ----------
+    id : str
+        Stable identifier, e.g. ``"r0/l2/linear-accel/a1max"``.
+    meaning : str
+        The piece in words.
+    variables : tuple of str
+        ``("b", "v", "v1")`` or ``("b", "v1")`` on the face ``v = 0``.
+    box : tuple of (Fraction, Fraction)
+        Bounds per variable [m, m/s, m/s].
+    p : Poly
+        The polynomial to prove nonnegative (the margin times ``multiplier``).
+    multiplier : Poly
+        Positive factor on the region (``1`` or ``v`` for the power limit): ``p = multiplier * m``.
+    constraints : tuple of Poly
+        Region ``g >= 0``.
+    constraint_meanings : tuple of str
+    a1 : Fraction or None
+        The ``a1`` end of this piece [m/s^2] (``None`` when ``rho_v1 = 0``).
+    polynomial : bool
+        False when a branch of ``rho`` is not polynomial: such a piece can only be falsified.
+    """
+
+    id: str
+    meaning: str
+    variables: tuple[str, ...]
+    box: tuple[tuple[Fraction, Fraction], ...]
+    p: Poly
+    multiplier: Poly
+    constraints: tuple[Poly, ...]
+    constraint_meanings: tuple[str, ...]
+    a1: Fraction | None
+    polynomial: bool = True
+
+    def degrees(self) -> tuple[int, ...]:
+        n = len(self.variables)
+        ds = [poly_degrees(q, n) for q in (self.p, self.multiplier, *self.constraints)]
+        return tuple(max(d[i] for d in ds) for i in range(n))
+
+    def with_tolerance(self, eps: Fraction) -> "Piece":
+        """``p + eps * multiplier`` (proves ``m >= -eps``)."""
+        p = dict(self.p)
+        for e, c in self.multiplier.items():
+            p[e] = p.get(e, Fraction(0)) + eps * c
+        return Piece(**{**self.__dict__, "p": {e: c for e, c in p.items() if c}})
+
+    def describe(self) -> dict:
+        """JSON-able description (exact strings) used in certificates and for comparison."""
+        return {
+            "id": self.id,
+            "meaning": self.meaning,
+            "variables": list(self.variables),
+            "box": [[fraction_str(lo), fraction_str(hi)] for lo, hi in self.box],
+            "polynomial": poly_to_str(self.p, self.variables) if self.polynomial else "non-polynomial",
+            "multiplier": poly_to_str(self.multiplier, self.variables),
+            "constraints": [poly_to_str(g, self.variables) for g in self.constraints],
+            "constraint_meanings": list(self.constraint_meanings),
+            "a1": None if self.a1 is None else fraction_str(self.a1),
+        }
+
+
+@dataclass(frozen=True, kw_only=True)
+class PieceSet:
+    """All pieces of a configuration plus the tail data."""
+
+    pieces: tuple[Piece, ...]
+    b_max: Fraction
+    h_law: Fraction
+    h_star: Fraction
+    rho_min: Fraction
+    rho_max: Fraction
+    notes: tuple[str, ...] = field(default_factory=tuple)
+
+
+def rho_bounds(config) -> tuple[Fraction, Fraction]:
+    """Exact lower/upper bounds of ``rho`` on the domain box (Bernstein enclosure per branch)."""
+    (vlo, vhi), (v1lo, v1hi) = config.domain.v, config.domain.v1
+    lo, hi = None, None
+    for br in config.rho.branches():
+        if not br.is_polynomial:
+            raise _NonPolynomial(br)
+        P = poly_from_sympy(br.expr, (V, V1))
+        up = to_unit_box(P, [vlo, v1lo], [vhi, v1hi], poly_degrees(P, 2))
+        Bc = bernstein_int(up)
+        # Bernstein coefficients (scaled by positive factors per index) -> exact values:
+        # recompute exactly with the true scaling: min/max of true coefficients
+        from .bernstein import _bern_matrix_int
+
+        L = 1
+        for n in Bc.shape:
+            L *= _bern_matrix_int(n - 1)[1]
+        vals = [Fraction(x) / (L * up.scale) for x in Bc.flat]
+        lo = min(vals) if lo is None else min(lo, min(vals))
+        hi = max(vals) if hi is None else max(hi, max(vals))
+    return lo, hi
+
+
+class _NonPolynomial(Exception):
+    def __init__(self, branch) -> None:
+        super().__init__(branch.meaning)
+        self.branch = branch
+
+
+def _axis_bound(g: sympy.Expr, variables: Sequence[sympy.Symbol]):
+    """If ``g >= 0`` is ``c x + d >= 0`` in a single variable, return (index, 'lo'|'hi', value)."""
+    free = g.free_symbols
+    if len(free) != 1:
+        return None
+    (x,) = free
+    if x not in variables:
+        return None
+    P = sympy.Poly(g, x)
+    if P.degree() != 1:
+        return None
+    c, d = P.all_coeffs()
+    c, d = Fraction(int(c.p), int(c.q)), Fraction(int(d.p), int(d.q))
+    val = -d / c
+    return variables.index(x), ("lo" if c > 0 else "hi"), val
+
+
+def domain_box_constraints(config):
+    """Region constraints from ``closing_max`` (``|v - v1| <= c``) in ``(v, v1)``."""
+    cm = config.domain.closing_max
+    if cm is None:
+        return []
+    c = rat(cm)
+    return [(c - V + V1, f"closing speed v - v1 <= {fraction_str(cm)}"),
+            (c + V - V1, f"opening speed v1 - v <= {fraction_str(cm)}")]
+
+
+def _a1_words(a1: Fraction) -> str:
+    if a1 < 0:
+        return f"lead braking at a1 = {fraction_str(a1)} m/s^2"
+    if a1 > 0:
+        return f"lead accelerating at a1 = {fraction_str(a1)} m/s^2"
+    return "lead at constant speed (a1 = 0)"
+
+
+def _sat_regimes(limits, vlo: Fraction, vhi: Fraction):
+    """Saturation regimes: (name, u_eff(u) builder, region builder, multiplier, v-range, words)."""
+    u_low, u_up = limits.u_low, limits.u_up
+    pm = limits.power_per_mass
+    v_p = limits.v_power
+    regs = []
+    if u_low is not None:
+        regs.append(("brake-limit", lambda u: -rat(u_low), lambda u: [(-rat(u_low) - u, "u <= -u_low")],
+                     1, (vlo, vhi), f"CCC braking at the limit u_eff = -u_low = -{fraction_str(u_low)} m/s^2"))
+
+    def lower(u):
+        return [] if u_low is None else [(u + rat(u_low), "u >= -u_low")]
+
+    if pm is None:
+        upper_lin = (lambda u: [] if u_up is None else [(rat(u_up) - u, "u <= u_up")])
+        regs.append(("linear", lambda u: u, lambda u: lower(u) + upper_lin(u), 1, (vlo, vhi),
+                     "CCC unsaturated"))
+        if u_up is not None:
+            regs.append(("accel-limit", lambda u: rat(u_up), lambda u: [(u - rat(u_up), "u >= u_up")],
+                         1, (vlo, vhi), f"CCC at the acceleration limit u_up = {fraction_str(u_up)} m/s^2"))
+    else:
+        if u_up is not None and v_p > vlo:
+            top = min(v_p, vhi)
+            regs.append(("linear", lambda u: u,
+                         lambda u: lower(u) + [(rat(u_up) - u, "u <= u_up")], 1, (vlo, top),
+                         "CCC unsaturated (below the power-limit speed)"))
+            regs.append(("accel-limit", lambda u: rat(u_up), lambda u: [(u - rat(u_up), "u >= u_up")],
+                         1, (vlo, top), f"CCC at the acceleration limit u_up = {fraction_str(u_up)} m/s^2"))
+        if v_p < vhi:
+            bot = max(v_p, vlo)
+            regs.append(("linear-power", lambda u: u,
+                         lambda u: lower(u) + [(rat(pm) - V * u, "u <= P/(m_eff v)")], 1, (bot, vhi),
+                         "CCC unsaturated (above the power-limit speed)"))
+            regs.append(("power-limit", lambda u: rat(pm) / V,
+                         lambda u: [(V * u - rat(pm), "u >= P/(m_eff v)")], V, (bot, vhi),
+                         "CCC at the power limit u_eff = P/(m_eff v)"))
+    return regs
+
+
+def build_pieces(config) -> PieceSet:
+    """All pieces of the CBF condition for ``config`` (a :class:`verify.config.Config`)."""
+    dom, ccc, limits = config.domain, config.ccc, config.limits
+    gamma = rat(config.gamma)
+    (vlo, vhi), (v1lo, v1hi) = dom.v, dom.v1
+    a1lo, a1hi = dom.a1
+    notes: list[str] = []
+    polynomial = all(br.is_polynomial for br in config.rho.branches())
+    if polynomial:
+        rho_min, rho_max = rho_bounds(config)
+    else:  # bounds by dense exact-free sampling are not proofs; only falsification is possible
+        import numpy as np
+
+        vv, ww = np.meshgrid(np.linspace(float(vlo), float(vhi), 201),
+                             np.linspace(float(v1lo), float(v1hi), 201))
+        r = config.rho(vv, ww)
+        rho_min, rho_max = Fraction(float(r.min()) - 1), Fraction(float(r.max()) + 1)
+        notes.append("rho has a non-polynomial branch: pieces can be falsified, not proven")
+    h_law = ccc.h_law_constant
+    b_max = max(h_law - rho_min, Fraction(0))
+    if b_max == 0:
+        b_max = Fraction(1)
+    h_star = max(h_law, rho_max)
+    closing = domain_box_constraints(config)
+    law = ccc_law_pieces(ccc)
+    pieces: list[Piece] = []
+    for ri, br in enumerate(config.rho.branches()):
+        rho = br.expr
+        rv, rv1 = sympy.diff(rho, V), sympy.diff(rho, V1)
+        a1_ends: list[Fraction | None] = [None] if sympy.simplify(rv1) == 0 else [a1lo, a1hi]
+        if a1lo == a1hi:
+            a1_ends = [a1lo]
+        rho_nonneg = polynomial and rho_min >= 0
+        for li, lp in enumerate(law):
+            u = sympy.expand(lp.expr.subs(H, rho + B))
+            law_g = [(sympy.expand(g.subs(H, rho + B)), f"law region {lp.label}") for g in lp.region]
+            for reg_name, ueff_of, region_of, mult, (rvlo, rvhi), reg_words in _sat_regimes(limits, vlo, vhi):
+                ueff = ueff_of(u)
+                region = ([(g, f"rho branch: {br.meaning}") for g in br.region] + law_g
+                          + region_of(u) + closing)
+                if not rho_nonneg:
+                    region.append((sympy.expand(rho + B), "h = rho + b >= 0"))
+                for a1 in a1_ends:
+                    a1v = rat(a1) if a1 is not None else 0
+                    m = (V1 - V) - rv * ueff - rv1 * a1v + gamma * B
+                    p = sympy.expand(sympy.cancel(m * mult))
+                    words = f"{lp.meaning}; {reg_words}; " + (
+                        _a1_words(a1) if a1 is not None else "any lead acceleration (rho_v1 = 0)")
+                    if len(config.rho.branches()) > 1:
+                        words = f"rho branch '{br.meaning}'; " + words
+                    pid = f"r{ri}/l{li}/{reg_name}/" + ("a1" if a1 is None else ("a1min" if a1 == a1lo else "a1max"))
+                    pc = _make_piece(pid, words, VARS3, [[Fraction(0), b_max], [rvlo, rvhi], [v1lo, v1hi]],
+                                     p, sympy.sympify(mult), region, a1, br.is_polynomial and polynomial)
+                    if pc is not None:
+                        pieces.append(pc)
+        # face v = 0: the stopped truck does not reverse (u_eff = max(sat(u), 0))
+        if vlo == 0:
+            rho0 = rho.subs(V, 0)
+            rv1_0 = rv1.subs(V, 0)
+            for li, lp in enumerate(law):
+                u0 = sympy.expand(lp.expr.subs(H, rho + B).subs(V, 0))
+                region = ([(sympy.expand(g.subs(V, 0)), f"rho branch: {br.meaning}") for g in br.region]
+                          + [(sympy.expand(g.subs(H, rho + B).subs(V, 0)), f"law region {lp.label}")
+                             for g in lp.region]
+                          + [(-u0, "u <= 0 (stopped truck holds still)")]
+                          + [(sympy.expand(g.subs(V, 0)), w) for g, w in closing])
+                if not rho_nonneg:
+                    region.append((sympy.expand(rho0 + B), "h = rho + b >= 0"))
+                for a1 in a1_ends:
+                    a1v = rat(a1) if a1 is not None else 0
+                    m0 = V1 - rv1_0 * a1v + gamma * B
+                    words = (f"truck stopped (v = 0), CCC asks to brake so u_eff = 0; {lp.meaning}; "
+                             + (_a1_words(a1) if a1 is not None else "any lead acceleration"))
+                    pid = f"r{ri}/l{li}/stopped/" + ("a1" if a1 is None else ("a1min" if a1 == a1lo else "a1max"))
+                    pc = _make_piece(pid, words, VARS_FACE, [[Fraction(0), b_max], [v1lo, v1hi]],
+                                     sympy.expand(m0), sympy.Integer(1), region, a1,
+                                     br.is_polynomial and polynomial)
+                    if pc is not None:
+                        pieces.append(pc)
+    return PieceSet(pieces=tuple(pieces), b_max=b_max, h_law=h_law, h_star=h_star,
+                    rho_min=rho_min, rho_max=rho_max, notes=tuple(notes))
+
+
+def _make_piece(pid, words, variables, box, p, mult, region, a1, polynomial) -> Piece | None:
+    box = [list(x) for x in box]
+    cons: list[tuple[sympy.Expr, str]] = []
+    for g, w in region:
+        g = sympy.expand(g)
+        if g.is_number:
+            if g < 0:
+                return None  # empty region
+            continue
+        ab = _axis_bound(g, variables)
+        if ab is not None:
+            i, side, val = ab
+            if side == "lo":
+                box[i][0] = max(box[i][0], val)
+            else:
+                box[i][1] = min(box[i][1], val)
+            continue
+        cons.append((g, w))
+    for lo, hi in box:
+        if lo >= hi:  # empty, or a face covered by a neighbour (see module docstring)
+            return None
+    if not polynomial:
+        return Piece(id=pid, meaning=words, variables=tuple(str(x) for x in variables),
+                     box=tuple((lo, hi) for lo, hi in box), p={}, multiplier={(0,) * len(variables): Fraction(1)},
+                     constraints=(), constraint_meanings=(), a1=a1, polynomial=False)
+    # drop duplicate constraints
+    seen, uniq = set(), []
+    for g, w in cons:
+        key = sympy.srepr(g)
+        if key not in seen:
+            seen.add(key)
+            uniq.append((g, w))
+    return Piece(id=pid, meaning=words, variables=tuple(str(x) for x in variables),
+                 box=tuple((lo, hi) for lo, hi in box),
+                 p=poly_from_sympy(p, variables), multiplier=poly_from_sympy(mult, variables),
+                 constraints=tuple(poly_from_sympy(g, variables) for g, _ in uniq),
+                 constraint_meanings=tuple(w for _, w in uniq), a1=a1, polynomial=True)
