@@ -1,0 +1,114 @@
+"""``cbfcert certify CONFIG``: prove or falsify the CBF condition, write certificate and report.
+
+Exit codes: 0 certified (also with tolerance), 1 falsified, 3 inconclusive, 2 bad input.
+"""
+
+from __future__ import annotations
+
+import json
+import shlex
+import sys
+import time
+from pathlib import Path
+
+import click
+
+from controllers.errors import ConfigError
+from controllers.exact import fraction_str, parse_fraction
+
+__all__ = ["command"]
+
+
+@click.command("certify")
+@click.argument("config", metavar="CONFIG")
+@click.option("--out", "out_dir", default=None, metavar="DIR",
+              help="Directory for certificate.json and report.md (default: out/<config name>).")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object; no progress display.")
+@click.option("--tolerance", default=None, metavar="EPS",
+              help="Allow certified-with-tolerance: prove m >= -EPS [m/s] (exact rational, e.g. 1/1000).")
+@click.option("--time-budget", default=120.0, show_default=True, type=float,
+              help="Wall-clock budget for the provers [s]; undecided pieces make the verdict inconclusive.")
+@click.option("--pdf", is_flag=True, help="Also write report.pdf (needs the reports PDF pipeline).")
+def command(config: str, out_dir: str | None, as_json: bool, tolerance: str | None,
+            time_budget: float, pdf: bool) -> int:
+    """Certify the CBF condition for the saturated CCC of CONFIG (a TOML parameter file)."""
+    from reports.markdown import certification_markdown
+
+    from ..certificate import certificate_from_result, write_certificate
+    from ..config import load_config
+    from ..engine import certify
+
+    cfg = load_config(config)
+    eps = None
+    if tolerance is not None:
+        eps = parse_fraction(tolerance, "--tolerance")
+        if eps <= 0:
+            raise ConfigError(f"--tolerance = {tolerance}: must be > 0 (m/s)")
+    out = Path(out_dir) if out_dir else Path("out") / cfg.name
+    t0 = time.perf_counter()
+    progress = None
+    prog_ctx = None
+    if not as_json and sys.stderr.isatty():
+        from rich.progress import Progress
+
+        prog_ctx = Progress(transient=True)
+        task = prog_ctx.add_task("certifying", total=1)
+
+        def progress(phase: str, done: int, total: int) -> None:
+            if time.perf_counter() - t0 > 1.0:
+                prog_ctx.update(task, description=phase, completed=done, total=max(total, 1))
+
+        prog_ctx.start()
+    try:
+        result = certify(cfg, tolerance=eps, time_budget=time_budget, progress=progress)
+    finally:
+        if prog_ctx is not None:
+            prog_ctx.stop()
+    command_line = "cbfcert " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv else ""
+    doc = certificate_from_result(result, command=command_line)
+    cert_path = out / "certificate.json"
+    write_certificate(doc, cert_path)
+    md = certification_markdown(doc)
+    (out / "report.md").write_text(md, encoding="utf-8")
+    if pdf:
+        try:
+            from reports import render_report  # provided by the report pipeline
+
+            render_report(doc, out, formats=("pdf",))
+        except ImportError:
+            click.echo("warning: PDF pipeline not available; wrote report.md only", err=True)
+    cx = result.counterexample
+    if as_json:
+        click.echo(json.dumps({
+            "verdict": result.verdict.value,
+            "tolerance": None if result.tolerance is None else fraction_str(result.tolerance),
+            "counterexample": None if cx is None else {
+                "h": fraction_str(cx.h), "v": fraction_str(cx.v), "v1": fraction_str(cx.v1),
+                "a1": fraction_str(cx.a1), "margin": fraction_str(cx.margin)},
+            "cbf_valid_under_limits": result.cbf_valid.holds is True,
+            "collision_free_set": result.collision_free.holds is True,
+            "pieces": len(result.piece_set.pieces),
+            "seconds": round(result.seconds, 4),
+            "certificate": str(cert_path),
+        }))
+    else:
+        click.echo(f"{config}: {result.verdict.value.upper()} ({len(result.piece_set.pieces)} pieces, "
+                   f"{result.seconds:.2f} s)")
+        a1 = result.assumption1
+        if a1 is not None:
+            click.echo(f"  Assumption 1: {a1.verdict.value}")
+        click.echo(f"  rho valid CBF under limits: {result.cbf_valid.holds}; collision-free set: "
+                   f"{result.collision_free.holds}")
+        if cx is not None:
+            click.echo(f"  counterexample: h = {fraction_str(cx.h)} m, v = {fraction_str(cx.v)} m/s, "
+                       f"v1 = {fraction_str(cx.v1)} m/s, a1 = {fraction_str(cx.a1)} m/s^2: "
+                       f"margin = {fraction_str(cx.margin)} (≈ {float(cx.margin):.4g}) < 0")
+            click.echo(f"    CCC commands {float(cx.u_ccc):.4g} m/s^2 (applied {float(cx.u_eff):.4g}); "
+                       + (f"the condition allows at most {float(cx.u_allowed):.4g} m/s^2"
+                          if cx.u_allowed is not None else ""))
+        if result.tolerance is not None:
+            click.echo(f"  with tolerance {fraction_str(result.tolerance)}: invariant set "
+                       f"b >= -{fraction_str(result.tolerance / cfg.gamma)} m")
+        click.echo(f"  certificate: {cert_path}")
+        click.echo(f"  report:      {out / 'report.md'}")
+    return result.verdict.exit_code

@@ -1,0 +1,37 @@
+"""``cbfcert verify-certificate FILE``: re-check a certificate from the file alone (no solver).
+
+Exit codes: 0 every check passed, 1 some check failed, 2 unreadable/malformed file.
+"""
+
+from __future__ import annotations
+
+import json
+
+import click
+
+__all__ = ["command"]
+
+
+@click.command("verify-certificate")
+@click.argument("file", metavar="FILE")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object with every check.")
+def command(file: str, as_json: bool) -> int:
+    """Re-check certificate FILE exactly: configuration, pieces, coverage, proofs, counterexample."""
+    from ..certificate import load_certificate, verify_certificate
+
+    data = load_certificate(file)
+    kind = data.get("kind") if isinstance(data, dict) else None
+    if kind == "region":
+        from ..region_certificate import verify_region_certificate  # written with the gain regions
+
+        rep = verify_region_certificate(data)
+    else:
+        rep = verify_certificate(data)
+    if as_json:
+        click.echo(json.dumps({"ok": rep.ok, "verdict": data.get("verdict"),
+                               "checks": [{"name": n, "ok": ok, "message": m} for n, ok, m in rep.checks]}))
+    else:
+        for name, ok, msg in rep.checks:
+            click.echo(f"  [{'ok' if ok else 'FAIL'}] {name}: {msg}")
+        click.echo(f"{file}: {'VALID' if rep.ok else 'INVALID'} certificate (verdict {data.get('verdict')!r})")
+    return 0 if rep.ok else 1
