@@ -193,9 +193,7 @@ def check_tree(tree: BernsteinTree, p: UnitPolynomial, gs: Sequence[UnitPolynomi
         ends[i] = k
         return k
 
-    import sys
-
-    sys.setrecursionlimit(max(10000, sys.getrecursionlimit()))
+    # recursion depth = tree depth (at most the sum of max_level over axes), well below the limit
     if scan(0) != len(nodes):
         raise CertificateError("bernstein tree: extra nodes after the root's subtree")
     scales = [p.scale] + [g.scale for g in gs]
