@@ -1,0 +1,210 @@
+"""Exact rational interval arithmetic for bivariate polynomials in ``(v, v1)``.
+
+A polynomial is a dict ``{(i, j): Interval}`` of coefficients of ``v**i * v1**j``. The
+coefficients are intervals so that an algebraic constant such as ``sqrt(2/3)`` (a
+braking-model boundary) is enclosed by rational bounds; a rational coefficient is a
+point interval. Every bound here is rigorous: no floats anywhere.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from fractions import Fraction
+
+import sympy
+
+from controllers.symbols import v as V_SYM, v1 as V1_SYM
+
+__all__ = ["Interval", "Box", "IPoly", "ipoly_from_sympy", "ipoly_bounds", "ipoly_eval_exact",
+           "ipoly_is_exact", "ipoly_shift_exact", "ipoly_text"]
+
+
+@dataclass(frozen=True, slots=True)
+class Interval:
+    """Closed interval ``[lo, hi]`` of rationals."""
+
+    lo: Fraction
+    hi: Fraction
+
+    @staticmethod
+    def point(x: Fraction | int) -> "Interval":
+        x = Fraction(x)
+        return Interval(x, x)
+
+    def __add__(self, other: "Interval") -> "Interval":
+        return Interval(self.lo + other.lo, self.hi + other.hi)
+
+    def __mul__(self, other: "Interval") -> "Interval":
+        if self.lo == self.hi and other.lo == other.hi:
+            p = self.lo * other.lo
+            return Interval(p, p)
+        ps = (self.lo * other.lo, self.lo * other.hi, self.hi * other.lo, self.hi * other.hi)
+        return Interval(min(ps), max(ps))
+
+    def power(self, n: int) -> "Interval":
+        """``{x**n : x in self}`` (exact, even powers non-negative)."""
+        if n == 0:
+            return Interval.point(1)
+        a, b = self.lo ** n, self.hi ** n
+        if n % 2 == 1:
+            return Interval(a, b)
+        if self.lo >= 0:
+            return Interval(a, b)
+        if self.hi <= 0:
+            return Interval(b, a)
+        return Interval(Fraction(0), max(a, b))
+
+
+@dataclass(frozen=True, slots=True)
+class Box:
+    """Axis-aligned box ``[v_lo, v_hi] x [v1_lo, v1_hi]`` [m/s]."""
+
+    v: tuple[Fraction, Fraction]
+    v1: tuple[Fraction, Fraction]
+
+    def center(self) -> tuple[Fraction, Fraction]:
+        return (self.v[0] + self.v[1]) / 2, (self.v1[0] + self.v1[1]) / 2
+
+    def vertices(self) -> list[tuple[Fraction, Fraction]]:
+        return [(a, b) for a in self.v for b in self.v1]
+
+    def split(self, scale: tuple[Fraction, Fraction]) -> tuple["Box", "Box"]:
+        """Bisect along the side that is widest relative to ``scale``."""
+        wv = (self.v[1] - self.v[0]) / scale[0]
+        wv1 = (self.v1[1] - self.v1[0]) / scale[1]
+        if wv >= wv1:
+            m = (self.v[0] + self.v[1]) / 2
+            return Box((self.v[0], m), self.v1), Box((m, self.v[1]), self.v1)
+        m = (self.v1[0] + self.v1[1]) / 2
+        return Box(self.v, (self.v1[0], m)), Box(self.v, (m, self.v1[1]))
+
+
+IPoly = dict[tuple[int, int], Interval]
+
+
+def _isqrt_bounds(q: Fraction, digits: int = 40) -> Interval:
+    """Rational enclosure of ``sqrt(q)`` for rational ``q >= 0`` (integer square roots)."""
+    scale = 10 ** digits
+    num = q.numerator * q.denominator * scale * scale  # sqrt(q) = sqrt(num) / (den * scale)
+    r = math.isqrt(num)
+    den = q.denominator * scale
+    lo = Fraction(r, den)
+    hi = lo if r * r == num else Fraction(r + 1, den)
+    return Interval(lo, hi)
+
+
+def _enclose(c: sympy.Expr) -> Interval | None:
+    """Rational enclosure of a real constant coefficient; ``None`` if not a real number."""
+    c = sympy.nsimplify(c) if isinstance(c, sympy.Float) else c
+    if c.is_Rational:
+        return Interval.point(Fraction(int(c.p), int(c.q)))
+    if not (c.is_number and c.is_real):
+        return None
+    # r * q**(1/2) with rational r, q: exact integer square root bounds
+    coeff, rest = c.as_coeff_Mul()
+    if coeff.is_Rational and rest.is_Pow and rest.exp == sympy.Rational(1, 2) \
+            and rest.base.is_Rational and rest.base >= 0:
+        s = _isqrt_bounds(Fraction(int(rest.base.p), int(rest.base.q)))
+        return Interval.point(Fraction(int(coeff.p), int(coeff.q))) * s
+    if coeff.is_Rational and rest.is_Pow and rest.exp == sympy.Rational(-1, 2) \
+            and rest.base.is_Rational and rest.base > 0:
+        inv = 1 / Fraction(int(rest.base.p), int(rest.base.q))
+        s = _isqrt_bounds(inv)
+        return Interval.point(Fraction(int(coeff.p), int(coeff.q))) * s
+    # other real constants: 60-digit evaluation widened far beyond its error
+    val = sympy.N(c, 60)
+    if not val.is_real:
+        return None
+    mid = Fraction(str(val))
+    pad = abs(mid) * Fraction(1, 10 ** 40) + Fraction(1, 10 ** 50)
+    return Interval(mid - pad, mid + pad)
+
+
+def ipoly_from_sympy(expr: sympy.Expr) -> IPoly | None:
+    """The polynomial of ``expr`` in ``v, v1`` with enclosed coefficients, or ``None``."""
+    expr = sympy.sympify(expr)
+    if not expr.is_polynomial(V_SYM, V1_SYM):
+        return None
+    free = expr.free_symbols - {V_SYM, V1_SYM}
+    if free:
+        return None
+    try:
+        poly = sympy.Poly(sympy.expand(expr), V_SYM, V1_SYM)
+    except sympy.PolynomialError:
+        return None
+    out: IPoly = {}
+    for (i, j), c in poly.terms():
+        iv = _enclose(sympy.sympify(c))
+        if iv is None:
+            return None
+        out[(int(i), int(j))] = iv
+    if not out:
+        out[(0, 0)] = Interval.point(0)
+    return out
+
+
+def ipoly_is_exact(p: IPoly) -> bool:
+    """True if every coefficient is a rational point (exact evaluation possible)."""
+    return all(c.lo == c.hi for c in p.values())
+
+
+def ipoly_eval_exact(p: IPoly, v: Fraction, v1: Fraction) -> Fraction:
+    """Exact value at a rational point (requires :func:`ipoly_is_exact`)."""
+    total = Fraction(0)
+    for (i, j), c in p.items():
+        total += c.lo * v ** i * v1 ** j
+    return total
+
+
+def _eval_interval(p: IPoly, x: Interval, y: Interval) -> Interval:
+    total = Interval.point(0)
+    for (i, j), c in p.items():
+        total = total + c * x.power(i) * y.power(j)
+    return total
+
+
+def _shift(p: IPoly, cx: Fraction, cy: Fraction) -> IPoly:
+    """Coefficients of ``q(dx, dy) = p(cx + dx, cy + dy)`` (interval coefficients)."""
+    out: IPoly = {}
+    for (i, j), c in p.items():
+        for a in range(i + 1):
+            ca = Fraction(math.comb(i, a)) * cx ** (i - a)
+            for bb in range(j + 1):
+                k = ca * math.comb(j, bb) * cy ** (j - bb)
+                if k == 0:
+                    continue
+                term = c * Interval.point(k)
+                key = (a, bb)
+                out[key] = out[key] + term if key in out else term
+    return out
+
+
+def ipoly_bounds(p: IPoly, box: Box) -> Interval:
+    """Rigorous enclosure of ``p`` over ``box``: the tighter of the centred and corner forms."""
+    cx, cy = box.center()
+    rx, ry = box.v[1] - cx, box.v1[1] - cy
+    centred = _eval_interval(_shift(p, cx, cy), Interval(-rx, rx), Interval(-ry, ry))
+    corner = _eval_interval(_shift(p, box.v[0], box.v1[0]),
+                            Interval(Fraction(0), 2 * rx), Interval(Fraction(0), 2 * ry))
+    return Interval(max(centred.lo, corner.lo), min(centred.hi, corner.hi))
+
+
+def ipoly_shift_exact(p: IPoly, cx: Fraction, cy: Fraction, sx: int = 1, sy: int = 1) -> IPoly:
+    """``p(cx + sx t, cy + sy s)`` as a polynomial in ``(t, s)`` (signs ``sx, sy = +-1``)."""
+    q = _shift(p, cx, cy)
+    out: IPoly = {}
+    for (i, j), c in q.items():
+        sign = Interval.point((sx ** i) * (sy ** j))
+        out[(i, j)] = c * sign
+    return out
+
+
+def ipoly_text(p: IPoly, x: str = "v", y: str = "v1") -> str:
+    """Readable text of an exact polynomial (for method descriptions)."""
+    if not ipoly_is_exact(p):
+        return "<polynomial with algebraic coefficients>"
+    xs, ys = sympy.symbols(f"{x} {y}")
+    e = sum((sympy.Rational(c.lo.numerator, c.lo.denominator) * xs ** i * ys ** j
+             for (i, j), c in p.items()), sympy.Integer(0))
+    return sympy.sstr(e)

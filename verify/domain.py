@@ -1,0 +1,125 @@
+"""The verification domain ``D`` (MATH.md section 4): ranges of ``v``, ``v1``, ``a1``.
+
+TOML section ``[domain]``::
+
+    v = [0.0, 32.0]        # truck speed range [m/s]
+    v1 = [0.0, 32.0]       # preceding-vehicle speed range [m/s]
+    a1 = [-3.0, 2.0]       # preceding-vehicle acceleration range [m/s^2]
+    closing_max = 5.0      # optional bound on |v - v1| [m/s]; inf (or absent) = none
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from fractions import Fraction
+
+from controllers._validate import set_exact
+from controllers.errors import ConfigError
+from controllers.exact import is_number, to_fraction
+
+__all__ = ["Domain"]
+
+Range = tuple[Fraction, Fraction]
+
+
+def _show(value: object) -> str:
+    """The value as the user wrote it (TOML-like), for messages."""
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_show(x) for x in value) + "]"
+    if isinstance(value, Fraction):
+        from controllers.exact import fraction_str
+
+        return fraction_str(value)
+    if isinstance(value, str):
+        return f'"{value}"'
+    return repr(value) if isinstance(value, float) else str(value)
+
+
+def _range(value: object, name: str, meaning: str) -> Range:
+    if not isinstance(value, (list, tuple)) or len(value) != 2:
+        raise ConfigError(
+            f"{name} = {_show(value)}: must be a range [lo, hi] of two numbers ({meaning})"
+        )
+    lo_raw, hi_raw = value
+    for x in (lo_raw, hi_raw):
+        if not is_number(x) or (isinstance(x, float) and not math.isfinite(x)):
+            raise ConfigError(
+                f"{name} = {_show(value)}: both ends must be finite numbers ({meaning})"
+            )
+    lo, hi = to_fraction(lo_raw, name), to_fraction(hi_raw, name)
+    if not lo < hi:
+        raise ConfigError(
+            f"{name} = {_show(value)}: empty range, must have lo < hi ({meaning}); "
+            "write the smaller end first"
+        )
+    return lo, hi
+
+
+@dataclass(frozen=True, kw_only=True)
+class Domain:
+    """Ranges of the states and the disturbance over which properties are verified.
+
+    Attributes
+    ----------
+    v : tuple of Fraction
+        ``(v_min, v_max)`` truck speed range [m/s], ``0 <= v_min < v_max``.
+    v1 : tuple of Fraction
+        ``(v1_min, v1_max)`` preceding-vehicle speed range [m/s], ``0 <= v1_min < v1_max``.
+    a1 : tuple of Fraction
+        ``(a1_min, a1_max)`` preceding-vehicle acceleration range [m/s^2],
+        ``a1_min <= 0 <= a1_max`` (a lead that may keep its speed).
+    closing_max : Fraction or None
+        Optional bound on ``|v - v1|`` [m/s], ``> 0``; ``None`` (TOML ``inf``) = no bound.
+    """
+
+    v: Range
+    v1: Range
+    a1: Range
+    closing_max: Fraction | None = None
+
+    def __post_init__(self) -> None:
+        v = _range(self.v, "v", "truck speed range, m/s")
+        if v[0] < 0:
+            raise ConfigError(
+                f"v = {_show(self.v)}: lower end must be >= 0 (truck speed, m/s; "
+                "the truck does not reverse)"
+            )
+        v1 = _range(self.v1, "v1", "preceding-vehicle speed range, m/s")
+        if v1[0] < 0:
+            raise ConfigError(
+                f"v1 = {_show(self.v1)}: lower end must be >= 0 (preceding-vehicle speed, m/s)"
+            )
+        a1 = _range(self.a1, "a1", "preceding-vehicle acceleration range, m/s^2")
+        if not a1[0] <= 0 <= a1[1]:
+            raise ConfigError(
+                f"a1 = {_show(self.a1)}: must contain 0, i.e. a1_min <= 0 <= a1_max "
+                "(preceding-vehicle acceleration range, m/s^2; a lead keeping its speed is "
+                "always admissible)"
+            )
+        cm = self.closing_max
+        if cm is not None and not (isinstance(cm, float) and cm == math.inf):
+            if not is_number(cm):
+                raise ConfigError(
+                    f"closing_max = {_show(cm)}: must be a number or inf "
+                    "(bound on |v - v1|, m/s)"
+                )
+            cmf = to_fraction(cm, "closing_max")
+            if cmf <= 0:
+                raise ConfigError(
+                    f"closing_max = {_show(cm)}: must be > 0 (bound on |v - v1|, m/s); "
+                    "use inf for no bound"
+                )
+        else:
+            cmf = None
+        set_exact(self, "v", v)
+        set_exact(self, "v1", v1)
+        set_exact(self, "a1", a1)
+        set_exact(self, "closing_max", cmf)
+
+    def contains(self, v: object, v1: object) -> bool:
+        """Exactly: is the speed pair ``(v, v1)`` [m/s] in the domain (ranges and closing bound)?"""
+        v, v1 = to_fraction(v, "v"), to_fraction(v1, "v1")
+        if not (self.v[0] <= v <= self.v[1] and self.v1[0] <= v1 <= self.v1[1]):
+            return False
+        return self.closing_max is None or abs(v - v1) <= self.closing_max
