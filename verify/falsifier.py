@@ -20,7 +20,7 @@ from controllers.ccc_law import ccc_command, ccc_command_exact
 from controllers.exact import fraction_str
 from controllers.saturation import effective_input, effective_input_exact
 
-__all__ = ["Counterexample", "margin_numpy", "exact_margin", "falsify", "FalsifierStats"]
+__all__ = ["Counterexample", "margin_numpy", "margin_batched", "exact_margin", "falsify", "FalsifierStats"]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -70,6 +70,28 @@ def margin_numpy(config, b, v, v1, a1):
     u = ccc_command(config.ccc, h, v, v1)
     ueff = effective_input(u, v, config.limits)
     return (v1 - v) - config.rho.rho_v(v, v1) * ueff - config.rho.rho_v1(v, v1) * a1 + float(config.gamma) * b
+
+
+_CHUNK = 16384  # states per block: keeps the ~20 temporaries of the law in L2 cache
+
+
+def margin_batched(config, b, v, v1, a1, *, workers: int = 2):
+    """:func:`margin_numpy` in cache-sized blocks on a small thread pool (numpy releases the GIL)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    b, v, v1, a1 = np.broadcast_arrays(*(np.asarray(x, dtype=np.float64) for x in (b, v, v1, a1)))
+    n = v.size
+    out = np.empty(n)
+    if n <= 2 * _CHUNK:
+        return margin_numpy(config, b, v, v1, a1)
+
+    def job(i: int) -> None:
+        s = slice(i, i + _CHUNK)
+        out[s] = margin_numpy(config, b[s], v[s], v1[s], a1[s])
+
+    with ThreadPoolExecutor(workers) as ex:
+        list(ex.map(job, range(0, n, _CHUNK)))
+    return out
 
 
 def exact_margin(config, h: Fraction, v: Fraction, v1: Fraction, a1: Fraction) -> Counterexample | None:
@@ -160,7 +182,7 @@ def falsify(config, *, b_max: float, n_grid: int = 48, n_random: int = 200_000,
                 a1v = np.where(v1 <= v1lo, 0.0, a1v)
             if a1 > 0:
                 a1v = np.where(v1 >= v1hi, 0.0, a1v)
-            m = margin_numpy(config, b, v, v1, a1v)
+            m = margin_batched(config, b, v, v1, a1v)
             total += m.size
             if m.size:
                 k = min(16, m.size)
@@ -194,13 +216,13 @@ def falsify(config, *, b_max: float, n_grid: int = 48, n_random: int = 200_000,
         seeds = worst[:32]
         worst = worst[:64]
         scale = 0.1 / (3 ** r)
-        for m0, b0, v0, w0, a0 in seeds:
-            k = 2000
-            bq = np.clip(b0 + rng.normal(0, scale * b_max + 1e-9, k), 0, b_max)
-            bq[: k // 4] = 0.0
-            vq = np.clip(v0 + rng.normal(0, scale * (vhi - vlo), k), vlo, vhi)
-            wq = np.clip(w0 + rng.normal(0, scale * (v1hi - v1lo), k), v1lo, v1hi)
-            evaluate(bq, vq, wq)
+        k = 4000
+        S = np.array([s[1:4] for s in seeds])  # (seeds, 3): b, v, v1
+        bq = np.clip(np.repeat(S[:, 0], k) + rng.normal(0, scale * b_max + 1e-9, k * len(S)), 0, b_max)
+        bq[rng.uniform(0, 1, bq.size) < 0.25] = 0.0  # the boundary of C, where margins are smallest
+        vq = np.clip(np.repeat(S[:, 1], k) + rng.normal(0, scale * (vhi - vlo), k * len(S)), vlo, vhi)
+        wq = np.clip(np.repeat(S[:, 2], k) + rng.normal(0, scale * (v1hi - v1lo), k * len(S)), v1lo, v1hi)
+        evaluate(bq, vq, wq)
     worst.sort()
     seconds = time.perf_counter() - t0
     stats = FalsifierStats(states=total, seconds=seconds, min_margin=worst[0][0] if worst else float("nan"))

@@ -205,7 +205,7 @@ def _a1_words(a1: Fraction) -> str:
 
 
 def _sat_regimes(limits, vlo: Fraction, vhi: Fraction):
-    """Saturation regimes: (name, u_eff(u) builder, region builder, multiplier, v-range, words)."""
+    """Saturation regimes: (name, u_eff*multiplier builder, region builder, multiplier, v-range, words)."""
     u_low, u_up = limits.u_low, limits.u_up
     pm = limits.power_per_mass
     v_p = limits.v_power
@@ -237,7 +237,8 @@ def _sat_regimes(limits, vlo: Fraction, vhi: Fraction):
             regs.append(("linear-power", lambda u: u,
                          lambda u: lower(u) + [(rat(pm) - V * u, "u <= P/(m_eff v)")], 1, (bot, vhi),
                          "CCC unsaturated (above the power-limit speed)"))
-            regs.append(("power-limit", lambda u: rat(pm) / V,
+            # u_eff * v = P/m_eff: the margin is multiplied by v > 0 (v >= v_P > 0 on this piece)
+            regs.append(("power-limit", lambda u: rat(pm),
                          lambda u: [(V * u - rat(pm), "u >= P/(m_eff v)")], V, (bot, vhi),
                          "CCC at the power limit u_eff = P/(m_eff v)"))
     return regs
@@ -287,8 +288,8 @@ def build_pieces(config) -> PieceSet:
                     region.append((sympy.expand(rho + B), "h = rho + b >= 0"))
                 for a1 in a1_ends:
                     a1v = rat(a1) if a1 is not None else 0
-                    m = (V1 - V) - rv * ueff - rv1 * a1v + gamma * B
-                    p = sympy.expand(sympy.cancel(m * mult))
+                    # p = multiplier * m, with u_eff * multiplier given by the regime (no division)
+                    p = sympy.expand(mult * ((V1 - V) - rv1 * a1v + gamma * B) - rv * ueff)
                     words = f"{lp.meaning}; {reg_words}; " + (
                         _a1_words(a1) if a1 is not None else "any lead acceleration (rho_v1 = 0)")
                     if len(config.rho.branches()) > 1:
