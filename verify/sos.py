@@ -48,7 +48,8 @@ Bernstein branch-and-bound prover for that piece, or asks for a tolerance
 
 Constraint numbering. With ``box = {name: (lo, hi)}`` the constraint list of the claim is
 ``list(constraints)`` followed, for every boxed variable in ``variables`` order, by
-``x - lo``, ``hi - x`` and ``(x - lo)(hi - x)`` (see :func:`box_constraints`).
+``x - lo``, ``hi - x`` and ``(x - lo)(hi - x)``, then by the pairwise products of the
+half-spaces of different boxed variables (see :func:`box_constraints`).
 :attr:`SOSTerm.constraint` indexes that combined list (``None`` for ``s_0``); the box is
 recorded in the certificate and the checker must be given the same box.
 """
@@ -96,7 +97,8 @@ _T_POSITIVE = 1e-10  # margin above which rounding is attempted
 _T_INFEASIBLE = -1e-6  # margin below which the degree is given up (p not SOS-representable)
 _DROP_DIAGONAL = 1e-6  # facial reduction: diagonal entries below this are removed
 _FACIAL_ROUNDS = 4
-_MAX_MONOMIALS = 4000  # refuse relaxations with more coefficient monomials than this
+_MAX_MONOMIALS = 4000
+_PRODUCT_HALF_DEGREE = 1  # largest half-degree of a box-product multiplier  # refuse relaxations with more coefficient monomials than this
 
 
 # --------------------------------------------------------------------------- certificate
@@ -540,9 +542,13 @@ def _normalise_box(box: BoxSpec | None, variables: tuple[str, ...]) -> tuple:
 def box_constraints(box: BoxSpec | Sequence | None, variables: Sequence[str]) -> list[Poly]:
     """The constraints a box adds, in the documented order.
 
-    For every boxed variable ``x`` (in ``variables`` order): ``x - lo``, ``hi - x`` and
-    ``(x - lo)(hi - x)``, all ``>= 0`` on the box. The quadratic one lets low-degree
-    relaxations use the box with a constant multiplier.
+    First, for every boxed variable ``x`` (in ``variables`` order): ``x - lo``, ``hi - x``
+    and ``(x - lo)(hi - x)``. Then, for every pair of boxed variables ``x_j, x_k`` (``j < k``)
+    the four products ``(x_j - lo_j)(x_k - lo_k)``, ``(x_j - lo_j)(hi_k - x_k)``,
+    ``(hi_j - x_j)(x_k - lo_k)``, ``(hi_j - x_j)(hi_k - x_k)``. All are ``>= 0`` on the box.
+    The quadratic ones let low-degree relaxations use the box with constant multipliers
+    (Schmuedgen-type products of the box's half-spaces, as in Handelman certificates),
+    which proves multilinear margins that vanish on a face, e.g. ``b (1 + v)``.
 
     Parameters
     ----------
@@ -555,14 +561,25 @@ def box_constraints(box: BoxSpec | Sequence | None, variables: Sequence[str]) ->
     entries = box if isinstance(box, (tuple, list)) else _normalise_box(box, names)
     n = len(names)
     out: list[Poly] = []
+    sides: list[tuple[Poly, Poly]] = []
     for name, lo, hi in entries:
         j = names.index(name)
         unit = tuple(int(k == j) for k in range(n))
         zero = (0,) * n
         lower = {e: c for e, c in {unit: Fraction(1), zero: -lo}.items() if c}
         upper = {e: c for e, c in {unit: Fraction(-1), zero: hi}.items() if c}
-        out += [lower, upper, {e: c for e, c in _mul(lower, upper).items() if c}]
+        sides.append((lower, upper))
+        out += [lower, upper, _clean(_mul(lower, upper))]
+    for j in range(len(sides)):
+        for k in range(j + 1, len(sides)):
+            for sj in sides[j]:
+                for sk in sides[k]:
+                    out.append(_clean(_mul(sj, sk)))
     return out
+
+
+def _clean(p: Poly) -> Poly:
+    return {e: c for e, c in p.items() if c}
 
 
 # --------------------------------------------------------------------------- checker
@@ -713,8 +730,9 @@ def sos_certify(
         Relaxation order (even total degree bound of every ``s_i g_i``). ``None``: the
         smallest even number ``>= deg p``, then that plus 2 if the first fails.
     box
-        ``{name: (lo, hi)}``: adds ``x - lo``, ``hi - x``, ``(x - lo)(hi - x)`` after
-        ``constraints`` and scales the variables for the numerical solve.
+        ``{name: (lo, hi)}``: appends :func:`box_constraints` (``x - lo``, ``hi - x``,
+        ``(x - lo)(hi - x)``, pairwise products) to ``constraints`` and maps the variables
+        affinely for the numerical solve.
     time_limit
         Wall-clock budget for the whole search [s]; on expiry the result is ``None``.
     tolerance
@@ -767,6 +785,13 @@ def sos_certify(
     back_c = [-cj / wj for cj, wj in zip(c, w)]  # y = back_c + x / w
     back_w = [1 / wj for wj in w]
 
+    # Box products (Handelman-type) get low-degree multipliers only: they matter for
+    # low-degree relaxations and would dominate the SDP size of high-degree ones.
+    n_single = len(user_g) + 3 * len(box_t)
+    caps: list[int | None] = [None] * n_single + [_PRODUCT_HALF_DEGREE] * (
+        len(g_polys) - n_single
+    )
+
     if degree is not None:
         degrees = [degree]
     else:
@@ -784,7 +809,7 @@ def sos_certify(
             if slack:
                 target[zero] = target.get(zero, Fraction(0)) + slack / c_p
             target = {e: c for e, c in target.items() if c}
-            found = _attempt(target, gs_y, n, d, deadline)
+            found = _attempt(target, gs_y, caps, n, d, deadline)
             if found is None:
                 continue
             terms = []
@@ -901,9 +926,18 @@ class _Multiplier:
 
 
 def _attempt(
-    target: Poly, gs_y: list[tuple[Poly, Fraction]], n: int, d: int, deadline: float
+    target: Poly,
+    gs_y: list[tuple[Poly, Fraction]],
+    caps: list[int | None],
+    n: int,
+    d: int,
+    deadline: float,
 ) -> list[tuple[int | None, list[tuple[int, ...]], list[list[Fraction]]]] | None:
-    """Search + round + project at relaxation degree ``d``; exact y-space Grams or None."""
+    """Search + round + project at relaxation degree ``d``; exact y-space Grams or None.
+
+    ``caps[i]`` bounds the half-degree of constraint ``i``'s multiplier (``None``: only
+    the relaxation degree bounds it).
+    """
     if _degree(target) > d:
         return None
     if not target:  # p + slack is the zero polynomial: the empty certificate proves it
@@ -916,7 +950,8 @@ def _attempt(
         dg = _degree(g)
         if dg > d:
             continue
-        blocks.append(_Multiplier(i, g, _monomials(n, (d - dg) // 2)))
+        half = (d - dg) // 2 if caps[i] is None else min((d - dg) // 2, caps[i])
+        blocks.append(_Multiplier(i, g, _monomials(n, half)))
     monos = _monomials(n, d)
     if len(monos) > _MAX_MONOMIALS:
         return None
@@ -1086,8 +1121,17 @@ def _project(
                 e = tuple(x + y for x, y in zip(B0[a], B0[b]))
                 classes.setdefault(e, []).append((a, b))
     R = residual()
-    unreached = [e for e in R if e not in classes]
-    if unreached:
+    # Every monomial s0 cannot reach must stay matched, also those now exactly matched:
+    # the correction of the other blocks must not disturb them.
+    support = set(R)
+    for j, blk in enumerate(blocks):
+        if j != s0:
+            for ea in blk.basis:
+                for eb in blk.basis:
+                    for e in blk.g:
+                        support.add(tuple(x + y + z for x, y, z in zip(ea, eb, e)))
+    unreached = sorted(e for e in support if e not in classes)
+    if any(R.get(e) for e in unreached):
         # Unknowns: upper-triangular entries of the non-s0 blocks; rows: unreached monomials.
         row_of = {e: i for i, e in enumerate(unreached)}
         cols: list[tuple[int, int, int]] = []
@@ -1117,7 +1161,7 @@ def _project(
             for r1, c1 in items:
                 for r2, c2 in items:
                     M[r1][r2] += c1 * c2
-        y = solve_consistent(M, [R[e] for e in unreached])
+        y = solve_consistent(M, [R.get(e, Fraction(0)) for e in unreached])
         if y is None:
             return None
         for (j, a, b), vec in zip(cols, col_vecs):

@@ -135,7 +135,13 @@ def test_box_constraints_order():
         {(0, 1): Fraction(1), (0, 0): Fraction(-1)},
         {(0, 1): Fraction(-1), (0, 0): Fraction(3)},
         {(0, 2): Fraction(-1), (0, 1): Fraction(4), (0, 0): Fraction(-3)},
+        # pairwise products (v - 0)(v1 - 1), (v - 0)(3 - v1), (2 - v)(v1 - 1), (2 - v)(3 - v1)
+        {(1, 1): Fraction(1), (1, 0): Fraction(-1)},
+        {(1, 1): Fraction(-1), (1, 0): Fraction(3)},
+        {(1, 1): Fraction(-1), (0, 1): Fraction(2), (1, 0): Fraction(1), (0, 0): Fraction(-2)},
+        {(1, 1): Fraction(1), (0, 1): Fraction(-2), (1, 0): Fraction(-3), (0, 0): Fraction(6)},
     ]
+    assert len(box_constraints(BOX10, BVV1)) == 9 + 12
 
 
 # --------------------------------------------------------------------------- exact linear algebra
@@ -244,6 +250,10 @@ CASES = {
     "box and closing speed 2 - (v - v1) >= 0": (
         (2 - v + v1) + R(1, 10) - b * (10 - b) / 1000, [2 - (v - v1)], BVV1, BOX10,
     ),
+    "b(1 + v) on [0,10]^2 (zero on the face b = 0)": (
+        b * (1 + v), [], ("b", "v"), {"b": (0, 10), "v": (0, 10)},
+    ),
+    "v*v1 + b on [0,10]^3 (zero on two edges)": (v * v1 + b, [], BVV1, BOX10),
     "highway box [25,32]^2": (
         (v - 28) ** 2 * (v1 - 26) ** 2 + (v1 - 25) * (v - 25) / 100 + R(1, 1000),
         [], ("v", "v1"), {"v": (25, 32), "v1": (25, 32)},
