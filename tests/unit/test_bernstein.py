@@ -1,0 +1,91 @@
+"""Exact Bernstein prover: proofs re-check exactly, false claims never get a tree."""
+
+from __future__ import annotations
+
+from fractions import Fraction as F
+
+import pytest
+import sympy
+from hypothesis import given, settings, strategies as st
+
+from controllers.errors import CertificateError
+from controllers.symbols import b, v, v1
+from verify.bernstein import Leaf, check_tree, finalize_tree, search_tree, simplest_between
+from verify.polynomial import poly_degrees, poly_eval, poly_from_sympy, to_unit_box
+
+VARS = (b, v, v1)
+
+
+def _setup(p, gs, box):
+    P = poly_from_sympy(p, VARS)
+    G = [poly_from_sympy(g, VARS) for g in gs]
+    deg = tuple(max(d) for d in zip(*[poly_degrees(q, 3) for q in [P, *G]]))
+    lo = [F(x) for x, _ in box]
+    hi = [F(x) for _, x in box]
+    return to_unit_box(P, lo, hi, deg), [to_unit_box(g, lo, hi, deg) for g in G]
+
+
+def test_touching_zero_at_a_vertex_is_proven():
+    # zero exactly at the corner b = v = v1 = 0, like the standstill margin
+    p = sympy.Rational(1, 2) * b + sympy.Rational(13, 40) * v1 + sympy.Rational(23, 40) * v - v * v1 / 50
+    up, ugs = _setup(p, [2 - v + v1, 2 + v - v1], [(0, 10), (0, 32), (0, 32)])
+    res = search_tree(up, ugs)
+    tree = finalize_tree(res.tree, up, ugs)
+    check_tree(tree, up, ugs)
+
+
+def test_region_constraint_needs_a_multiplier():
+    # p < 0 outside the band v - v1 <= 2, >= 0 inside, zero along its edge at b = 0
+    p = 3 * (2 - v + v1) + b * v / 10
+    up, ugs = _setup(p, [2 - v + v1, 2 + v - v1], [(0, 10), (0, 32), (0, 32)])
+    tree = finalize_tree(search_tree(up, ugs).tree, up, ugs)
+    assert any(isinstance(n, Leaf) and n.kind == "L" for n in tree.nodes)
+    check_tree(tree, up, ugs)
+
+
+def test_negative_somewhere_never_gets_a_tree():
+    p = (v - 3) ** 2 - sympy.Rational(1, 1000) + b
+    up, ugs = _setup(p, [], [(0, 1), (0, 10), (0, 1)])
+    res = search_tree(up, ugs, max_boxes=20000)
+    assert res.tree is None
+    assert res.counterexamples
+
+
+def test_tampered_tree_is_rejected():
+    p = 3 * (2 - v + v1) + b * v / 10
+    up, ugs = _setup(p, [2 - v + v1, 2 + v - v1], [(0, 10), (0, 32), (0, 32)])
+    tree = finalize_tree(search_tree(up, ugs).tree, up, ugs)
+    for i, node in enumerate(tree.nodes):
+        if isinstance(node, Leaf) and node.kind == "L":
+            tree.nodes[i] = Leaf("P")
+            break
+    with pytest.raises(CertificateError):
+        check_tree(tree, up, ugs)
+
+
+@settings(max_examples=40, deadline=None)
+@given(coeffs=st.lists(st.integers(-5, 5), min_size=6, max_size=6), shift=st.integers(0, 40))
+def test_random_polynomials_sound(coeffs, shift):
+    """If a tree is produced it re-checks exactly, and the polynomial is >= 0 at grid points."""
+    c = coeffs
+    p = c[0] * b + c[1] * v + c[2] * v1 + c[3] * v * v1 + c[4] * b * v + c[5] * v1 ** 2 + shift
+    up, ugs = _setup(p, [], [(0, 2), (0, 2), (0, 2)])
+    res = search_tree(up, ugs, max_boxes=20000)
+    P = poly_from_sympy(p, VARS)
+    if res.tree is not None:
+        try:
+            tree = finalize_tree(res.tree, up, ugs)
+        except CertificateError:
+            return  # float search may be fooled; the exact check never is
+        check_tree(tree, up, ugs)
+        for i in range(5):
+            for j in range(5):
+                for k in range(5):
+                    assert poly_eval(P, (F(i, 2), F(j, 2), F(k, 2))) >= 0
+
+
+@given(lo=st.fractions(min_value=-10, max_value=10, max_denominator=50),
+       w=st.fractions(min_value=0, max_value=3, max_denominator=50))
+def test_simplest_between(lo, w):
+    x = simplest_between(lo, lo + w)
+    assert lo <= x <= lo + w
