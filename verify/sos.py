@@ -37,14 +37,21 @@ Sci. 409(2)):
 
 Polynomials that touch zero on ``K``. If ``p(x*) = 0`` at some ``x*`` in ``K`` every Gram
 matrix with ``z_j(x*) != 0`` (times ``g_j(x*) > 0``) is singular, so no certificate lies in
-the interior and rounding plus projection generically leaves the PSD cone. A simple facial
-reduction helps when the zero is at the origin of the scaled coordinates (e.g. a corner
-``b = v = v1 = 0`` of a box with ``lo = 0``): monomials whose diagonal Gram entries the
-solver drives to zero are removed from the bases and the SDP is solved again. Any other
-zero (an interior zero, a corner with ``x != 0``, a double root) usually makes
-:func:`sos_certify` return ``None``; the certification engine then uses its exact
-Bernstein branch-and-bound prover for that piece, or asks for a tolerance
-(``tolerance > 0`` adds ``slack = tolerance``, which restores strict feasibility).
+the interior and rounding plus projection generically leaves the PSD cone. Two remedies
+are built in. (i) Facial reduction at the origin of the scaled coordinates: monomials
+whose diagonal Gram entries the solver drives to zero are removed from the bases (and
+multipliers that must vanish are dropped), and the SDP is solved again in the smaller face;
+this handles a zero at the origin ``y = 0`` (e.g. the corner ``b = v = v1 = 0`` of a box with
+``lo = 0``) and zeros on faces through it (``b (1 + v)`` on ``b = 0``). (ii) If the margin
+says ``p`` touches zero, the pseudo-moments of the SDP (duals of coefficient matching)
+estimate the zero; if a simple rational point nearby (denominator <= 1000, snapped to the
+box faces) is an exact zero of ``p`` on ``K``, the coordinates are centred there and (i) is
+tried again (e.g. ``(v - 1/2)^2`` on ``[0, 1]`` or a zero at the far corner). Anything else
+-- several isolated zeros, irrational zeros, zero curves not through the centre, double
+roots in awkward places -- usually makes :func:`sos_certify` return ``None``; the
+certification engine then uses its exact Bernstein branch-and-bound prover for that
+piece, or allows a tolerance (``tolerance > 0`` adds ``slack = tolerance``, which restores
+strict feasibility).
 
 Constraint numbering. With ``box = {name: (lo, hi)}`` the constraint list of the claim is
 ``list(constraints)`` followed, for every boxed variable in ``variables`` order, by
@@ -95,6 +102,7 @@ _T_CAP = 1.0  # upper bound on the interior margin t (keeps the SDP bounded)
 _TRACE_CAP = 1e4  # bound on sum of traces (normalised problem), keeps the SDP bounded
 _T_POSITIVE = 1e-10  # margin above which rounding is attempted
 _T_INFEASIBLE = -1e-6  # margin below which the degree is given up (p not SOS-representable)
+_T_TOUCHING = 1e-8  # |t| below this: p seems to touch zero (try centring at the zero)
 _DROP_DIAGONAL = 1e-6  # facial reduction: diagonal entries below this are removed
 _FACIAL_ROUNDS = 4
 _MAX_MONOMIALS = 4000
@@ -770,13 +778,75 @@ def sos_certify(
     user_g = [_as_poly(g, names, f"constraint {i}") for i, g in enumerate(constraints)]
     g_polys = user_g + box_constraints(box_t, names)
 
-    # Exact affine change x = c + w * y (origin kept when the box contains it, else moved
-    # to the nearest corner; w a power of two), p and g divided by powers of two.
-    c = [Fraction(0)] * n
+    # Box products (Handelman-type) get low-degree multipliers only: they matter for
+    # low-degree relaxations and would dominate the SDP size of high-degree ones.
+    n_single = len(user_g) + 3 * len(box_t)
+    caps: list[int | None] = [None] * n_single + [_PRODUCT_HALF_DEGREE] * (
+        len(g_polys) - n_single
+    )
+    if degree is not None:
+        degrees = [degree]
+    else:
+        d0 = max(2, _degree(p_poly) + (_degree(p_poly) % 2))
+        degrees = [d0, d0 + 2]
+    slacks = [Fraction(0)] + ([tol] if tol > 0 else [])
+    # Origin of the scaled coordinates: 0 when the box contains it, else the nearest corner.
+    origin = [Fraction(0)] * n
+    for name, lo, hi in box_t:
+        origin[names.index(name)] = min(max(Fraction(0), lo), hi)
+
+    deadline = start + float(time_limit)
+    for d in degrees:
+        for slack in slacks:
+            centres = [origin]
+            tried: list[list[Fraction]] = []
+            while centres:
+                centre = centres.pop()
+                tried.append(centre)
+                if time.monotonic() >= deadline:
+                    return None
+                cert, zero_estimate = _search(
+                    p_poly, g_polys, caps, names, box_t, centre, d, slack, deadline
+                )
+                if cert is not None:
+                    try:  # the only gate: nothing is returned that the exact checker rejects
+                        check_sos_certificate(cert, p_poly, user_g, names, box=box, tolerance=tol)
+                    except CertificateError:
+                        cert = None
+                    else:
+                        return cert
+                if slack == 0 and zero_estimate is not None and len(tried) == 1:
+                    # p seems to touch 0 at one point: if that is an exact rational zero on K,
+                    # centre the coordinates there, where facial reduction can remove it.
+                    zero = _exact_zero(zero_estimate, p_poly, g_polys, box_t, names)
+                    if zero is not None and zero not in tried:
+                        centres.append(zero)
+    return None
+
+
+def _search(
+    p_poly: Poly,
+    g_polys: list[Poly],
+    caps: list[int | None],
+    names: tuple[str, ...],
+    box_t: tuple,
+    centre: list[Fraction],
+    d: int,
+    slack: Fraction,
+    deadline: float,
+) -> tuple[SOSCertificate | None, list[float] | None]:
+    """One relaxation in coordinates ``x = centre + w * y``: (candidate, estimated zero).
+
+    The candidate is NOT yet checked; the estimated zero (x coordinates, floats) is the
+    pseudo-moment point of the SDP when ``p`` seems to touch zero, else ``None``.
+    """
+    n = len(names)
+    # Exact affine change x = c + w * y (w a power of two covering the box around c), p and
+    # g divided by powers of two.
+    c = list(centre)
     w = [Fraction(1)] * n
     for name, lo, hi in box_t:
         j = names.index(name)
-        c[j] = min(max(Fraction(0), lo), hi)
         r = max(abs(lo - c[j]), abs(hi - c[j]))
         if r > 0:
             w[j] = _pow2_at_least(r)
@@ -784,48 +854,57 @@ def sos_certify(
     gs_y = [_normalised(_substitute(g, c, w)) for g in g_polys]
     back_c = [-cj / wj for cj, wj in zip(c, w)]  # y = back_c + x / w
     back_w = [1 / wj for wj in w]
-
-    # Box products (Handelman-type) get low-degree multipliers only: they matter for
-    # low-degree relaxations and would dominate the SDP size of high-degree ones.
-    n_single = len(user_g) + 3 * len(box_t)
-    caps: list[int | None] = [None] * n_single + [_PRODUCT_HALF_DEGREE] * (
-        len(g_polys) - n_single
+    target = dict(p_y)
+    zero_e = (0,) * n
+    if slack:
+        target[zero_e] = target.get(zero_e, Fraction(0)) + slack / c_p
+    target = {e: x for e, x in target.items() if x}
+    found, zero_y = _attempt(target, gs_y, caps, n, d, deadline)
+    zero_x = None
+    if zero_y is not None:
+        zero_x = [float(cj) + float(wj) * yj for cj, wj, yj in zip(c, w, zero_y)]
+    if found is None:
+        return None, zero_x
+    terms = []
+    for idx, basis, Qy in found:
+        scale = c_p / (Fraction(1) if idx is None else gs_y[idx][1])
+        x_basis, Qx = _gram_to_x(basis, Qy, back_c, back_w, scale)
+        terms.append(SOSTerm(constraint=idx, basis=x_basis, gram=Qx))
+    cert = SOSCertificate(
+        variables=names, degree=d, multipliers=tuple(terms), slack=slack, box=box_t
     )
+    return cert, zero_x
 
-    if degree is not None:
-        degrees = [degree]
-    else:
-        d0 = max(2, _degree(p_poly) + (_degree(p_poly) % 2))
-        degrees = [d0, d0 + 2]
-    slacks = [Fraction(0)] + ([tol] if tol > 0 else [])
 
-    deadline = start + float(time_limit)
-    for d in degrees:
-        for slack in slacks:
-            if time.monotonic() >= deadline:
-                return None
-            target = dict(p_y)
-            zero = (0,) * n
-            if slack:
-                target[zero] = target.get(zero, Fraction(0)) + slack / c_p
-            target = {e: c for e, c in target.items() if c}
-            found = _attempt(target, gs_y, caps, n, d, deadline)
-            if found is None:
-                continue
-            terms = []
-            for idx, basis, Qy in found:
-                scale = c_p / (Fraction(1) if idx is None else gs_y[idx][1])
-                x_basis, Qx = _gram_to_x(basis, Qy, back_c, back_w, scale)
-                terms.append(SOSTerm(constraint=idx, basis=x_basis, gram=Qx))
-            cert = SOSCertificate(
-                variables=names, degree=d, multipliers=tuple(terms), slack=slack, box=box_t
-            )
-            try:  # the only gate: nothing is returned that the exact checker rejects
-                check_sos_certificate(cert, p_poly, user_g, names, box=box, tolerance=tol)
-            except CertificateError:
-                continue
-            return cert
-    return None
+def _evaluate(p: Poly, x: Sequence[Fraction]) -> Fraction:
+    total = Fraction(0)
+    for e, coef in p.items():
+        term = coef
+        for xj, k in zip(x, e):
+            if k:
+                term *= xj**k
+        total += term
+    return total
+
+
+def _exact_zero(
+    estimate: Sequence[float], p_poly: Poly, g_polys: list[Poly], box_t: tuple, names: tuple
+) -> list[Fraction] | None:
+    """A simple rational point near ``estimate`` on K with ``p = 0`` exactly, or None."""
+    if not all(math.isfinite(x) for x in estimate):
+        return None
+    point = [Fraction(x).limit_denominator(1000) for x in estimate]
+    for name, lo, hi in box_t:  # snap to the box faces
+        j = names.index(name)
+        width = float(hi - lo) or 1.0
+        for bound in (lo, hi):
+            if abs(estimate[j] - float(bound)) <= 1e-4 * width:
+                point[j] = bound
+    if _evaluate(p_poly, point) != 0:
+        return None
+    if any(_evaluate(g, point) < 0 for g in g_polys):
+        return None
+    return point
 
 
 def _pow2_at_least(r: Fraction) -> Fraction:
@@ -932,16 +1011,19 @@ def _attempt(
     n: int,
     d: int,
     deadline: float,
-) -> list[tuple[int | None, list[tuple[int, ...]], list[list[Fraction]]]] | None:
-    """Search + round + project at relaxation degree ``d``; exact y-space Grams or None.
+) -> tuple[list[tuple[int | None, list[tuple[int, ...]], list[list[Fraction]]]] | None, list[float] | None]:
+    """Search + round + project at relaxation degree ``d``.
+
+    Returns the exact y-space Grams (or None) and, when the first solve says ``p`` touches
+    zero (margin ``t`` about 0), the pseudo-moment estimate of the zero in y coordinates.
 
     ``caps[i]`` bounds the half-degree of constraint ``i``'s multiplier (``None``: only
     the relaxation degree bounds it).
     """
     if _degree(target) > d:
-        return None
+        return None, None
     if not target:  # p + slack is the zero polynomial: the empty certificate proves it
-        return []
+        return [], None
     one: Poly = {(0,) * n: Fraction(1)}
     blocks = [_Multiplier(None, one, _monomials(n, d // 2))]
     for i, (g, _c) in enumerate(gs_y):
@@ -952,23 +1034,25 @@ def _attempt(
             continue
         half = (d - dg) // 2 if caps[i] is None else min((d - dg) // 2, caps[i])
         blocks.append(_Multiplier(i, g, _monomials(n, half)))
-    monos = _monomials(n, d)
-    if len(monos) > _MAX_MONOMIALS:
-        return None
-    for _round in range(_FACIAL_ROUNDS):
+    if len(_monomials(n, d)) > _MAX_MONOMIALS:
+        return None, None
+    zero_y: list[float] | None = None
+    for round_ in range(_FACIAL_ROUNDS):
         blocks = [blk for blk in blocks if blk.basis]
         if not blocks or time.monotonic() >= deadline:
-            return None
+            return None, zero_y
         sol = _solve_sdp(target, blocks, n, d, deadline)
         if sol is None:
-            return None
-        t, Qs = sol
+            return None, zero_y
+        t, Qs, point = sol
+        if round_ == 0 and _T_INFEASIBLE <= t <= _T_TOUCHING:
+            zero_y = point
         if t > _T_POSITIVE:
             exact = _round_and_project(target, blocks, Qs, t)
             if exact is not None:
-                return [(blk.idx, blk.basis, Q) for blk, Q in zip(blocks, exact)]
+                return [(blk.idx, blk.basis, Q) for blk, Q in zip(blocks, exact)], zero_y
         if t < _T_INFEASIBLE:
-            return None
+            return None, zero_y
         # Facial reduction: monomials whose diagonal entries are (numerically) forced to 0.
         changed = False
         for blk, Q in zip(blocks, Qs):
@@ -977,8 +1061,8 @@ def _attempt(
                 blk.basis = [blk.basis[a] for a in keep]
                 changed = True
         if not changed:
-            return None
-    return None
+            return None, zero_y
+    return None, zero_y
 
 
 def _codes(E: np.ndarray, d: int) -> np.ndarray:
@@ -989,8 +1073,11 @@ def _codes(E: np.ndarray, d: int) -> np.ndarray:
 
 def _solve_sdp(
     target: Poly, blocks: list[_Multiplier], n: int, d: int, deadline: float
-) -> tuple[float, list[np.ndarray]] | None:
-    """max t s.t. coefficients match, Q_j - t I PSD (cvxpy + Clarabel). Floats; advisory."""
+) -> tuple[float, list[np.ndarray], list[float] | None] | None:
+    """max t s.t. coefficients match, Q_j - t I PSD (cvxpy + Clarabel). Floats; advisory.
+
+    Returns ``t``, the Gram matrices and the pseudo-moment point (or None).
+    """
     import cvxpy as cp
     import scipy.sparse as sp
 
@@ -1064,7 +1151,17 @@ def _solve_sdp(
     if prob.status not in ("optimal", "optimal_inaccurate"):
         return None
     Qs = [np.asarray(Q.value, dtype=float) for Q in Qv]
-    return float(t.value), [0.5 * (Q + Q.T) for Q in Qs]
+    # Pseudo-moments (duals of coefficient matching): y_{e_j} / y_0 estimates a zero of p.
+    point = None
+    dual = cons[0].dual_value
+    if dual is not None:
+        dual = np.atleast_1d(np.asarray(dual, dtype=float))
+        pos = {int(r): k for k, r in enumerate(keep)}
+        r0 = pos.get(int(rows_of(np.zeros((1, n), dtype=np.int64))[0]))
+        unit_rows = [pos.get(int(r)) for r in rows_of(np.eye(n, dtype=np.int64))] if d >= 1 else []
+        if r0 is not None and abs(dual[r0]) > 1e-12 and all(r is not None for r in unit_rows):
+            point = [float(dual[r] / dual[r0]) for r in unit_rows]
+    return float(t.value), [0.5 * (Q + Q.T) for Q in Qs], point
 
 
 def _round_and_project(

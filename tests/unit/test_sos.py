@@ -346,7 +346,7 @@ def test_garbage_solver_output_never_escapes(monkeypatch):
         for blk in blocks:
             A = rng.normal(size=(len(blk.basis), len(blk.basis)))
             Qs.append(A + A.T)
-        return 1.0, Qs
+        return 1.0, Qs, None
 
     monkeypatch.setattr(sos, "_solve_sdp", fake_solve)
     assert sos_certify(v - R(1, 2), [], ("v",), box={"v": (0, 1)}) is None
@@ -363,15 +363,36 @@ def test_time_limit_is_respected():
 # --------------------------------------------------------------------------- tolerance
 
 
-def test_touching_zero_inside_needs_tolerance():
-    p, box = (v - R(1, 2)) ** 2, {"v": (0, 1)}
-    assert sos_certify(p, [], ("v",), box=box) is None  # zero at v = 1/2: no interior
+def test_two_interior_zeros_need_tolerance():
+    p, box = (v - R(1, 4)) ** 2 * (v - R(3, 4)) ** 2, {"v": (0, 1)}
+    assert sos_certify(p, [], ("v",), box=box) is None  # zeros at 1/4 and 3/4: no interior
     tol = Fraction(1, 10**6)
     cert = sos_certify(p, [], ("v",), box=box, tolerance=tol)
     assert cert is not None and cert.slack == tol and not cert.exact
     check_sos_certificate(cert, p, [], ("v",), box=box, tolerance=tol)
     with pytest.raises(CertificateError, match="exceeds tolerance"):
         check_sos_certificate(cert, p, [], ("v",), box=box)
+
+
+@pytest.mark.parametrize(
+    "p, names, box",
+    [
+        ((v - R(1, 2)) ** 2, ("v",), {"v": (0, 1)}),  # interior rational zero
+        ((v - 3) ** 2 + (v1 - 7) ** 2 + b * (v + 1) / 10, BVV1, BOX10),  # zero at (0, 3, 7)
+        (  # zero at the far corner (0, 10, 10)
+            R(1, 2) * b + R(3, 10) * (10 - v1) + R(1, 5) * (10 - v) + (10 - v) * (10 - v1) / 10,
+            BVV1, BOX10,
+        ),
+    ],
+)
+def test_single_rational_zero_is_centred_and_certified_exactly(p, names, box):
+    cert = sos_certify(p, [], names, box=box)
+    assert cert is not None and cert.exact
+    check_sos_certificate(cert, p, [], names, box=box)
+
+
+def test_irrational_zero_gives_none():
+    assert sos_certify((v**2 - R(1, 2)) ** 2, [], ("v",), box={"v": (0, 1)}) is None
 
 
 def test_exact_certificate_preferred_when_tolerance_given():
