@@ -113,31 +113,63 @@ def decide_piece_z3(piece, timeout_s: float = 30) -> tuple[str, dict | None, flo
         return "unknown", None, 0.0
     z3 = _z3()
     xs = [z3.Real(n) for n in piece.variables]
-    s = _solver(z3, timeout_s)
-    for x, (lo, hi) in zip(xs, piece.box):
-        s.add(x >= _q(z3, lo), x <= _q(z3, hi))
-    for g in piece.constraints:
-        s.add(_poly_z3(z3, g, xs) >= 0)
-    s.add(_poly_z3(z3, piece.p, xs) < 0)
+    gs = [_poly_z3(z3, g, xs) for g in piece.constraints]
+    pz = _poly_z3(z3, piece.p, xs)
+
+    def solver(strict: bool, fixed=()):
+        s = _solver(z3, max(0.001, timeout_s - (time.perf_counter() - t0)))
+        for x, (lo, hi) in zip(xs, piece.box):
+            s.add(x >= _q(z3, lo), x <= _q(z3, hi))
+        s.add(*[(g > 0) if strict else (g >= 0) for g in gs])
+        s.add(pz < 0)
+        for x, val in fixed:
+            s.add(x == _q(z3, val))
+        return s
+
+    s = solver(False)
     r = s.check()
     seconds = time.perf_counter() - t0
     if r == z3.unsat:
         return "proven", None, seconds
     if r != z3.sat:
         return "unknown", {"reason": s.reason_unknown()}, seconds
-    m = s.model()
-    cands = [_value_candidates(z3, m.eval(x, model_completion=True)) for x in xs]
-    depth = max(len(c) for c in cands)
-    best = None
-    for k in range(depth):
-        pt = tuple(c[min(k, len(c) - 1)] for c in cands)
-        ok = (all(lo <= x <= hi for x, (lo, hi) in zip(pt, piece.box))
-              and all(poly_eval(g, pt) >= 0 for g in piece.constraints))
-        val = poly_eval(piece.p, pt)
-        best = (pt, val, ok and val < 0)
-        if best[2]:
-            break
-    pt, val, confirmed = best
+
+    def confirm(m):
+        cands = [_value_candidates(z3, m.eval(x, model_completion=True)) for x in xs]
+        best = None
+        for k in range(max(len(c) for c in cands)):
+            pt = tuple(c[min(k, len(c) - 1)] for c in cands)
+            ok = (all(lo <= x <= hi for x, (lo, hi) in zip(pt, piece.box))
+                  and all(poly_eval(g, pt) >= 0 for g in piece.constraints))
+            val = poly_eval(piece.p, pt)
+            best = (pt, val, ok and val < 0)
+            if best[2]:
+                break
+        return best
+
+    pt, val, confirmed = confirm(s.model())
+    if not confirmed:
+        # the model may be an algebraic point on the region's boundary: look for an interior
+        # point (strict constraints), then fix coordinates to short rationals one at a time
+        s2 = solver(True)
+        if s2.check() == z3.sat:
+            m2 = s2.model()
+            got = confirm(m2)
+            if got[2]:
+                pt, val, confirmed = got
+            else:
+                fixed: list = []
+                for x in xs:
+                    c = _value_candidates(z3, m2.eval(x, model_completion=True))[0]
+                    c = c.limit_denominator(10**6) if c.denominator > 10**6 else c
+                    s3 = solver(True, fixed + [(x, c)])
+                    if s3.check() == z3.sat:
+                        fixed.append((x, c))
+                        m2 = s3.model()
+                got = confirm(m2)
+                if got[2]:
+                    pt, val, confirmed = got
+    seconds = time.perf_counter() - t0
     model = {n: fraction_str(x) for n, x in zip(piece.variables, pt)}
     model["p"] = fraction_str(val)
     model["confirmed"] = confirmed

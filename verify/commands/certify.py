@@ -29,8 +29,11 @@ __all__ = ["command"]
 @click.option("--time-budget", default=120.0, show_default=True, type=float,
               help="Wall-clock budget for the provers [s]; undecided pieces make the verdict inconclusive.")
 @click.option("--pdf", is_flag=True, help="Also write report.pdf (needs the reports PDF pipeline).")
+@click.option("--cross-check", "cross_check", type=click.Choice(["z3"]), default=None,
+              help="Second opinion: decide every piece again with Z3 (nonlinear real arithmetic); "
+                   "a disagreement is an error naming the piece.")
 def command(config: str, out_dir: str | None, as_json: bool, tolerance: str | None,
-            time_budget: float, pdf: bool) -> int:
+            time_budget: float, pdf: bool, cross_check: str | None = None) -> int:
     """Certify the CBF condition for the saturated CCC of CONFIG (a TOML parameter file)."""
     from reports.markdown import certification_markdown
 
@@ -64,6 +67,11 @@ def command(config: str, out_dir: str | None, as_json: bool, tolerance: str | No
     finally:
         if prog_ctx is not None:
             prog_ctx.stop()
+    xcheck = None
+    if cross_check == "z3":
+        from ..z3_check import cross_check as z3_cross_check
+
+        xcheck = z3_cross_check(result, timeout_s=30)  # raises Z3DisagreementError (exit 2)
     command_line = "cbfcert " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv else ""
     doc = certificate_from_result(result, command=command_line)
     cert_path = out / "certificate.json"
@@ -90,6 +98,9 @@ def command(config: str, out_dir: str | None, as_json: bool, tolerance: str | No
             "pieces": len(result.piece_set.pieces),
             "seconds": round(result.seconds, 4),
             "certificate": str(cert_path),
+            **({} if xcheck is None else {"cross_check": {
+                k: xcheck[k] for k in ("solver", "agree", "proven", "counterexample", "unknown",
+                                       "skipped", "compared", "seconds", "counterexample_margin")}}),
         }))
     else:
         click.echo(f"{config}: {result.verdict.value.upper()} ({len(result.piece_set.pieces)} pieces, "
@@ -109,6 +120,10 @@ def command(config: str, out_dir: str | None, as_json: bool, tolerance: str | No
         if result.tolerance is not None:
             click.echo(f"  with tolerance {fraction_str(result.tolerance)}: invariant set "
                        f"b >= -{fraction_str(result.tolerance / cfg.gamma)} m")
+        if xcheck is not None:
+            click.echo(f"  cross-check ({xcheck['solver']}): agrees; Z3 proved {xcheck['proven']}, found "
+                       f"p < 0 on {xcheck['counterexample']}, no opinion on {xcheck['unknown']} piece(s) "
+                       f"({xcheck['compared']} compared with the engine, {xcheck['seconds']:.2f} s)")
         click.echo(f"  certificate: {cert_path}")
         click.echo(f"  report:      {out / 'report.md'}")
     return result.verdict.exit_code
