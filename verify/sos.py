@@ -16,8 +16,9 @@ How a certificate is found (:func:`sos_certify`), following Peyrl & Parrilo 2008
 ("Computing sum of squares decompositions with rational coefficients", Theor. Comput.
 Sci. 409(2)):
 
-1. Boxed variables are mapped affinely, ``x = c + w y`` (``w`` a power of two, ``c = 0``
-   when the box contains 0, else its nearest corner) and ``p``, ``g_i`` divided by powers of
+1. Boxed variables are mapped affinely, ``x = c + w y`` (``w`` a power of two, ``c`` the
+   point of the box nearest to 0, so ``c = 0`` when the box contains 0) and ``p``, ``g_i``
+   divided by powers of
    two, so the floating-point problem is well conditioned. The map is undone exactly at the
    end: a Gram matrix ``Q_y`` becomes the congruence ``T^T Q_y T`` (PSD again) where
    ``z_y(y) = T z_x(x)``.
@@ -58,7 +59,11 @@ Constraint numbering. With ``box = {name: (lo, hi)}`` the constraint list of the
 ``x - lo``, ``hi - x`` and ``(x - lo)(hi - x)``, then by the pairwise products of the
 half-spaces of different boxed variables (see :func:`box_constraints`).
 :attr:`SOSTerm.constraint` indexes that combined list (``None`` for ``s_0``); the box is
-recorded in the certificate and the checker must be given the same box.
+recorded in the certificate and the checker must be given the same box. Each product is
+just one more constraint ``g >= 0`` of the list, so the certificate stays of Putinar form
+over that list (over the box alone it is a truncated Schmuedgen/Handelman one). Soundness
+never needs Putinar's Archimedean assumption; only the existence of a certificate does
+(a box makes ``K`` Archimedean).
 """
 
 from __future__ import annotations
@@ -102,11 +107,11 @@ _T_CAP = 1.0  # upper bound on the interior margin t (keeps the SDP bounded)
 _TRACE_CAP = 1e4  # bound on sum of traces (normalised problem), keeps the SDP bounded
 _T_POSITIVE = 1e-10  # margin above which rounding is attempted
 _T_INFEASIBLE = -1e-6  # margin below which the degree is given up (p not SOS-representable)
-_T_TOUCHING = 1e-8  # |t| below this: p seems to touch zero (try centring at the zero)
+_T_TOUCHING = 1e-8  # t in [_T_INFEASIBLE, this]: p seems to touch zero (centre there)
 _DROP_DIAGONAL = 1e-6  # facial reduction: diagonal entries below this are removed
 _FACIAL_ROUNDS = 4
-_MAX_MONOMIALS = 4000
-_PRODUCT_HALF_DEGREE = 1  # largest half-degree of a box-product multiplier  # refuse relaxations with more coefficient monomials than this
+_MAX_MONOMIALS = 4000  # refuse relaxations with more coefficient monomials than this
+_PRODUCT_HALF_DEGREE = 1  # largest half-degree of a box-product multiplier
 
 
 # --------------------------------------------------------------------------- certificate
@@ -310,7 +315,9 @@ class SOSCertificate:
                 raise CertificateError(f"{at}: basis must be a list of exponent lists")
             try:
                 terms.append(
-                    SOSTerm(constraint=raw["constraint"], basis=tuple(map(tuple, basis)), gram=gram_q)
+                    SOSTerm(
+                        constraint=raw["constraint"], basis=tuple(map(tuple, basis)), gram=gram_q
+                    )
                 )
             except CertificateError as err:
                 raise err.with_context(at) from None
@@ -661,7 +668,8 @@ def check_sos_certificate(
 
     total: Poly = {}
     for k, term in enumerate(cert.multipliers):
-        label = f"{where}: multiplier {k} ({'s0' if term.constraint is None else f'constraint {term.constraint}'})"
+        which = "s0" if term.constraint is None else f"constraint {term.constraint}"
+        label = f"{where}: multiplier {k} ({which})"
         if len(term.basis[0]) != len(names):
             raise CertificateError(f"{label}: basis exponents must have {len(names)} entries")
         if term.constraint is None:
@@ -707,7 +715,8 @@ def _show_monomial(e: tuple[int, ...], names: Sequence[str]) -> str:
 
 
 def _show_box(box: tuple) -> str:
-    return "{" + ", ".join(f"{n}: [{fraction_str(lo)}, {fraction_str(hi)}]" for n, lo, hi in box) + "}"
+    parts = (f"{n}: [{fraction_str(lo)}, {fraction_str(hi)}]" for n, lo, hi in box)
+    return "{" + ", ".join(parts) + "}"
 
 
 # --------------------------------------------------------------------------- search
@@ -771,7 +780,9 @@ def sos_certify(
         raise ConfigError(f"tolerance = {tolerance}: must be >= 0")
     if not (isinstance(time_limit, (int, float)) and time_limit > 0):
         raise ConfigError(f"time_limit = {time_limit!r}: must be > 0 (seconds)")
-    if degree is not None and (isinstance(degree, bool) or not isinstance(degree, int) or degree < 0):
+    if degree is not None and (
+        isinstance(degree, bool) or not isinstance(degree, int) or degree < 0
+    ):
         raise ConfigError(f"degree = {degree!r}: must be an integer >= 0 or None (automatic)")
     box_t = _normalise_box(box, names)
     p_poly = _as_poly(p, names, "p")
@@ -891,7 +902,7 @@ def _exact_zero(
     estimate: Sequence[float], p_poly: Poly, g_polys: list[Poly], box_t: tuple, names: tuple
 ) -> list[Fraction] | None:
     """A simple rational point near ``estimate`` on K with ``p = 0`` exactly, or None."""
-    if not all(math.isfinite(x) for x in estimate):
+    if len(estimate) != len(names) or not all(math.isfinite(x) for x in estimate):
         return None
     point = [Fraction(x).limit_denominator(1000) for x in estimate]
     for name, lo, hi in box_t:  # snap to the box faces
@@ -907,8 +918,14 @@ def _exact_zero(
     return point
 
 
+def _log2_floor(r: Fraction) -> int:
+    """About log2(r) for r > 0, without float overflow (exactness is restored by callers)."""
+    return r.numerator.bit_length() - r.denominator.bit_length()
+
+
 def _pow2_at_least(r: Fraction) -> Fraction:
-    k = math.ceil(math.log2(r)) if r > 0 else 0
+    """The least power of two ``>= r`` (``r > 0``)."""
+    k = _log2_floor(r) if r > 0 else 0
     while Fraction(2) ** k < r:
         k += 1
     while k > -1000 and Fraction(2) ** (k - 1) >= r:
@@ -936,7 +953,10 @@ def _substitute(p: Poly, c: Sequence[Fraction], w: Sequence[Fraction]) -> Poly:
         for j in range(n):
             ex = expansion(j, e[j])
             partial = {
-                head + (i,): val * ci for head, val in partial.items() for i, ci in enumerate(ex) if ci
+                head + (i,): val * ci
+                for head, val in partial.items()
+                for i, ci in enumerate(ex)
+                if ci
             }
         _add_into(out, partial)
     return {e: x for e, x in out.items() if x}
@@ -945,7 +965,7 @@ def _substitute(p: Poly, c: Sequence[Fraction], w: Sequence[Fraction]) -> Poly:
 def _normalised(p: Poly) -> tuple[Poly, Fraction]:
     """``(p / c, c)`` with ``c`` the power of two nearest to the largest coefficient."""
     big = max((abs(x) for x in p.values()), default=Fraction(0))
-    c = Fraction(2) ** round(math.log2(big)) if big else Fraction(1)
+    c = Fraction(2) ** _log2_floor(big) if big else Fraction(1)
     return {e: x / c for e, x in p.items()}, c
 
 
@@ -995,6 +1015,10 @@ def _monomials(n: int, k: int) -> list[tuple[int, ...]]:
     return out
 
 
+_Found = tuple[int | None, list[tuple[int, ...]], list[list[Fraction]]]
+"""An exact y-space multiplier: (constraint index or None, basis, Gram matrix)."""
+
+
 class _Multiplier:
     """One block of the SDP: constraint index (None = s0), polynomial g (y-space), basis."""
 
@@ -1011,7 +1035,7 @@ def _attempt(
     n: int,
     d: int,
     deadline: float,
-) -> tuple[list[tuple[int | None, list[tuple[int, ...]], list[list[Fraction]]]] | None, list[float] | None]:
+) -> tuple[list[_Found] | None, list[float] | None]:
     """Search + round + project at relaxation degree ``d``.
 
     Returns the exact y-space Grams (or None) and, when the first solve says ``p`` touches
@@ -1159,7 +1183,8 @@ def _solve_sdp(
         pos = {int(r): k for k, r in enumerate(keep)}
         r0 = pos.get(int(rows_of(np.zeros((1, n), dtype=np.int64))[0]))
         unit_rows = [pos.get(int(r)) for r in rows_of(np.eye(n, dtype=np.int64))] if d >= 1 else []
-        if r0 is not None and abs(dual[r0]) > 1e-12 and all(r is not None for r in unit_rows):
+        if (d >= 1 and r0 is not None and abs(dual[r0]) > 1e-12
+                and all(r is not None for r in unit_rows)):
             point = [float(dual[r] / dual[r0]) for r in unit_rows]
     return float(t.value), [0.5 * (Q + Q.T) for Q in Qs], point
 

@@ -238,7 +238,7 @@ def test_non_psd_gram_with_valid_identity_is_rejected(p, gram, fragment):
         check_sos_certificate(cert, p, [], ("v",))
 
 
-# --------------------------------------------------------------------------- certify: textbook cases
+# ------------------------------------------------------------------ certify: textbook cases
 
 
 CASES = {
@@ -304,13 +304,15 @@ def test_zero_polynomial_gets_the_empty_certificate():
     check_sos_certificate(cert, 0, [], ("v",))
 
 
-# --------------------------------------------------------------------------- never a false certificate
+# ------------------------------------------------------------------ never a false certificate
 
 
 NEGATIVE = {
     "v - 1/2 on [0,1]": (v - R(1, 2), [], ("v",), {"v": (0, 1)}, {v: 0}),
     "-(v-1)^2 - 1/100 globally": (-((v - 1) ** 2) - R(1, 100), [], ("v",), None, {v: 1}),
-    "v*v1 - 1 on [0,2]^2": (v * v1 - 1, [], ("v", "v1"), {"v": (0, 2), "v1": (0, 2)}, {v: 0, v1: 0}),
+    "v*v1 - 1 on [0,2]^2": (
+        v * v1 - 1, [], ("v", "v1"), {"v": (0, 2), "v1": (0, 2)}, {v: 0, v1: 0},
+    ),
     "CBF margin minus a corner bump": (
         CBF_MARGIN - R(1, 100), [], BVV1, BOX10, {b: 0, v: 0, v1: 0},
     ),
@@ -329,6 +331,26 @@ def test_negative_somewhere_gives_none(name):
     assert sympy.sympify(p).subs(witness) < 0  # the test case really is negative on K
     assert sos_certify(p, gs, names, box=box) is None
     assert sos_certify(p, gs, names, box=box, degree=4) is None
+
+
+def test_random_polynomials_certificate_implies_nonnegative_on_grid():
+    """Seeded random quadratics/cubics on a box: a certificate is never contradicted."""
+    rng = random.Random(3)
+    names, box = ("v", "v1"), {"v": (0, 4), "v1": (-2, 2)}
+    grid = [(Fraction(i, 2), Fraction(j, 2) - 2) for i in range(9) for j in range(9)]
+    outcomes = []
+    for _ in range(12):
+        coeffs = {(i, j): Fraction(rng.randint(-6, 6), rng.choice([1, 2, 4]))
+                  for i in range(4) for j in range(4) if i + j <= 3}
+        coeffs[(0, 0)] = Fraction(rng.randint(-2, 25))
+        p = {e: c for e, c in coeffs.items() if c}
+        cert = sos_certify(p, [], names, box=box, time_limit=5.0)
+        grid_min = min(sos._evaluate(p, x) for x in grid)
+        outcomes.append(cert is not None)
+        if cert is not None:
+            check_sos_certificate(cert, p, [], names, box=box)
+            assert grid_min >= 0, (p, grid_min)
+    assert any(outcomes) and not all(outcomes)  # the sample has both kinds
 
 
 def test_unverified_projection_never_escapes(monkeypatch):
@@ -413,7 +435,8 @@ def test_tamper_one_gram_entry_asymmetric(cbf_cert):
 
 def test_tamper_one_gram_entry_symmetric(cbf_cert):
     t = cbf_cert.multipliers[0]
-    bad = _replace_term(cbf_cert, 0, gram=_with_gram_entry(t.gram, 0, 0, t.gram[0][0] + F(1, 10**30)))
+    gram = _with_gram_entry(t.gram, 0, 0, t.gram[0][0] + F(1, 10**30))
+    bad = _replace_term(cbf_cert, 0, gram=gram)
     with pytest.raises(CertificateError, match="identity .* fails"):
         check_sos_certificate(bad, CBF_MARGIN, [], BVV1, box=BOX10)
 
