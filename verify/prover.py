@@ -119,10 +119,8 @@ def _try_sos(piece: Piece, deadline: float | None) -> dict | None:
         return None
     if cert is None:
         return None
-    try:
+    try:  # the same exact check verify-certificate runs
         sos_mod.check_sos_certificate(cert, p, gs, [str(s) for s in syms], box=box)
-    except TypeError:
-        sos_mod.check_sos_certificate(cert, p, gs, [str(s) for s in syms])
     except CertificateError:
         return None
     return {"method": "sos", "sos": cert.to_json()}
@@ -148,9 +146,6 @@ def recheck_piece_certificate(piece: Piece, cert: object) -> None:
     box = {str(s): (lo, hi) for s, (lo, hi) in zip(syms, piece.box)}
     c = sos_mod.SOSCertificate.from_json(cert.get("sos"))
     try:
-        try:
-            sos_mod.check_sos_certificate(c, p, gs, [str(s) for s in syms], box=box)
-        except TypeError:
-            sos_mod.check_sos_certificate(c, p, gs, [str(s) for s in syms])
+        sos_mod.check_sos_certificate(c, p, gs, [str(s) for s in syms], box=box)
     except CertificateError as err:
         raise CertificateError(f"piece {piece.id}: SOS certificate: {err}") from None

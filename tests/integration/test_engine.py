@@ -203,3 +203,29 @@ def test_certified_is_never_falsified_by_denser_sampling(touching_zero_doc):
         a1v = np.where((v1 <= 0) & (a1 < 0), 0.0, np.where((v1 >= 32) & (a1 > 0), 0.0, a1))
         m = margin_numpy(cfg, b, v, v1, a1v)
         assert m.min() >= -1e-9
+
+
+def test_sos_second_method_on_engine_pieces():
+    """The SOS prover certifies some real pieces; its certificates re-check exactly, and tampering fails."""
+    from controllers.errors import CertificateError
+    from verify.pieces import build_pieces
+    from verify.prover import _try_sos, recheck_piece_certificate
+
+    cfg = load_config(TOUCHING_ZERO)
+    done = 0
+    for pc in build_pieces(cfg).pieces:
+        if len(pc.constraints) > 3:
+            continue
+        cert = _try_sos(pc, None)
+        if cert is None:
+            continue
+        recheck_piece_certificate(pc, cert)
+        bad = copy.deepcopy(cert)
+        term = bad["sos"]["multipliers"][0]
+        term["gram"][0][0] = str(F(term["gram"][0][0]) + 1)
+        with pytest.raises(CertificateError):
+            recheck_piece_certificate(pc, bad)
+        done += 1
+        if done >= 2:
+            break
+    assert done >= 1
