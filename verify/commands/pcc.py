@@ -1,0 +1,189 @@
+"""``cbfcert pcc``: the optimal-in-energy speed profile ``v_PCC`` of ``eq:PCCoptimization``.
+
+Solves the spatial-domain optimal control problem on a route (CSV or a bundled route name)
+with the truck, limits and ``[pcc]`` settings of a parameter file, by sequential
+convexification (:mod:`controllers.pcc_solver`). Writes ``profile.csv`` (``s, v, u_dr,
+u_br``), ``pcc.json`` (the full result) and ``pcc.png`` (elevation, speed profile with
+limits, ``u_dr``/``u_br``) to ``--out``.
+
+Exit codes: 0 a profile was found; 1 proven infeasible (no profile meets the budget; the
+proof and the least feasible ``t_max`` go to stderr); 2 bad input; 3 no profile found
+but infeasibility not proven.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import click
+
+__all__ = ["command", "DEFAULT_T_MAX_FACTOR"]
+
+#: Default budget: this factor times the least travel time found on the route.
+DEFAULT_T_MAX_FACTOR = 1.05
+
+
+def _resolve_route(route: str):
+    from controllers.route import load_route
+    from controllers.routes import ROUTE_NAMES, load_bundled_route
+
+    if not Path(route).exists() and route in ROUTE_NAMES:
+        return load_bundled_route(route), f"bundled:{route}"
+    return load_route(route), str(route)
+
+
+def _resolve_config(config: str):
+    from controllers.presets import preset_names, preset_path
+
+    from ..config import load_config
+
+    if not Path(config).exists() and config in preset_names():
+        return load_config(preset_path(config))
+    return load_config(config)
+
+
+def _num(x: float | None) -> float | None:
+    return None if x is None or not math.isfinite(x) else float(x)
+
+
+def _plot(route, solution, problem, path: Path) -> None:
+    """Three panels: elevation, speed with limits, u_dr/u_br (Agg canvas, no pyplot)."""
+    import numpy as np
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(9, 8), layout="constrained")
+    FigureCanvasAgg(fig)
+    ax_e, ax_v, ax_u = fig.subplots(3, 1, sharex=True)
+    s = route.s
+    ax_e.plot(s, route.elevation, color="tab:brown")
+    ax_e.set_ylabel("elevation E [m]")
+    ax_e.set_title(f"route {route.name}: optimal-in-energy speed profile (eq:PCCoptimization)")
+    ax_v.plot(s, problem.v_hi, "k--", lw=1, label="v_max")
+    ax_v.plot(s, problem.v_lo, "k:", lw=1, label="v_min")
+    ax_v.plot(s, solution.v, color="tab:blue", label="v_PCC")
+    ax_v.set_ylabel("speed [m/s]")
+    ax_v.legend(loc="best", fontsize="small")
+    edges = np.append(s[:-1], s[-1])
+    u_dr = np.append(solution.u_dr, solution.u_dr[-1])
+    u_br = np.append(solution.u_br, solution.u_br[-1])
+    ax_u.step(edges, u_dr, where="post", color="tab:green", label="u_dr")
+    ax_u.step(edges, u_br, where="post", color="tab:red", label="u_br")
+    ax_u.set_ylabel("scaled torque [m/s^2]")
+    ax_u.set_xlabel("s [m]")
+    ax_u.legend(loc="best", fontsize="small")
+    ax_u.text(0.01, 0.04, f"energy {solution.energy:.5g} J/kg, travel time "
+              f"{solution.travel_time:.5g} s (t_max {solution.t_max:.5g} s)",
+              transform=ax_u.transAxes, fontsize="small")
+    fig.savefig(path, dpi=110)
+
+
+@click.command("pcc")
+@click.argument("route", metavar="ROUTE")
+@click.option("--config", "config", required=True, metavar="CONFIG",
+              help="Parameter file (TOML; a preset name such as 'track' works too): the "
+                   "truck, [limits] max_power, and [pcc] v_min, u_dr_max, u_br_max "
+                   "(without [pcc]: u_dr_max = max_accel, u_br_max = max_decel).")
+@click.option("--t-max", "t_max", type=float, default=None,
+              help="Travel-time budget t_max [s].")
+@click.option("--t-max-factor", "t_max_factor", type=float, default=None,
+              help=f"Budget as a factor of the least travel time found "
+                   f"(default {DEFAULT_T_MAX_FACTOR}).")
+@click.option("--v0", type=float, default=None,
+              help="Speed at the start [m/s] (default: the lowest permitted speed there).")
+@click.option("--vf", type=float, default=None,
+              help="Speed at the end [m/s] (default: the lowest permitted speed there).")
+@click.option("--out", "out_dir", default=None, metavar="DIR",
+              help="Write DIR/profile.csv, DIR/pcc.json and DIR/pcc.png.")
+@click.option("--json", "as_json", is_flag=True,
+              help='Print {"feasible", "energy", "travel_time", "t_max", "iterations", '
+                   '"profile"} (energy and travel_time null when infeasible).')
+def command(route: str, config: str, t_max: float | None, t_max_factor: float | None,
+            v0: float | None, vf: float | None, out_dir: str | None, as_json: bool) -> int:
+    """Optimal-in-energy speed profile v_PCC on ROUTE (a CSV s,elevation,v_max[,v_min] or
+    a bundled route: track, highway), eq:PCCoptimization."""
+    from controllers.errors import ConfigError
+    from controllers.pcc_solver import PCCProblem, PCCStatus, write_profile_csv
+
+    if t_max is not None and t_max_factor is not None:
+        raise click.UsageError("give --t-max or --t-max-factor, not both")
+    if t_max is not None and not (math.isfinite(t_max) and t_max > 0):
+        raise ConfigError(f"--t-max = {t_max}: must be a finite number > 0 (travel-time budget, s)")
+    factor = DEFAULT_T_MAX_FACTOR if t_max_factor is None else t_max_factor
+    if not (math.isfinite(factor) and factor > 0):
+        raise ConfigError(f"--t-max-factor = {factor}: must be a finite number > 0 "
+                          f"(e.g. {DEFAULT_T_MAX_FACTOR}: 5 % slower than the least time)")
+
+    rt, route_source = _resolve_route(route)
+    cfg = _resolve_config(config)
+    pcc = cfg.pcc
+    u_dr_max = pcc.u_dr_max if pcc is not None else cfg.limits.u_up
+    u_br_max = pcc.u_br_max if pcc is not None else cfg.limits.u_low
+    p_max = cfg.limits.max_power
+    v_min = float(pcc.v_min) if pcc is not None and pcc.v_min > 0 else None
+    v_lo0 = max(float(rt.v_min[0]), v_min or 0.0)
+    v_loN = max(float(rt.v_min[-1]), v_min or 0.0)
+    v0_ = v_lo0 if v0 is None else v0
+    vf_ = v_loN if vf is None else vf
+    problem = PCCProblem(rt, cfg.vehicle, u_dr_max=u_dr_max, u_br_max=u_br_max, p_max=p_max,
+                         v0=v0_, vf=vf_, v_min=v_min)
+    if t_max is None:
+        t_least = problem.minimum_time_value()
+        # without any profile the budget does not matter: ask for the slowest possible
+        budget = factor * t_least if t_least is not None else problem.slowest_time()
+        rule = (f"{factor:g} x least travel time found ({t_least:.6g} s)" if t_least is not None
+                else "no profile found: slowest possible time")
+    else:
+        budget, rule = t_max, "given"
+    sol = problem.solve(budget)
+
+    out = Path(out_dir) if out_dir is not None else None
+    profile_path: Path | None = None
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        if sol.feasible:
+            profile_path = write_profile_csv(sol, out / "profile.csv")
+            _plot(rt, sol, problem, out / "pcc.png")
+        doc = {
+            "route": {"name": rt.name, "source": route_source, "length": rt.length,
+                      "points": rt.n_points},
+            "config": str(config),
+            "parameters": {"u_dr_max": _num(None if u_dr_max is None else float(u_dr_max)),
+                           "u_br_max": _num(None if u_br_max is None else float(u_br_max)),
+                           "p_max": _num(None if p_max is None else float(p_max)),
+                           "v_min": v_min, "v0": v0_, "vf": vf_},
+            "status": sol.status.value,
+            "feasible": sol.feasible,
+            "energy": _num(sol.energy) if sol.feasible else None,
+            "travel_time": _num(sol.travel_time) if sol.feasible else None,
+            "t_max": sol.t_max,
+            "t_max_rule": rule,
+            "t_min": _num(sol.t_min),
+            "t_min_lower": _num(sol.t_min_lower),
+            "iterations": problem.subproblems,
+            "overlap_max": sol.overlap_max,
+            "message": sol.message,
+            "profile": "profile.csv" if profile_path else None,
+            "plot": "pcc.png" if sol.feasible else None,
+        }
+        (out / "pcc.json").write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
+
+    if as_json:
+        click.echo(json.dumps({
+            "feasible": sol.feasible,
+            "energy": _num(sol.energy) if sol.feasible else None,
+            "travel_time": _num(sol.travel_time) if sol.feasible else None,
+            "t_max": sol.t_max,
+            "iterations": problem.subproblems,
+            "profile": None if profile_path is None else str(profile_path),
+        }))
+    elif sol.feasible:
+        click.echo(f"{rt.name}: {sol.message}")
+        if profile_path is not None:
+            click.echo(f"wrote {profile_path}, {out / 'pcc.json'}, {out / 'pcc.png'}")
+    if not sol.feasible:
+        click.echo(f"{rt.name}: {sol.status.value}: {sol.message}", err=True)
+        return 1 if sol.status is PCCStatus.INFEASIBLE else 3
+    return 0
