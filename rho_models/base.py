@@ -40,6 +40,7 @@ import numpy as np
 import sympy
 
 from controllers.errors import ConfigError, UnknownNameError
+from controllers.exact import fraction_str, to_fraction
 from controllers.symbols import v as V_SYM, v1 as V1_SYM
 
 __all__ = [
@@ -97,7 +98,9 @@ class RhoBranch:
         """Exactly: is ``(v, v1)`` in the closure region of this branch?"""
         subs = {V_SYM: sympy.Rational(v.numerator, v.denominator),
                 V1_SYM: sympy.Rational(v1.numerator, v1.denominator)}
-        return all(bool(sympy.nsimplify(g.subs(subs)) >= 0) for g in self.region)
+        # no nsimplify here: it turns exact rationals into approximate radicals
+        # (nsimplify(-1217/288) is a product of irrational powers), flipping signs near 0
+        return all(bool(g.subs(subs) >= 0) for g in self.region)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -131,7 +134,7 @@ class AbstractRhoModel:
                 V1_SYM: sympy.Rational(v1.numerator, v1.denominator)}
         for br in self.branches():
             if br.contains(v, v1):
-                vals = [sympy.nsimplify(e.subs(subs)) for e in (br.expr, br.rho_v(), br.rho_v1())]
+                vals = [e.subs(subs) for e in (br.expr, br.rho_v(), br.rho_v1())]
                 if all(x.is_Rational for x in vals):
                     return tuple(Fraction(int(x.p), int(x.q)) for x in vals)  # type: ignore
                 raise ConfigError(
@@ -153,6 +156,45 @@ class AbstractRhoModel:
     # ---- helpers ----------------------------------------------------------------------
     def params(self) -> dict[str, object]:
         return {f.name: getattr(self, f.name) for f in fields(self)}
+
+    def _validate_parameters(self) -> None:
+        """Convert every field named in :attr:`parameters` to a Fraction and check its rule.
+
+        Rules understood here: ``"> 0"`` and ``">= 0"`` (other rule texts are only
+        documentation; the subclass checks them). Call from ``__post_init__``.
+
+        Raises
+        ------
+        ConfigError
+            ``rho model 'braking': a_e = 0: must be > 0 (truck braking deceleration, m/s^2)``.
+        """
+        for spec in self.parameters:
+            raw = getattr(self, spec.name)
+            where = f"rho model {self.name!r}: {spec.name}"
+            try:
+                x = to_fraction(raw, where)
+            except ConfigError as err:
+                raise ConfigError(f"{err} ({spec.meaning}, {spec.unit})") from None
+            rule = spec.rule.replace(" ", "")
+            bad = (rule == ">0" and x <= 0) or (rule == ">=0" and x < 0)
+            if bad:
+                shown = fraction_str(raw) if isinstance(raw, Fraction) else repr(raw)
+                raise ConfigError(
+                    f"{where} = {shown}: must be {spec.rule} ({spec.meaning}, {spec.unit})"
+                )
+            object.__setattr__(self, spec.name, x)
+
+
+def _rat(x: Fraction | int) -> sympy.Rational:
+    """Exact sympy Rational of a Fraction (never through a float)."""
+    x = Fraction(x)
+    return sympy.Rational(x.numerator, x.denominator)
+
+
+def _as_arrays(v: object, v1: object) -> tuple[np.ndarray, np.ndarray]:
+    """Float arrays of ``v`` and ``v1`` broadcast to a common shape."""
+    a, b = np.broadcast_arrays(np.asarray(v, dtype=float), np.asarray(v1, dtype=float))
+    return a, b
 
 
 _REGISTRY: dict[str, type[AbstractRhoModel]] = {}
