@@ -1,0 +1,1 @@
+"""Typst templates of the PDF reports (``report.typ``: renders the document model JSON)."""
