@@ -173,7 +173,7 @@ def test_readme_starts_with_the_two_commands() -> None:
     assert text.lstrip().startswith("```")
     first = [ln for b in blocks[:2] for ln in b.splitlines() if ln.strip()]
     assert first[:2] == [
-        "pip install . && cbfcert certify controllers/presets/highway.toml --out out/highway",
+        "pip install . && cbfcert certify examples/touching_zero.toml --out out/touching_zero",
         TEST_COMMAND,
     ]
 
