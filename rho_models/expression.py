@@ -28,7 +28,7 @@ from controllers.symbols import v as V, v1 as V1
 from ._parser import check_parameter_name, parse_formula
 from .base import AbstractRhoModel, ParamSpec, RhoBranch, _as_arrays, register_rho_model
 
-__all__ = ["Expression", "FrozenParams", "split_branches", "MAX_BRANCHES"]
+__all__ = ["Expression", "FrozenParams", "split_branches", "check_continuity", "MAX_BRANCHES"]
 
 MAX_BRANCHES = 256
 _SPLIT_TYPES = (sympy.Min, sympy.Max, sympy.Piecewise, sympy.Abs)
@@ -141,6 +141,10 @@ class Expression(AbstractRhoModel):
         except FormulaError as err:
             raise FormulaError(f"{where}: {err}") from None
         branches = tuple(split_branches(expr))
+        try:
+            check_continuity(branches)
+        except FormulaError as err:
+            raise FormulaError(f"{where}: formula = {self.formula!r}: {err}") from None
         # every node must be one the numpy evaluator knows (checked once, here)
         probe = np.array([0.5, 7.0])
         with np.errstate(all="ignore"):
@@ -373,6 +377,81 @@ def _outside_open_quadrant(region: Conj) -> bool:
         if coeffs and all(c <= 0 for c in coeffs) and any(c != 0 for c in coeffs):
             return True
     return False
+
+
+# ---- continuity -------------------------------------------------------------------------
+def _boundary_samples(branches, hi: float, n: int, max_constraints: int = 200) -> np.ndarray:
+    """Float points on the polynomial region boundaries ``g = 0`` inside ``[0, hi]^2``."""
+    grid = np.linspace(0.0, hi, n)
+    pts: list[tuple[float, float]] = []
+    seen: set = set()
+    for br in branches:
+        for g in br.region:
+            if g in seen or not g.is_polynomial(V, V1):
+                continue
+            seen.add(g)
+            if len(seen) > max_constraints:
+                break
+            for var, other in ((V1, V), (V, V1)):
+                if not g.has(var):
+                    continue
+                coeffs = sympy.Poly(g, var).all_coeffs()
+                with np.errstate(all="ignore"):
+                    vals = [np.broadcast_to(_np_eval(c, grid, grid, {}), grid.shape) for c in coeffs]
+                for k, x in enumerate(grid):
+                    cs = np.array([c[k] for c in vals], dtype=float)
+                    if not np.all(np.isfinite(cs)) or not np.any(cs[:-1]):
+                        continue
+                    for r in np.roots(cs):
+                        if abs(r.imag) < 1e-9 and -1e-9 <= r.real <= hi:
+                            y = max(float(r.real), 0.0)
+                            pts.append((y, float(x)) if var == V else (float(x), y))
+    return np.array(pts, dtype=float).reshape(-1, 2)
+
+
+def check_continuity(branches, hi: float = 100.0, n: int = 41) -> None:
+    """Check (by sampling) that branches agree where their regions meet.
+
+    A critical distance must be continuous: where ``rho`` jumps up, the safe set's
+    boundary jumps and a branch-wise CBF condition no longer implies invariance. This
+    samples points on every polynomial region boundary in ``[0, hi]^2`` (roots of
+    ``g = 0`` along a grid of the other speed) and compares every branch active there.
+
+    Raises
+    ------
+    FormulaError
+        Naming a point where two active branches give different values.
+    """
+    if len(branches) < 2:
+        return
+    pts = _boundary_samples(branches, hi, n)
+    if len(pts) == 0:
+        return
+    v, v1 = pts[:, 0], pts[:, 1]
+    tol = 1e-9 * (1.0 + v + v1) ** 2
+    vals, act = [], []
+    with np.errstate(all="ignore"):
+        for br in branches:
+            m = np.full(v.shape, np.inf)
+            for g in br.region:
+                m = np.fmin(m, np.broadcast_to(_np_eval(g, v, v1, {}), v.shape))
+            act.append(m >= -tol)
+            vals.append(np.broadcast_to(np.asarray(_np_eval(br.expr, v, v1, {}), float), v.shape))
+    vals_a, act_a = np.array(vals), np.array(act) & np.isfinite(np.array(vals))
+    hi_v = np.where(act_a, vals_a, -np.inf).max(axis=0)
+    lo_v = np.where(act_a, vals_a, np.inf).min(axis=0)
+    gap = np.where(act_a.sum(axis=0) >= 2, hi_v - lo_v, 0.0)
+    bad = gap > 1e-6 * (1.0 + np.abs(hi_v))
+    if np.any(bad):
+        k = int(np.argmax(np.where(bad, gap, -np.inf)))
+        i = int(np.argmax(np.where(act_a[:, k], vals_a[:, k], -np.inf)))
+        j = int(np.argmin(np.where(act_a[:, k], vals_a[:, k], np.inf)))
+        raise FormulaError(
+            f"is discontinuous near v = {v[k]:.6g}, v1 = {v1[k]:.6g}: branch "
+            f"'{branches[i].meaning}' gives {vals_a[i, k]:.6g} m and branch "
+            f"'{branches[j].meaning}' gives {vals_a[j, k]:.6g} m; a critical distance must be "
+            "continuous (make the arms agree where the condition switches)"
+        )
 
 
 # ---- numpy evaluation of a sympy tree --------------------------------------------------

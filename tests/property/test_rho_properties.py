@@ -17,11 +17,19 @@ from fractions import Fraction
 
 import numpy as np
 import pytest
-from hypothesis import given
+import sympy
+from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from controllers.errors import FormulaError
+from controllers.symbols import v as V, v1 as V1
 from rho_models import Braking, make_rho_model
-from tests.property.strategies import rationals, rho_model_instances, speed_pairs
+from tests.property.strategies import (
+    allowed_formula_trees,
+    rationals,
+    rho_model_instances,
+    speed_pairs,
+)
 
 F = Fraction
 
@@ -156,3 +164,25 @@ def test_expression_reproduces_builtin_time_headway(d0, T, pt):
     a = make_rho_model("time-headway", {"d0": d0, "T": T})
     b = make_rho_model("expression", {"formula": "d0 + T*v", "params": {"d0": d0, "T": T}})
     assert a.exact(v, v1) == b.exact(v, v1)
+
+
+@settings(suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+@given(allowed_formula_trees(max_leaves=10), st.lists(speed_pairs(), min_size=1, max_size=3))
+def test_random_expression_models_are_consistent_or_rejected(pair, points):
+    """Random formulas: the model is built (and then numpy == sympy == branches) or the
+    formula is rejected with a FormulaError (e.g. discontinuous), never anything else."""
+    text, _ = pair
+    try:
+        model = make_rho_model("expression", {"formula": text, "params": {"d0": 2, "T": F(6, 5)}})
+    except FormulaError:
+        return
+    expr = model.expression()
+    for v, v1 in points:
+        want = expr.subs({V: sympy.Rational(v), V1: sympy.Rational(v1)})
+        got = float(model(float(v), float(v1)))
+        if want.is_Rational:
+            assert math.isclose(got, float(want), rel_tol=1e-9, abs_tol=1e-9), (text, v, v1)
+            assert any(br.contains(v, v1) for br in model.branches())
+            assert model.exact(v, v1)[0] == F(int(want.p), int(want.q)), (text, v, v1)
+        else:  # no sqrt in these formulas: only a division by zero at this very point
+            assert want.has(sympy.zoo, sympy.nan, sympy.oo), (text, v, v1, want)

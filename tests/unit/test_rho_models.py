@@ -179,14 +179,18 @@ def _all_points(model, seed=0, n=120, n_boundary=60):
 @pytest.mark.parametrize("name, params", CASES)
 def test_numpy_matches_sympy_expression(name, params):
     model = _model(name, params)
-    pts = _all_points(model, n=40, n_boundary=24)
+    pts = _all_points(model)
     got = model(pts[:, 0], pts[:, 1])
     assert got.shape == (len(pts),)
     expr = model.expression()
-    for (v, v1), g in zip(pts, got):
-        want = expr.subs({V: sympy.Rational(F(v)), V1: sympy.Rational(F(v1))})
-        want = float(sympy.N(want, 30))
-        assert math.isclose(g, want, rel_tol=1e-9, abs_tol=1e-9), (v, v1, g, want)
+    # the sympy expression evaluated by sympy's own printer-to-numpy at every point ...
+    with np.errstate(all="ignore"):
+        want = np.broadcast_to(_lamb(expr)(pts[:, 0], pts[:, 1]), got.shape)
+    np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-9)
+    # ... and substituted exactly at a few of them (boundary points included)
+    for (v, v1), g in zip(pts[-12:], got[-12:]):
+        exact = expr.subs({V: sympy.Rational(F(v)), V1: sympy.Rational(F(v1))})
+        assert math.isclose(g, float(sympy.N(exact, 30)), rel_tol=1e-9, abs_tol=1e-9), (v, v1)
 
 
 @pytest.mark.parametrize("name, params", CASES)
@@ -553,6 +557,20 @@ def test_expression_params_are_immutable_and_hashable():
         a.params["T"] = 2  # type: ignore[index]
     assert dict(a.params) == {"T": F(1, 10), "d0": F(1)}
     assert a != Expression(formula="d0 + T*v", params={"d0": 1, "T": 0.2})
+
+
+def test_expression_must_be_continuous():
+    # rho jumping up at v = 20 would let the state leave C while each branch's CBF
+    # condition holds: rejected, naming the place and both branch values
+    with pytest.raises(FormulaError, match=r"discontinuous near v = 20.*gives 101 m.*gives 1 m"):
+        Expression(formula="d0 if v < 20 else d0 + 100", params={"d0": 1})
+    with pytest.raises(FormulaError, match="discontinuous"):
+        Expression(formula="v if v*v1 < 100 else 10", params={})
+    with pytest.raises(FormulaError, match="discontinuous"):
+        Expression(formula="Piecewise((v, v < v1), (v1 + 1, True))", params={})
+    # continuous arms are accepted, also along a curved switch v*v1 = 100
+    Expression(formula="v if v*v1 < 100 else 100/v1", params={})
+    Expression(formula="d0 + (T*v if v < 20 else 20*T + 2*T*(v - 20))", params={"d0": 1, "T": 2})
 
 
 def test_expression_rejections():
