@@ -96,7 +96,8 @@ def _isqrt_bounds(q: Fraction, digits: int = 40) -> Interval:
 
 def _enclose(c: sympy.Expr) -> Interval | None:
     """Rational enclosure of a real constant coefficient; ``None`` if not a real number."""
-    c = sympy.nsimplify(c) if isinstance(c, sympy.Float) else c
+    if isinstance(c, sympy.Float):  # a float is no exact coefficient: no enclosure, no proof
+        return None
     if c.is_Rational:
         return Interval.point(Fraction(int(c.p), int(c.q)))
     if not (c.is_number and c.is_real):

@@ -282,7 +282,8 @@ def check_assumption1(rho: AbstractRhoModel, domain: Domain) -> Assumption1Resul
             if ipoly_eval_exact(b.d, pv, pv1) > 0:
                 return
         else:
-            val = sympy.nsimplify(b.d_expr.subs({V_SYM: _rat(pv), V1_SYM: _rat(pv1)}))
+            # exact substitution; nsimplify would turn rationals into approximate radicals
+            val = b.d_expr.subs({V_SYM: _rat(pv), V1_SYM: _rat(pv1)})
             if not val.is_Rational or val > 0:
                 return
         try:  # confirm with the model's own exact evaluation (first branch containing it)
