@@ -32,11 +32,14 @@ Only the power limit is non-convex (``g`` is *convex*, so ``u_dr <= g(E)`` is th
 of a convex function). Its tangent lines lie below ``g``: replacing ``g`` by the tangent at
 the previous iterate is an inner (conservative) approximation, every iterate is feasible
 for the discretised problem, and the cost never increases (the previous iterate is
-feasible for the next subproblem). Each subproblem is a conic program (cvxpy, Clarabel),
-compiled once with the tangent data as DPP parameters, so re-solves skip the compilation.
-Interior-point solvers cannot be warm-started usefully; instead the first tangents are
-taken at a constant-speed guess, and the iteration stops on a first-order test
-(multipliers times tangent error), which saves the confirming solve.
+feasible for the next subproblem). Each subproblem is a conic program solved by Clarabel,
+built once per route: either modelled in cvxpy with the tangent data as DPP parameters, or
+(default, faster) assembled directly with scipy.sparse; re-solves only update numbers
+(``DefaultSolver.update``, no new setup). An interior-point method gains nothing from a
+primal warm start, so instead the first tangents are taken at a physically sensible guess
+(forward/backward pass, :meth:`PCCProblem.initial_guess`), and the iteration stops on a
+first-order test (power-line multipliers times the tangent error at the new point), which
+saves the confirming solve: 2-3 conic solves per budget on the bundled routes.
 
 Infeasibility: the chord of ``g`` over ``[E_lo, E_hi]`` lies *above* ``g`` there, so it
 gives a convex relaxation; its minimum travel time is a lower bound on every feasible
@@ -245,6 +248,15 @@ class PCCProblem:
         The spatial-domain model needs ``v >= v_min > 0`` everywhere.
     slope_window : float
         Elevation smoothing window [m] (:meth:`Route.grade`).
+    backend : {"clarabel", "cvxpy"}
+        How the conic subproblem is built (both solve it with Clarabel, same rows):
+        ``"cvxpy"`` models it once with DPP parameters for the tangent data, budget and
+        objective weights (re-solves re-stuff numbers, no recompilation; Clarabel's data
+        is updated in place via cvxpy's ``warm_start``); ``"clarabel"`` (default) assembles
+        the same conic program with scipy.sparse and patches the tangent coefficients in
+        place (``DefaultSolver.update``). Same results; ``"clarabel"`` skips cvxpy's
+        parametrised compilation, whose cost grows like ``N^2`` here (0.1 s at 1200
+        intervals, 0.4 s at 1900), see ``tests/benchmarks/bench_pcc.py``.
 
     Raises
     ------
@@ -254,7 +266,8 @@ class PCCProblem:
 
     def __init__(self, route: Route, vehicle: VehicleParams, *, u_dr_max: object,
                  u_br_max: object, p_max: object, v0: object, vf: object,
-                 v_min: object = None, slope_window: float = DEFAULT_SLOPE_WINDOW) -> None:
+                 v_min: object = None, slope_window: float = DEFAULT_SLOPE_WINDOW,
+                 backend: str = "clarabel") -> None:
         self.route = route
         self.vehicle = vehicle
         self.u_dr_max = _opt_limit(u_dr_max, "u_dr_max", "maximum driving acceleration, m/s^2")
@@ -311,7 +324,11 @@ class PCCProblem:
         w[1:] += self.ds / 2
         self.w = w  # trapezoid weights of the travel time
         self._t_upper = float(w @ (1.0 / v_lo))  # no profile is slower than this
-        self._build()
+        if backend not in _BACKENDS:
+            raise ConfigError(f"backend = {backend!r}: must be one of {', '.join(_BACKENDS)}")
+        self.backend = backend
+        self._line: tuple[np.ndarray, np.ndarray] | None = None
+        self._sub = _BACKENDS[backend](self)  # built (compiled) once
         self._min_time: _Iterate | None = None
         self._t_lower: float | None | bool = False  # False = not computed yet
         self.subproblems = 0
@@ -361,58 +378,6 @@ class PCCProblem:
         return out
 
     # ------------------------------------------------------------------ the conic subproblem
-    def _build(self) -> None:
-        """Compile the conic subproblem once; tangent/chord data, budget and weights are
-        DPP parameters, so later solves only re-stuff numbers (no recompilation)."""
-        import cvxpy as cp
-
-        N = self.N
-        E = cp.Variable(N + 1, name="E")
-        u_dr = cp.Variable(N, name="u_dr")
-        tau = cp.Variable(N + 1, name="tau")  # tau_i >= 1/v_i
-        self._a = cp.Parameter(N, name="a")  # power line on interval i: u_dr <= a + b E_mid
-        self._b = cp.Parameter(N, name="b")
-        self._tmax = cp.Parameter(nonneg=True, name="t_max")
-        self._wE = cp.Parameter(nonneg=True, name="w_energy")
-        self._wT = cp.Parameter(nonneg=True, name="w_time")
-        E_mid = 0.5 * (E[:-1] + E[1:])
-        # The trapezoidal dynamics fix the net input u = u_dr + u_br on every interval, so
-        # u_br = u - u_dr is eliminated: u_br <= 0 becomes u_dr >= u, and (after cancelling
-        # any overlap: u_dr = max(u, 0), u_br = min(u, 0)) u_br >= -u_br_max becomes
-        # u >= -u_br_max. Same feasible (E, u) set, ~15 % smaller conic problem.
-        u = cp.multiply(1.0 / self.ds, E[1:] - E[:-1]) + self.f1_mid + self.c * E_mid
-        cons = [
-            E[0] == self.E0, E[N] == self.EN,
-            E[1:N] >= self.E_lo[1:N], E[1:N] <= self.E_hi[1:N],  # eq:speedlimit
-            u_dr >= 0, u_dr >= u,
-            # travel time: 2 E tau^2 >= 1  <=>  (2E)^(1/3) tau^(2/3) >= 1 (power cone)
-            cp.constraints.PowCone3D(2 * E, tau, np.ones(N + 1), 1.0 / 3.0),
-            self.w @ tau <= self._tmax,
-        ]
-        if self.u_dr_max is not None:
-            need = self._udr_bound_needed()
-            if need.all():
-                cons.append(u_dr <= self.u_dr_max)
-            elif need.any():
-                cons.append(u_dr[np.flatnonzero(need)] <= self.u_dr_max)
-        if self.u_br_max is not None:
-            cons.append(u >= -self.u_br_max)
-        self._power_con = None
-        if self.p is not None:
-            self._power_con = u_dr <= self._a + cp.multiply(self._b, E_mid)
-            cons.append(self._power_con)
-        obj = cp.Minimize(self._wE * (self.ds @ u_dr) + self._wT * (self.w @ tau))
-        self._prob = cp.Problem(obj, cons)
-        if not self._prob.is_dpp():  # pragma: no cover - a programming error
-            raise SolverError("internal: the PCC subproblem is not DPP")
-        self._vars = (E, u_dr)
-        self._a.value = np.zeros(N)
-        self._b.value = np.zeros(N)
-        self._tmax.value = 1.0
-        self._wE.value = self._wT.value = 1.0
-        # compile now (cvxpy caches the parametrised program; solves only re-stuff numbers)
-        self._prob.get_problem_data(cp.CLARABEL)
-
     def _udr_bound_needed(self) -> np.ndarray:
         """Intervals where ``u_dr <= u_dr_max`` is not implied by the power line.
 
@@ -429,43 +394,30 @@ class PCCProblem:
         if self.p is None:
             return
         E_mid = np.clip(E_mid, self.E_lo_mid, self.E_hi_mid)
-        self._a.value, self._b.value = power_tangent(self.p, E_mid)
+        self._line = power_tangent(self.p, E_mid)
+        self._sub.set_line(*self._line)
         self._line_at = E_mid
 
     def _set_chord(self) -> None:
         """Chords of ``g`` on ``[E_lo,mid, E_hi,mid]`` (relaxation of the power limit)."""
         if self.p is None:
             return
-        self._a.value, self._b.value = power_chord(self.p, self.E_lo_mid, self.E_hi_mid)
+        self._line = power_chord(self.p, self.E_lo_mid, self.E_hi_mid)
+        self._sub.set_line(*self._line)
         self._line_at = None
 
     def _solve_sub(self, *, energy: bool, t_max: float | None) -> str:
         """Solve the current subproblem: ``"ok"``, ``"infeasible"`` (Clarabel certificate)
         or ``"failed"`` (numerical trouble, inaccurate infeasibility)."""
-        import cvxpy as cp
-
-        self._wE.value = 1.0 if energy else 0.0
-        self._wT.value = 0.0 if energy else 1.0
-        self._tmax.value = self._t_upper * 1.01 + 1.0 if t_max is None else float(t_max)
         self.subproblems += 1
-        try:
-            with warnings.catch_warnings():  # OPTIMAL_INACCURATE is judged by the caller
-                warnings.simplefilter("ignore", UserWarning)
-                self._prob.solve(solver=cp.CLARABEL, **_CLARABEL)
-        except cp.error.SolverError:
-            # typically a feasible set without interior (t_max at the least time)
+        status = self._sub.solve(energy=energy,
+                                 t_max=self._t_upper * 1.01 + 1.0 if t_max is None else float(t_max))
+        if status == "failed":
             self.solver_failures += 1
-            return "failed"
-        st = self._prob.status
-        if st == cp.INFEASIBLE:
-            return "infeasible"
-        if st not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
-            self.solver_failures += 1
-            return "failed"
-        return "ok"
+        return status
 
     def _values(self) -> tuple[np.ndarray, np.ndarray]:
-        E, u_dr = (np.array(x.value, dtype=float) for x in self._vars)
+        E, u_dr = self._sub.values()
         return np.maximum(E, 1e-12), u_dr
 
     def _acceptable(self, E: np.ndarray, t_max: float | None) -> bool:
@@ -484,13 +436,14 @@ class PCCProblem:
 
     def _predicted_gain(self, E: np.ndarray) -> float:
         """First-order cost decrease of re-linearising at ``E``: sum(mu_i * tangent gap_i)."""
-        if self.p is None or self._power_con is None or self._line_at is None:
+        if self.p is None or self._line_at is None:
             return 0.0
-        mu = self._power_con.dual_value
+        mu = self._sub.power_dual()
         if mu is None:
             return float("inf")
+        a, b = self._line
         E_mid = np.clip(0.5 * (E[:-1] + E[1:]), self.E_lo_mid, self.E_hi_mid)
-        gap = self.g(E_mid) - (self._a.value + self._b.value * E_mid)
+        gap = self.g(E_mid) - (a + b * E_mid)
         return float(np.maximum(np.asarray(mu), 0.0) @ np.maximum(gap, 0.0))
 
     def _scp(self, *, energy: bool, t_max: float | None, E_lin: np.ndarray,
@@ -556,7 +509,7 @@ class PCCProblem:
             E[i] = min(E[i], E[i + 1] + ds[i] * (brake + f1[i] + c * E[i + 1]))
         return np.clip(E, self.E_lo, self.E_hi)
 
-    def minimum_time(self, *, max_iter: int = 30, tol: float = 1e-7) -> _Iterate | None:
+    def _minimum_time(self, *, max_iter: int = 30, tol: float = 1e-7) -> _Iterate | None:
         """Least travel time found (sequential convexification of the min-time problem).
 
         The result is achievable (inner approximation), so it is an upper bound on the true
@@ -576,9 +529,10 @@ class PCCProblem:
             self._min_time = it if it is not None else _Iterate(E=np.empty(0), u_dr=np.empty(0))
         return self._min_time if self._min_time.E.size else None
 
-    def minimum_time_value(self, **kw: object) -> float | None:
-        """Travel time [s] of :meth:`minimum_time`, or None."""
-        mt = self.minimum_time(**kw)  # type: ignore[arg-type]
+    def minimum_time_value(self, *, max_iter: int = 30, tol: float = 1e-7) -> float | None:
+        """Least travel time found [s] (achievable: an upper bound on the true minimum), or
+        None when no profile satisfying the speed limits was found. Cached."""
+        mt = self._minimum_time(max_iter=max_iter, tol=tol)
         return None if mt is None else self.travel_time(mt.E)
 
     def minimum_time_lower_bound(self) -> float | None:
@@ -628,7 +582,7 @@ class PCCProblem:
         if it is None:
             # Phase I: the least-time profile is feasible whenever any profile found is;
             # energy iterations restart from its tangents.
-            mt = self.minimum_time(max_iter=max_iter, tol=tol)
+            mt = self._minimum_time(max_iter=max_iter, tol=tol)
             if mt is not None and self.travel_time(mt.E) <= t_max:
                 it = self._scp(energy=True, t_max=t_max, E_lin=mt.E, max_iter=max_iter, tol=tol)
                 if it is None:  # budget at the least time: the fastest profile is the answer
@@ -673,7 +627,7 @@ class PCCProblem:
             history=tuple(it.history), solve_seconds=time.perf_counter() - start)
 
     def _infeasible(self, t_max: float, start: float, n0: int) -> PCCSolution:
-        mt = self.minimum_time()
+        mt = self._minimum_time()
         t_low = self.minimum_time_lower_bound()
         p_txt = "no power limit" if self.p_max is None else f"P = {self.p_max:g} W"
         if t_low is None:
@@ -713,10 +667,236 @@ class PCCProblem:
             solve_seconds=time.perf_counter() - start)
 
 
+# ---------------------------------------------------------------------- conic backends
+# Both build the same conic program in the variables x = (E_0..E_N, u_dr,0..u_dr,N-1,
+# tau_0..tau_N). The trapezoidal dynamics fix the net input u = u_dr + u_br on every
+# interval, u_i(E) = (E_{i+1} - E_i)/ds_i + (f1_i + f1_{i+1})/2 + c E_mid,i, so u_br = u - u_dr
+# is eliminated: u_br <= 0 becomes u_dr >= u(E), and (after cancelling any overlap,
+# u_dr = max(u, 0), u_br = min(u, 0)) u_br >= -u_br_max becomes u(E) >= -u_br_max. Same
+# feasible (E, u) set, ~15 % fewer rows. Rows:
+#   E_0 = v0^2/2, E_N = vf^2/2; E_lo <= E_i <= E_hi (i = 1..N-1)      eq:speedlimit
+#   u_dr >= 0, u_dr >= u(E), u(E) >= -u_br_max, u_dr <= u_dr_max (where not implied)
+#   u_dr,i <= a_i + b_i E_mid,i (tangent or chord of the power limit)   eq:acclimit
+#   sum w_i tau_i <= t_max, (2 E_i, tau_i, 1) in the 3-d power cone (1/3): 2 E tau^2 >= 1
+# objective w_E sum ds_i u_dr,i + w_T sum w_i tau_i (energy, or time for Phase I / bounds).
+
+
+class _CvxpySubproblem:
+    """The conic subproblem modelled in cvxpy with DPP parameters, compiled once."""
+
+    def __init__(self, pb: PCCProblem) -> None:
+        import cvxpy as cp
+
+        self._cp = cp
+        N = pb.N
+        E = cp.Variable(N + 1, name="E")
+        u_dr = cp.Variable(N, name="u_dr")
+        tau = cp.Variable(N + 1, name="tau")  # tau_i >= 1/v_i
+        self._a = cp.Parameter(N, name="a", value=np.zeros(N))
+        self._b = cp.Parameter(N, name="b", value=np.zeros(N))
+        self._tmax = cp.Parameter(nonneg=True, name="t_max", value=1.0)
+        self._wE = cp.Parameter(nonneg=True, name="w_energy", value=1.0)
+        self._wT = cp.Parameter(nonneg=True, name="w_time", value=0.0)
+        E_mid = 0.5 * (E[:-1] + E[1:])
+        u = cp.multiply(1.0 / pb.ds, E[1:] - E[:-1]) + pb.f1_mid + pb.c * E_mid
+        cons = [
+            E[0] == pb.E0, E[N] == pb.EN,
+            E[1:N] >= pb.E_lo[1:N], E[1:N] <= pb.E_hi[1:N],
+            u_dr >= 0, u_dr >= u,
+            cp.constraints.PowCone3D(2 * E, tau, np.ones(N + 1), 1.0 / 3.0),
+            pb.w @ tau <= self._tmax,
+        ]
+        if pb.u_dr_max is not None:
+            need = np.flatnonzero(pb._udr_bound_needed())
+            if need.size == N:
+                cons.append(u_dr <= pb.u_dr_max)
+            elif need.size:
+                cons.append(u_dr[need] <= pb.u_dr_max)
+        if pb.u_br_max is not None:
+            cons.append(u >= -pb.u_br_max)
+        self._power = None
+        if pb.p is not None:
+            self._power = u_dr <= self._a + cp.multiply(self._b, E_mid)
+            cons.append(self._power)
+        obj = cp.Minimize(self._wE * (pb.ds @ u_dr) + self._wT * (pb.w @ tau))
+        self._prob = cp.Problem(obj, cons)
+        if not self._prob.is_dpp():  # pragma: no cover - a programming error
+            raise SolverError("internal: the PCC subproblem is not DPP")
+        self._vars = (E, u_dr)
+        # compile now (cvxpy caches the parametrised program; solves only re-stuff numbers)
+        self._prob.get_problem_data(cp.CLARABEL)
+
+    def set_line(self, a: np.ndarray, b: np.ndarray) -> None:
+        self._a.value, self._b.value = a, b
+
+    def solve(self, *, energy: bool, t_max: float) -> str:
+        cp = self._cp
+        self._wE.value = 1.0 if energy else 0.0
+        self._wT.value = 0.0 if energy else 1.0
+        self._tmax.value = t_max
+        try:
+            with warnings.catch_warnings():  # OPTIMAL_INACCURATE is judged by the caller
+                warnings.simplefilter("ignore", UserWarning)
+                # warm_start: cvxpy hands Clarabel the new numbers via DefaultSolver.update
+                self._prob.solve(solver=cp.CLARABEL, warm_start=True, **_CLARABEL)
+        except cp.error.SolverError:
+            return "failed"  # typically a feasible set without interior (t_max = least time)
+        st = self._prob.status
+        if st == cp.INFEASIBLE:
+            return "infeasible"
+        return "ok" if st in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) else "failed"
+
+    def values(self) -> tuple[np.ndarray, np.ndarray]:
+        E, u_dr = (np.array(x.value, dtype=float) for x in self._vars)
+        return E, u_dr
+
+    def power_dual(self) -> np.ndarray | None:
+        return None if self._power is None else self._power.dual_value
+
+
+class _ClarabelSubproblem:
+    """The same conic program assembled directly (scipy.sparse) for Clarabel.
+
+    Only the tangent/chord coefficients (entries of ``A`` and ``b`` in the power rows), the
+    budget (one entry of ``b``) and the objective change between solves; they are patched
+    in place and handed over with ``DefaultSolver.update`` (no new setup).
+    """
+
+    def __init__(self, pb: PCCProblem) -> None:
+        import clarabel
+        import scipy.sparse as sp
+
+        self._clarabel = clarabel
+        N, n_E = pb.N, pb.N + 1
+        iE, iU, iT = 0, n_E, n_E + N
+        self._n, self._iE, self._iU, self._iT, self._N = iT + n_E, iE, iU, iT, N
+        R: list[np.ndarray] = []
+        C: list[np.ndarray] = []
+        V: list[np.ndarray] = []
+        B: list[np.ndarray] = []
+        nrow = 0
+
+        def rows(count: int, entries: list[tuple[np.ndarray, object]], rhs: object) -> int:
+            """Append ``count`` rows ``s = rhs - A x``; entries (column indices, values)."""
+            nonlocal nrow
+            for cols, vals in entries:
+                R.append(nrow + np.arange(count))
+                C.append(np.asarray(cols, dtype=np.int64))
+                V.append(np.broadcast_to(np.asarray(vals, dtype=float), (count,)).copy())
+            B.append(np.broadcast_to(np.asarray(rhs, dtype=float), (count,)).copy())
+            first, nrow = nrow, nrow + count
+            return first
+
+        k = np.arange(N)
+        inner = np.arange(1, N)
+        # zero cone: boundary speeds
+        rows(1, [(np.array([iE]), 1.0)], pb.E0)
+        rows(1, [(np.array([iE + N]), 1.0)], pb.EN)
+        n_zero = nrow
+        # nonnegative cone
+        rows(N - 1, [(iE + inner, -1.0)], -pb.E_lo[1:N])
+        rows(N - 1, [(iE + inner, 1.0)], pb.E_hi[1:N])
+        rows(N, [(iU + k, -1.0)], 0.0)
+        c_lo, c_hi = -1.0 / pb.ds + 0.5 * pb.c, 1.0 / pb.ds + 0.5 * pb.c  # u(E) coefficients
+        rows(N, [(iE + k, c_lo), (iE + k + 1, c_hi), (iU + k, -1.0)], -pb.f1_mid)
+        if pb.u_br_max is not None:
+            rows(N, [(iE + k, -c_lo), (iE + k + 1, -c_hi)], pb.u_br_max + pb.f1_mid)
+        if pb.u_dr_max is not None:
+            need = np.flatnonzero(pb._udr_bound_needed())
+            if need.size:
+                rows(need.size, [(iU + need, 1.0)], pb.u_dr_max)
+        self._pw = None
+        if pb.p is not None:  # u_dr - b E_mid <= a; placeholder slope -1 keeps the pattern
+            self._pw = rows(N, [(iU + k, 1.0), (iE + k, 0.5), (iE + k + 1, 0.5)], 1.0)
+        self._time_row = nrow  # one dense row: sum w_i tau_i <= t_max
+        R.append(np.full(n_E, nrow))
+        C.append(iT + np.arange(n_E))
+        V.append(np.asarray(pb.w, dtype=float).copy())
+        B.append(np.array([1.0]))
+        nrow += 1
+        n_nonneg = nrow - n_zero
+        # power cones (2 E_i, tau_i, 1)
+        j = np.arange(n_E)
+        R += [nrow + 3 * j, nrow + 3 * j + 1]
+        C += [iE + j, iT + j]
+        V += [np.full(n_E, -2.0), np.full(n_E, -1.0)]
+        B.append(np.tile([0.0, 0.0, 1.0], n_E))
+        nrow += 3 * n_E
+        A = sp.csc_matrix((np.concatenate(V), (np.concatenate(R), np.concatenate(C))),
+                          shape=(nrow, self._n))
+        A.sort_indices()
+        self._A, self._bvec = A, np.concatenate(B)
+        if self._pw is not None:  # positions of the power rows' E entries in A.data
+            self._pos = (self._data_index(self._pw + k, iE + k),
+                         self._data_index(self._pw + k, iE + k + 1))
+        self._cones = ([clarabel.ZeroConeT(n_zero), clarabel.NonnegativeConeT(n_nonneg)]
+                       + [clarabel.PowerConeT(1.0 / 3.0)] * n_E)
+        self._q_energy = np.zeros(self._n)
+        self._q_energy[iU:iU + N] = pb.ds
+        self._q_time = np.zeros(self._n)
+        self._q_time[iT:] = pb.w
+        self._P = sp.csc_matrix((self._n, self._n))
+        settings = clarabel.DefaultSettings()
+        settings.verbose = False
+        for key, val in _CLARABEL.items():
+            setattr(settings, key, val)
+        self._settings = settings
+        self._solver = None
+        self._x: np.ndarray | None = None
+        self._z: np.ndarray | None = None
+
+    def _data_index(self, r: np.ndarray, c: np.ndarray) -> np.ndarray:
+        A = self._A
+        out = np.empty(r.size, dtype=np.int64)
+        for t, (ri, ci) in enumerate(zip(r.tolist(), c.tolist())):
+            lo, hi = A.indptr[ci], A.indptr[ci + 1]
+            out[t] = lo + int(np.searchsorted(A.indices[lo:hi], ri))
+        return out
+
+    def set_line(self, a: np.ndarray, b: np.ndarray) -> None:
+        if self._pw is None:
+            return
+        self._A.data[self._pos[0]] = -0.5 * b
+        self._A.data[self._pos[1]] = -0.5 * b
+        self._bvec[self._pw:self._pw + self._N] = a
+
+    def solve(self, *, energy: bool, t_max: float) -> str:
+        clarabel = self._clarabel
+        q = self._q_energy if energy else self._q_time
+        self._bvec[self._time_row] = t_max
+        if self._solver is None or not self._solver.is_data_update_allowed():
+            self._solver = clarabel.DefaultSolver(self._P, q, self._A, self._bvec, self._cones,
+                                                  self._settings)
+        else:
+            self._solver.update(q=q, A=self._A, b=self._bvec)
+        sol = self._solver.solve()
+        st = sol.status
+        self._x = self._z = None
+        if st == clarabel.SolverStatus.PrimalInfeasible:
+            return "infeasible"
+        if st not in (clarabel.SolverStatus.Solved, clarabel.SolverStatus.AlmostSolved):
+            return "failed"
+        self._x, self._z = np.array(sol.x), np.array(sol.z)
+        return "ok"
+
+    def values(self) -> tuple[np.ndarray, np.ndarray]:
+        x = self._x
+        assert x is not None
+        return x[self._iE:self._iE + self._N + 1].copy(), x[self._iU:self._iU + self._N].copy()
+
+    def power_dual(self) -> np.ndarray | None:
+        if self._pw is None or self._z is None:
+            return None
+        return self._z[self._pw:self._pw + self._N]
+
+
+_BACKENDS = {"clarabel": _ClarabelSubproblem, "cvxpy": _CvxpySubproblem}
+
+
 def solve_pcc(route: Route, vehicle: VehicleParams, *, u_dr_max: object, u_br_max: object,
               p_max: object, v0: object, vf: object, t_max: object, v_min: object = None,
               max_iter: int = 30, tol: float = 1e-7,
-              slope_window: float = DEFAULT_SLOPE_WINDOW) -> PCCSolution:
+              slope_window: float = DEFAULT_SLOPE_WINDOW, backend: str = "clarabel") -> PCCSolution:
     """Optimal-in-energy speed profile of ``eq:PCCoptimization`` on ``route``.
 
     Parameters
@@ -741,6 +921,8 @@ def solve_pcc(route: Route, vehicle: VehicleParams, *, u_dr_max: object, u_br_ma
         Stop when an energy step improves the cost by at most ``tol * max(1, J)``.
     slope_window : float
         Elevation smoothing window [m].
+    backend : {"clarabel", "cvxpy"}
+        How the conic subproblems are built (:class:`PCCProblem`).
 
     Returns
     -------
@@ -749,5 +931,5 @@ def solve_pcc(route: Route, vehicle: VehicleParams, *, u_dr_max: object, u_br_ma
         ``t_max`` in the message) or UNDECIDED.
     """
     problem = PCCProblem(route, vehicle, u_dr_max=u_dr_max, u_br_max=u_br_max, p_max=p_max,
-                         v0=v0, vf=vf, v_min=v_min, slope_window=slope_window)
+                         v0=v0, vf=vf, v_min=v_min, slope_window=slope_window, backend=backend)
     return problem.solve(float(t_max), max_iter=max_iter, tol=tol)  # type: ignore[arg-type]

@@ -1,4 +1,4 @@
-"""``cbfcert pcc``: JSON shape, output files, exit codes 0 / 1 / 2, bundled route names.
+"""``cbfcert pcc``: JSON shape, output files, exit codes 0 / 1 / 2 / 3, bundled route names.
 
 Most cases run the CLI in-process on a 400 m piece of the track (fast); one runs the
 real ``python -m verify.cli`` on the bundled full track.
@@ -83,6 +83,21 @@ def test_infeasible_budget_exit_1_with_proof(capsys: pytest.CaptureFixture[str],
     assert "the least feasible t_max is about" in err
     assert json.loads((tmp_path / "pcc.json").read_text())["status"] == "infeasible"
     assert not (tmp_path / "profile.csv").exists()
+
+
+def test_unproven_budget_exit_3(capsys: pytest.CaptureFixture[str], short_route: Path) -> None:
+    from controllers.pcc_solver import PCCProblem
+    from controllers.route import load_route
+    from controllers.vehicle import VehicleParams
+
+    prob = PCCProblem(load_route(short_route), VehicleParams(), u_dr_max=2, u_br_max=4,
+                      p_max=93000, v0=2.5, vf=2.5)
+    lower, least = prob.minimum_time_lower_bound(), prob.minimum_time_value()
+    assert lower < least  # the chord relaxation is loose while accelerating from 2.5 m/s
+    mid = f"{0.5 * (lower + least):.4f}"
+    code, out, err = run(capsys, str(short_route), "--config", str(TRACK_TOML), "--t-max", mid)
+    assert code == 3 and out == ""
+    assert "undecided" in err and "infeasibility is not proven" in err
 
 
 @pytest.mark.parametrize("args, needle", [

@@ -194,3 +194,19 @@ def test_profile_csv_and_interpolation(tmp_path: Path, problem: PCCProblem,
     profile = PiecewiseLinearProfile(s=sol.s, v=sol.v)
     q = np.linspace(0, sol.s[-1], 37)
     np.testing.assert_allclose(profile(q), sol.v_pcc(q))
+
+
+def test_backends_agree(sub_track: Route, problem: PCCProblem, t_least: float) -> None:
+    """The cvxpy (DPP) model and the directly assembled conic program are the same problem."""
+    assert problem.backend == "clarabel"
+    ref = PCCProblem(sub_track, VEHICLE, backend="cvxpy", **TRACK)
+    assert ref.minimum_time_value() == pytest.approx(t_least, rel=1e-7)
+    for factor in (1.03, 1.3):
+        a, b = problem.solve(factor * t_least), ref.solve(factor * t_least)
+        check_solution(ref, b)
+        assert a.energy == pytest.approx(b.energy, rel=1e-7)
+        np.testing.assert_allclose(a.v, b.v, rtol=1e-5)
+    assert ref.minimum_time_lower_bound() == pytest.approx(problem.minimum_time_lower_bound(),
+                                                           rel=1e-7)
+    with pytest.raises(ConfigError, match="backend = 'mosek'"):
+        PCCProblem(sub_track, VEHICLE, backend="mosek", **TRACK)
