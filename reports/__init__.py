@@ -1,0 +1,38 @@
+"""``reports``: safety reports from result JSON (Markdown and PDF, with figures).
+
+The pipeline, one way: result document (the JSON a cbfcert command wrote) -> validation
+(:func:`validate_document`: keys, types, digest) -> figures (:mod:`reports.figures`,
+matplotlib Agg, PNG + SVG) -> document model (:class:`Report`) -> Markdown
+(:func:`markdown_from_model`) and PDF (:func:`pdf_from_model`, Typst, offline, template
+``reports/templates/report.typ``). :func:`render_report` runs it atomically.
+
+Reports render from the documents alone: they import :mod:`controllers` and
+:mod:`rho_models` (to redraw laws and margins from the parameters), never :mod:`verify`.
+"""
+
+from . import model as model
+from ._params import Setup as Setup
+from ._params import setup_from_parameters as setup_from_parameters
+from ._validate import KINDS as KINDS
+from ._validate import canonical_digest as canonical_digest
+from ._validate import load_result as load_result
+from ._validate import validate_document as validate_document
+from .certification import certification_model as certification_model
+from .certification import explain_counterexample as explain_counterexample
+from .generic import generic_model as generic_model
+from .markdown import certification_markdown as certification_markdown
+from .markdown import markdown_from_model as markdown_from_model
+from .model import Report as Report
+from .pdf import pdf_from_model as pdf_from_model
+from .render import FORMATS as FORMATS
+from .render import build_model as build_model
+from .render import parse_formats as parse_formats
+from .render import render_report as render_report
+
+__all__ = [
+    "render_report", "build_model", "parse_formats", "FORMATS", "KINDS",
+    "load_result", "validate_document", "canonical_digest",
+    "certification_model", "generic_model", "explain_counterexample",
+    "certification_markdown", "markdown_from_model", "pdf_from_model",
+    "Report", "model", "Setup", "setup_from_parameters",
+]

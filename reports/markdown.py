@@ -1,226 +1,124 @@
-"""Markdown rendering of certificate documents (the JSON ``cbfcert certify`` writes).
+"""Markdown rendering of the document model, and of certificate documents.
 
-Renders only from the document (no import of ``verify``), so a report can be made from a
-file on any machine.
+:func:`markdown_from_model` writes any :class:`~reports.model.Report` as GitHub-flavoured
+Markdown; :func:`certification_markdown` is the certificate's report without figures
+(``cbfcert certify`` writes it next to ``certificate.json``). Rendering uses only the
+document (no import of ``verify``), so a report can be made from a file on any machine.
 """
 
 from __future__ import annotations
 
-from fractions import Fraction
+import re
+from collections.abc import Mapping
+from typing import Any
 
-__all__ = ["certification_markdown", "explain_counterexample"]
+from . import model as M
+from ._validate import validate_document
+from .certification import certification_model, explain_counterexample
 
-_UNITS = {
-    "mass": "kg", "effective_mass": "kg", "tire_radius": "m", "rolling_resistance": "-",
-    "air_drag": "kg/m", "gravity": "m/s^2", "max_decel": "m/s^2", "max_accel": "m/s^2",
-    "max_power": "W", "h_st": "m", "kappa": "1/s", "v_max": "m/s", "alpha": "1/s", "beta": "1/s",
-    "alpha_cc": "1/s", "delta": "m", "gamma": "1/s", "d0": "m", "T": "s", "tau": "s",
-    "a_e": "m/s^2", "a_l": "m/s^2", "r": "s", "a_acc": "m/s^2", "b_min": "m/s^2",
-    "b_max": "m/s^2", "b": "m/s^2", "B": "m/s^2", "A": "m/s^2", "eps": "s", "v": "m/s",
-    "v1": "m/s", "a1": "m/s^2", "closing_max": "m/s", "v_min": "m/s", "u_dr_max": "m/s^2",
-    "u_br_max": "m/s^2",
-}
-
-_SYMBOL = {"max_decel": "u_low", "max_accel": "u_up", "max_power": "P", "effective_mass": "m_eff",
-           "mass": "m", "tire_radius": "R", "rolling_resistance": "gamma_r", "air_drag": "k_air",
-           "gravity": "g"}
+__all__ = ["certification_markdown", "explain_counterexample", "markdown_from_model"]
 
 
-def _num(x) -> str:
-    if x is None:
-        return "inf"
-    if isinstance(x, str):
-        try:
-            f = Fraction(x)
-        except ValueError:
-            return x
-        return x if f.denominator == 1 else f"{x} (≈ {float(f):.6g})"
-    return str(x)
+_TAG = re.compile(r"<(?=[A-Za-z/!?])")
 
 
-def _f(x) -> float:
-    return float(Fraction(x))
-
-
-def explain_counterexample(doc: dict) -> list[str]:
-    """The counterexample in physical words, with a suggestion drawn from the data."""
-    cx = doc.get("counterexample")
-    if not cx:
-        return []
-    p = doc.get("parameters", {})
-    ccc = p.get("ccc", {})
-    h, v, v1, a1 = (_f(cx[k]) for k in ("h", "v", "v1", "a1"))
-    lines = [
-        f"At headway **h = {h:.4g} m** with the truck at **v = {v:.4g} m/s** and the lead at "
-        f"**v1 = {v1:.4g} m/s** {'braking' if a1 < 0 else 'accelerating' if a1 > 0 else 'at constant speed'} "
-        f"(a1 = {a1:.4g} m/s^2), the state is {_f(cx['b']):.4g} m inside the safe set "
-        f"(critical distance rho = {_f(cx['rho']):.4g} m).",
-        f"The CCC commands u = {_f(cx['u_ccc']):.4g} m/s^2, applied after saturation as "
-        f"u_eff = {_f(cx['u_eff']):.4g} m/s^2"
-        + (f", but the CBF condition allows at most u = {_f(cx['u_allowed']):.4g} m/s^2 there."
-           if cx.get("u_allowed") is not None else "."),
-        f"The CBF margin is exactly {cx['margin']} (≈ {_f(cx['margin']):.4g} m/s) < 0: the state leaves "
-        "the safe set's boundary region faster than alpha_c allows.",
-    ]
-    try:
-        h_st, kappa, vmax = _f(ccc["h_st"]), _f(ccc["kappa"]), _f(ccc["v_max"])
-        h_go = h_st + vmax / kappa
-        variant = ccc.get("variant", "tapered")
-        if variant == "tapered":
-            h_cc = h_go + _f(ccc.get("delta", "0"))
-            if h >= h_cc:
-                lines.append(
-                    f"Suggestion: beyond h_CC = {h_cc:.4g} m the tapered CCC is a cruise controller "
-                    "that ignores the lead (B = 0), so a slow or stopped lead is approached at cruise "
-                    "speed; increase delta or kappa, lower v_max, or use a critical distance that "
-                    "stays below h_CC at high speed.")
-            elif h >= h_go:
-                lines.append(f"Suggestion: in the taper h in [{h_go:.4g}, {h_cc:.4g}] m the relative-speed "
-                             "gain fades; increase beta or delta.")
-        if v > v1 and h < h_go:
-            lines.append("Suggestion: the truck is closing in; larger alpha or beta brakes earlier, a larger "
-                         "h_st or smaller kappa asks for more distance.")
-        if cx.get("u_allowed") is not None and _f(cx["u_allowed"]) < -_f(p.get("limits", {}).get("max_decel") or "1e9"):
-            lines.append("Note: the condition asks for more braking than u_low allows: the critical "
-                         "distance itself is not a valid CBF under the limits there.")
-    except (KeyError, ValueError, ZeroDivisionError):
-        pass
-    return lines
-
-
-def _param_table(doc: dict) -> list[str]:
-    out = ["| section | parameter | symbol | value | unit |", "|---|---|---|---|---|"]
-    for sec, table in doc.get("parameters", {}).items():
-        if not isinstance(table, dict):
-            continue
-        for k, val in table.items():
-            if isinstance(val, dict):
-                for k2, v2 in val.items():
-                    out.append(f"| {sec} | {k}.{k2} | {k2} | {_num(v2)} | {_UNITS.get(k2, '')} |")
-                continue
-            if isinstance(val, list):
-                val = "[" + ", ".join(_num(x) for x in val) + "]"
-            out.append(f"| {sec} | {k} | {_SYMBOL.get(k, k)} | {_num(val)} | {_UNITS.get(k, '')} |")
+def _esc(text: str, *, in_table: bool = False) -> str:
+    out = text.replace("\\", "\\\\").replace("*", "\\*").replace("`", "\\`")
+    out = _TAG.sub("&lt;", out)  # only what could open an HTML tag
+    if in_table:
+        out = out.replace("|", "\\|").replace("\n", "<br>")
     return out
 
 
-def certification_markdown(doc: dict) -> str:
-    """A Markdown safety report of a certificate document."""
-    verdict = doc["verdict"]
-    cfg = doc["config"]
-    L: list[str] = []
-    L.append(f"# Safety certificate report: {cfg['name']}")
+def _code(text: str, *, in_table: bool = False) -> str:
+    text = text.replace("\n", " ")
+    if in_table:
+        text = text.replace("|", "\\|")
+    fence = "``" if "`" in text else "`"
+    pad = " " if text.startswith("`") or text.endswith("`") else ""
+    return f"{fence}{pad}{text}{pad}{fence}"
+
+
+def _inline(content: tuple[M.Span, ...], *, in_table: bool = False) -> str:
+    out = []
+    for s in content:
+        if s.style in ("code", "math"):
+            out.append(_code(s.text, in_table=in_table))
+        elif s.style in ("bold", "italic"):
+            mark = "**" if s.style == "bold" else "*"
+            core = s.text.strip()
+            lead, trail = s.text[:len(s.text) - len(s.text.lstrip())], s.text[len(s.text.rstrip()):]
+            out.append(f"{lead}{mark}{_esc(core, in_table=in_table)}{mark}{trail}" if core else s.text)
+        else:
+            out.append(_esc(s.text, in_table=in_table))
+    return "".join(out)
+
+
+def _fenced(text: str, lang: str = "") -> list[str]:
+    fence = "~~~~" if "```" in text else "```"
+    return [f"{fence}{lang}", *text.rstrip("\n").split("\n"), fence]
+
+
+def markdown_from_model(report: M.Report) -> str:
+    """The report as Markdown (figures linked by their relative file names)."""
+    L: list[str] = [f"# {_esc(report.head.title)}", ""]
+    if report.head.subtitle:
+        L += [f"*{_esc(report.head.subtitle)}*", ""]
+    for label, value in report.head.facts:
+        L.append(f"- {_esc(label)}: {_inline(value)}")
     L.append("")
-    L.append(f"- Configuration SHA-256: `{cfg['sha256']}`")
-    L.append(f"- Tool: cbfcert {doc['tool'].get('cbfcert')} (Python {doc['tool'].get('python')})")
-    L.append(f"- Created: {doc.get('created_utc', '')}")
-    L.append("")
-    box = {"certified": "CERTIFIED", "certified-with-tolerance": "CERTIFIED WITH TOLERANCE",
-           "falsified": "FALSIFIED", "inconclusive": "INCONCLUSIVE"}[verdict]
-    L.append(f"> **Verdict: {box}**" + (f" (tolerance {doc['tolerance']}; invariant set "
-                                        f"{doc.get('invariant_set')})" if doc.get("tolerance") else ""))
-    L.append("")
-    L.append("## Claim")
-    L.append("")
-    L.append(doc["claim"]["words"])
-    L.append("")
-    L.append("```")
-    L.append(doc["claim"]["condition"])
-    L.append(f"rho(v, v1) = {doc['claim']['rho']}")
-    L.append(f"u_eff = {doc['claim'].get('u_eff', '')}")
-    L.append(f"gamma = {doc['claim']['gamma']}")
-    L.append("```")
-    L.append("")
-    L.append("## Assumptions")
-    L.append("")
-    d = doc["domain"]
-    L.append("- Continuous-time car-following model hdot = v1 - v, vdot = u, v1dot = a1 (eq:carfollowingmodel), "
-             "with the CCC law applied instantaneously.")
-    L.append(f"- The lead's acceleration stays in a1 ∈ [{d['a1'][0]}, {d['a1'][1]}] m/s^2 and its speed in "
-             f"v1 ∈ [{d['v1'][0]}, {d['v1'][1]}] m/s; the truck's speed in v ∈ [{d['v'][0]}, {d['v'][1]}] m/s.")
-    L.append("- " + (f"The closing speed is bounded: |v - v1| <= {d['closing_max']} m/s." if d.get("closing_max")
-                     else "No bound on the closing speed |v - v1|."))
-    L.append(f"- All headways h >= 0 are covered: {d.get('tail_argument', '')} (H* = {_num(d['H_star'])} m).")
-    L.append("- Not covered: controller sampling, actuator and powertrain lag, sensor noise and delay, "
-             "V2X packet loss, road grade and drag not compensated by the low-level controller.")
-    L.append("")
-    L.append("## Parameters")
-    L.append("")
-    L.extend(_param_table(doc))
-    L.append("")
-    L.append("## Preliminary checks")
-    L.append("")
-    pre = doc["preliminary"]
-    a1 = pre.get("assumption1")
-    if a1:
-        L.append(f"- **Assumption 1** (d rho/dv > 0 on D): **{a1['verdict']}** — {a1['method']}. "
-                 f"d rho/dv = `{a1['derivative']}`"
-                 + (f"; counterexample v = {a1['counterexample']['v']}, v1 = {a1['counterexample']['v1']}, "
-                    f"d rho/dv = {a1['counterexample']['value']}" if a1.get("counterexample") else "")
-                 + (f"; fails {a1['failing_region']}" if a1.get("failing_region") else ""))
-    for key, title in (("cbf_valid_under_limits", "rho is a valid CBF under the input limits"),
-                       ("collision_free_set", "C ∩ D excludes collision")):
-        c = pre[key]
-        mark = {True: "yes", False: "NO", None: "undecided"}[c["holds"]]
-        extra = ""
-        if c.get("witness"):
-            extra = " Witness: " + ", ".join(f"{k} = {v}" for k, v in c["witness"].items()) + "."
-        if c.get("failing_region"):
-            extra += f" Fails where {c['failing_region']}."
-        L.append(f"- **{title}**: **{mark}** — {c['words']}.{extra}")
-    L.append("")
-    if doc.get("counterexample"):
-        L.append("## Counterexample")
+    if report.verdict is not None:
+        L.append(f"> **Verdict: {_esc(report.verdict.label)}**")
+        for ln in report.verdict.lines:
+            L += [">", f"> {_inline(ln)}"]
         L.append("")
-        cx = doc["counterexample"]
-        L.append(f"Exact state: h = {cx['h']} m, v = {cx['v']} m/s, v1 = {cx['v1']} m/s, a1 = {cx['a1']} m/s^2; "
-                 f"margin = {cx['margin']}.")
-        L.append("")
-        for line in explain_counterexample(doc):
-            L.append(f"- {line}")
-        L.append("")
-    L.append("## Pieces")
-    L.append("")
-    pieces = doc["pieces"]
-    L.append(f"{len(pieces)} of {doc.get('n_pieces_expected', len(pieces))} pieces decided "
-             "(each: a polynomial inequality on a box and region; proofs re-checked exactly).")
-    L.append("")
-    L.append("| id | meaning | status | method | boxes | time [s] |")
-    L.append("|---|---|---|---|---|---|")
-    for p in pieces:
-        L.append(f"| `{p['id']}` | {p['meaning']} | {p['status']} | {p.get('method') or '-'} | "
-                 f"{p.get('boxes', '')} | {p.get('seconds', 0):.3f} |")
-    L.append("")
-    L.append("## Integration claim (min safety filter)")
-    L.append("")
-    integ = doc["integration"]
-    L.append(integ["claim"] + (" **Established.**" if integ["established"] else " **Not established.**"))
-    L.append("")
-    for prem in integ["premises"]:
-        L.append(f"- premise `{prem['name']}`: {'holds' if prem['holds'] else 'does not hold'} — {prem.get('statement', '')}")
-    for step in integ["derivation"]:
-        L.append(f"  - {step}")
-    L.append("")
-    L.append("## Reproducibility")
-    L.append("")
-    if doc.get("command"):
-        L.append(f"- Command: `{doc['command']}`")
-    L.append("- Re-check: `cbfcert verify-certificate certificate.json` (no solver needed)")
-    L.append("- Versions: " + ", ".join(f"{k} {v}" for k, v in doc["tool"].items()))
-    if doc.get("timings"):
-        L.append("- Timings [s]: " + ", ".join(f"{k} {v:.3f}" for k, v in doc["timings"].items())
-                 + f"; total {doc.get('seconds', 0):.3f}")
-    if doc.get("falsifier"):
-        fz = doc["falsifier"]
-        L.append(f"- Falsifier: {fz['states']} states in {fz['seconds']:.3f} s "
-                 f"({fz['states_per_second']:.3g} states/s), min float margin {fz['min_margin']:.4g}")
-    L.append("")
-    L.append("## Appendix: certificate summary")
-    L.append("")
-    L.append(f"- Schema {doc['schema']} v{doc['schema_version']}, digest `{doc['digest']}`")
-    n_b = sum(1 for p in pieces if p.get("method") == "bernstein")
-    n_s = sum(1 for p in pieces if p.get("method") == "sos")
-    L.append(f"- Proof methods: {n_b} Bernstein branch-and-bound trees, {n_s} SOS (Putinar) certificates")
-    L.append(f"- Domain: b_max = {_num(d['b_max'])} m, h_law = {_num(d['h_law'])} m, H* = {_num(d['H_star'])} m")
-    L.append("")
-    return "\n".join(L)
+    n_fig = 0
+    for sec in report.sections:
+        L += [f"## {_esc(sec.title)}", ""]
+        for b in sec.blocks:
+            if isinstance(b, M.Heading):
+                L += ["#" * (b.level + 1) + " " + _esc(b.text), ""]
+            elif isinstance(b, M.Paragraph):
+                L += [_inline(b.content), ""]
+            elif isinstance(b, M.BulletList):
+                L += [f"- {_inline(it)}" for it in b.items] + [""]
+            elif isinstance(b, M.Table):
+                L.append("| " + " | ".join(_esc(h, in_table=True) for h in b.header) + " |")
+                L.append("|" + "|".join({"r": "---:", "c": ":---:"}.get(a, "---")
+                                        for a in b.align) + "|")
+                for row in b.rows:
+                    L.append("| " + " | ".join(_inline(c, in_table=True) for c in row) + " |")
+                L.append("")
+                if b.caption:
+                    L += [f"*{_esc(b.caption)}*", ""]
+            elif isinstance(b, M.MathBlock):
+                L += _fenced(b.text, "text") + [""]
+            elif isinstance(b, M.CodeBlock):
+                L += _fenced(b.text, b.lang) + [""]
+            elif isinstance(b, M.Figure):
+                n_fig += 1
+                L += [f"![Figure {n_fig}]({b.png})", ""]
+                L += [f"*Figure {n_fig}: {_esc(b.caption)}*"
+                      + (f" ([SVG]({b.svg}))" if b.svg else ""), ""]
+            elif isinstance(b, M.VerdictBox):
+                L += [f"> **{_esc(b.label)}**", ""]
+            elif isinstance(b, M.PageBreak):
+                continue
+    return "\n".join(L).rstrip("\n") + "\n"
+
+
+def certification_markdown(doc: Mapping[str, Any]) -> str:
+    """A Markdown safety report of a certificate document (no figures).
+
+    Raises
+    ------
+    controllers.errors.CertificateError
+        The document is malformed or its digest does not match.
+    """
+    validate_document(doc)
+    if doc.get("kind") != "certification":
+        from controllers.errors import CertificateError
+
+        raise CertificateError(f"kind = {doc.get('kind')!r}: certification_markdown renders "
+                               "certificates only; use reports.render_report")
+    return markdown_from_model(certification_model(doc))

@@ -28,7 +28,7 @@
   },
   footer: context [
     #set text(size: 8pt, fill: luma(90))
-    #model.created #h(1fr) page #counter(page).display("1") of #counter(page).final().first()
+    #model.at("created_text", default: model.created) #h(1fr) page #counter(page).display("1") of #counter(page).final().first()
   ],
 )
 #set text(font: "Libertinus Serif", size: 10pt, lang: "en")
