@@ -89,15 +89,21 @@ class Braking(AbstractRhoModel):
                         "reaction margin, rho = d0 + tau v",
             ))
         if self.a_e <= self.a_l:
+            # v1 >= c w with c = sqrt(a_l/a_e): linear when c is rational (e.g. a_e = a_l), else the
+            # equivalent a_e v1^2 - a_l w^2 >= 0 (v1, w >= 0). The linear form matters to the
+            # provers: with a_e = u_low the CBF margin vanishes along this boundary, and a
+            # boundary that is a product of two lines is no numerical dead end only when linear.
+            c = _rational_sqrt(self.a_l / self.a_e)
+            fast = (V1 - _rat(c) * w) if c is not None else a_e * V1**2 - a_l * w**2
             out.append(RhoBranch(
                 expr=lin,
-                region=(moving, a_e * V1**2 - a_l * w**2),
+                region=(moving, fast),
                 meaning="lead fast enough (v1 >= sqrt(a_l/a_e) w): the truck never "
                         "closes in beyond the margin, rho = d0 + tau v",
             ))
             out.append(RhoBranch(
                 expr=full,
-                region=(moving, a_l * w**2 - a_e * V1**2),
+                region=(moving, -fast),
                 meaning="lead slow (v1 <= sqrt(a_l/a_e) w): closest approach after "
                         "both stop, rho = d0 + tau v + w^2/(2 a_e) - v1^2/(2 a_l)",
             ))
@@ -166,3 +172,12 @@ class Braking(AbstractRhoModel):
         if self.a_e > self.a_l:
             out = np.where(mid, -(w - v1) / (a_e - a_l), out)
         return np.where(full, -v1 / a_l, out)
+
+
+def _rational_sqrt(x: Fraction) -> Fraction | None:
+    """``sqrt(x)`` if it is rational, else ``None``."""
+    from math import isqrt
+
+    x = Fraction(x)
+    n, d = isqrt(x.numerator), isqrt(x.denominator)
+    return Fraction(n, d) if n * n == x.numerator and d * d == x.denominator else None
