@@ -36,8 +36,8 @@ CERT_FIGURES = {
     "cbf_margin": ("CBF margin m = (v1 - v) - rho_v u_eff - rho_v1 a1 + gamma b over (v, v1), the "
                    "minimum over the two ends of the a1 range; left on the boundary b = 0 of the "
                    "safe set, right at the worst b >= 0 (the law's breakpoints and saturation kinks). "
-                   "Hatched: m < 0 (the CBF condition fails); star: the counterexample. Float64 "
-                   "illustration; the proof is the exact pieces."),
+                   "Hatched: m < 0 (the CBF condition fails). Float64 illustration; the proof is "
+                   "the exact pieces."),
     "cbf_validity": ("Is rho a valid CBF under the input limits? Margin with full braking "
                      "u = -u_low at b = 0 (the worst b for a fixed input), minimum over a1. Hatched: "
                      "even full braking cannot keep h >= rho there."),
@@ -395,12 +395,16 @@ def _counterexample_section(doc: Mapping[str, Any]) -> M.Section | None:
     return s.build()
 
 
-def _margin_section(figures: Mapping[str, tuple[str, str | None]]) -> M.Section | None:
+def _margin_section(doc: Mapping[str, Any],
+                    figures: Mapping[str, tuple[str, str | None]]) -> M.Section | None:
     if "cbf_margin" not in figures:
         return None
     png, svg = figures["cbf_margin"]
+    cx = doc.get("counterexample")
+    extra = (f" Star: the counterexample (v = {cx['v']}, v1 = {cx['v1']} m/s)." if cx else
+             " No counterexample: the verdict is " + VERDICT_LABELS[doc["verdict"]] + ".")
     return M.Section(title="CBF margin over the domain", blocks=(
-        M.Figure(png=png, svg=svg, caption=CERT_FIGURES["cbf_margin"]),))
+        M.Figure(png=png, svg=svg, caption=CERT_FIGURES["cbf_margin"] + extra),))
 
 
 def _pieces_section(doc: Mapping[str, Any]) -> M.Section:
@@ -574,7 +578,7 @@ def certification_model(doc: Mapping[str, Any], *,
         _parameter_section(doc, setup, figures),
         _preliminary_section(doc, figures),
     ]
-    for extra in (_counterexample_section(doc), _margin_section(figures)):
+    for extra in (_counterexample_section(doc), _margin_section(doc, figures)):
         if extra is not None:
             sections.append(extra)
     sections += [_pieces_section(doc), _integration_section(doc),

@@ -64,7 +64,19 @@ def _flatten(d: Mapping[str, Any], prefix: str = "", depth: int = 0) -> list[tup
     return out
 
 
+def _flat_record(it: Mapping[str, Any]) -> dict[str, Any]:
+    """One level of nested objects of scalars becomes dotted columns (``gains.alpha``)."""
+    out: dict[str, Any] = {}
+    for k, v in it.items():
+        if isinstance(v, Mapping) and v and all(_scalar(x) for x in v.values()):
+            out.update({f"{k}.{k2}": x for k2, x in v.items()})
+        else:
+            out[k] = v
+    return out
+
+
 def _records_table(name: str, items: Sequence[Mapping[str, Any]]) -> list[M.Block]:
+    items = [_flat_record(it) for it in items]
     cols: list[str] = []
     for it in items:
         for k, v in it.items():
