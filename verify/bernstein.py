@@ -291,23 +291,61 @@ class SearchResult:
     reason: str = ""
 
 
-def _float_bernstein(up: UnitPolynomial) -> np.ndarray:
+def _float_bernstein(up: UnitPolynomial) -> tuple[np.ndarray, int]:
+    """Float Bernstein coefficients divided by ``m`` = their largest magnitude (returned too)."""
     B = bernstein_int(up)
     m = max((abs(x) for x in B.flat), default=0)
     if m == 0:
-        return np.zeros(B.shape)
-    return np.array([float(Fraction(x, m)) for x in B.flat]).reshape(B.shape)
+        return np.zeros(B.shape), 1
+    return np.array([float(Fraction(x, m)) for x in B.flat]).reshape(B.shape), m
+
+
+def _multi_lambda_lp(P: np.ndarray, Gs: list[np.ndarray]) -> list[list[float] | None]:
+    """For each row (a box): ``mu >= 0`` with ``P - sum_i mu_i G_i >= 0`` (Bernstein coefficients).
+
+    One LP for all boxes (cvxpy + Clarabel): minimise the total slack ``s`` in
+    ``P - sum mu G + s >= 0``; rows whose slack vanishes are candidates. Floats only: the
+    multipliers are rounded to rationals and re-checked exactly by the caller.
+    """
+    import cvxpy as cp
+
+    M, K = P.shape
+    k = len(Gs)
+    scale = np.maximum(np.abs(P).max(axis=1, keepdims=True), 1e-300)
+    Pn = P / scale
+    Gn = [G / scale for G in Gs]
+    mu = cp.Variable((M, k), nonneg=True)
+    sl = cp.Variable(M, nonneg=True)
+    ones = np.ones((1, K))
+    expr = Pn + cp.reshape(sl, (M, 1), order="C") @ ones
+    for i in range(k):
+        expr = expr - cp.multiply(cp.reshape(mu[:, i], (M, 1), order="C") @ ones, Gn[i])
+    prob = cp.Problem(cp.Minimize(cp.sum(sl) + 1e-7 * cp.sum(mu)), [expr >= 0, mu <= 1e6])
+    try:
+        prob.solve(solver=cp.CLARABEL)
+    except Exception:  # a solver failure decides nothing
+        return [None] * M
+    if mu.value is None or sl.value is None:
+        return [None] * M
+    out: list[list[float] | None] = []
+    for r in range(M):
+        out.append([float(x) for x in mu.value[r]] if sl.value[r] < 1e-9 else None)
+    return out
 
 
 def search_tree(p: UnitPolynomial, gs: Sequence[UnitPolynomial], *, max_boxes: int = 200_000,
                 max_level: int = 40, deadline: float | None = None,
-                stop_on_counterexample: bool = True) -> SearchResult:
+                stop_on_counterexample: bool = True, use_lp: bool = True,
+                lp_min_level: int = 3, lp_max_boxes: int = 400) -> SearchResult:
     """Find a Bernstein tree in floating point; the caller re-checks it exactly."""
     shape = p.coeffs.shape
     n = len(shape)
     k = len(gs)
-    Pb = _float_bernstein(p)[None]
-    Gb = [_float_bernstein(g)[None] for g in gs]
+    Pb, norm_p = _float_bernstein(p)
+    Pb = Pb[None]
+    gnorm = [_float_bernstein(g) for g in gs]
+    Gb = [x[None] for x, _ in gnorm]
+    norm_g = [m for _, m in gnorm]
     # per box: level and index per axis (exact position in the unit cube)
     level = np.zeros((1, n), dtype=np.int64)
     index = np.zeros((1, n), dtype=np.int64)
@@ -361,6 +399,16 @@ def search_tree(p: UnitPolynomial, gs: Sequence[UnitPolynomial], *, max_boxes: i
                 idx = np.nonzero(sel)[0][ok]
                 lam_by[idx] = i
             undecided &= lam_by < 0
+        # several multipliers at once: one LP (cvxpy + Clarabel) for the boxes still undecided
+        lm_by: dict[int, list[float]] = {}
+        if k >= 2 and undecided.any() and use_lp:
+            cand = np.nonzero(undecided & (level.sum(axis=1) >= lp_min_level))[0][:lp_max_boxes]
+            if len(cand):
+                sols = _multi_lambda_lp(P2[cand], [Gb[i].reshape(N, -1)[cand] for i in range(k)])
+                for j, mus in zip(cand, sols):
+                    if mus is not None:
+                        lm_by[int(j)] = mus
+                        undecided[j] = False
         # counterexample hints at box corners
         if undecided.any():
             corners_p = np.stack([Pb[(slice(None),) + c] for c in corner_idx], axis=1)
@@ -384,6 +432,9 @@ def search_tree(p: UnitPolynomial, gs: Sequence[UnitPolynomial], *, max_boxes: i
             decided[int(ids[j])] = Leaf("X", index=int(excl_by[j]))
         for j in np.nonzero(lam_by >= 0)[0]:
             decided[int(ids[j])] = ("L1", int(lam_by[j]))
+        for j, mus in lm_by.items():
+            # mu in the scale of the exact integer tensors: T_p - sum mu_i (m_p/m_i) T_i >= 0
+            decided[int(ids[j])] = ("LM", tuple((i, m * norm_p / norm_g[i]) for i, m in enumerate(mus) if m > 0))
         und = np.nonzero(undecided)[0]
         if not len(und):
             break
@@ -458,6 +509,24 @@ def search_tree(p: UnitPolynomial, gs: Sequence[UnitPolynomial], *, max_boxes: i
     return SearchResult(BernsteinTree(nodes), total, cex)
 
 
+def _round_multipliers(mus, tmap, scales, path) -> Leaf:
+    """Rational multipliers from an LP's float ones, accepted only if the exact check passes."""
+    last = None
+    for den in (10**3, 10**6, 10**9, None):
+        lams = []
+        for i, mu in mus:
+            q = Fraction(mu) if den is None else Fraction(mu).limit_denominator(den)
+            if q > 0:
+                lams.append((i, q * scales[i + 1] / scales[0]))
+        leaf = Leaf("L", lambdas=tuple(lams))
+        try:
+            _check_leaf(leaf, tmap, scales, path)
+            return leaf
+        except CertificateError as err:
+            last = err
+    raise CertificateError(f"LP multipliers do not survive exact rounding at {path or 'root'}: {last}")
+
+
 def finalize_tree(tree: BernsteinTree, p: UnitPolynomial, gs: Sequence[UnitPolynomial]) -> BernsteinTree:
     """Turn float ``("L1", i)`` leaves into exact multipliers by an exact walk.
 
@@ -490,6 +559,9 @@ def finalize_tree(tree: BernsteinTree, p: UnitPolynomial, gs: Sequence[UnitPolyn
             _check_leaf(leaf, {0: tens[0], gi + 1: tens[gi + 1]}, scales, path)
             return
         tmap = {j: t for j, t in enumerate(tens)}
+        if isinstance(node, tuple) and node[0] == "LM":
+            out[i] = _round_multipliers(node[1], tmap, scales, path)
+            return
         _check_leaf(node, tmap, scales, path)
 
     roots = [bernstein_int(p)] + [bernstein_int(g) for g in gs]

@@ -89,3 +89,23 @@ def test_random_polynomials_sound(coeffs, shift):
 def test_simplest_between(lo, w):
     x = simplest_between(lo, lo + w)
     assert lo <= x <= lo + w
+
+
+def test_two_multipliers_from_the_lp():
+    # a box around the point where both region boundaries meet: no single multiplier works
+    # (at v = 9, v1 = 7: g1 = 0, g2 = -1), but p - g1 - g2 = b >= 0
+    g1, g2 = 2 - v + v1, 10 + v1 - 2 * v
+    p = g1 + g2 + b
+    up, ugs = _setup(p, [g1, g2], [(0, 1), (7, 9), (5, 7)])
+    res = search_tree(up, ugs, lp_min_level=0)  # the LP decides the root box at once
+    tree = finalize_tree(res.tree, up, ugs)
+    check_tree(tree, up, ugs)
+    assert len(tree.nodes) == 1 and tree.nodes[0].kind == "L" and len(tree.nodes[0].lambdas) == 2
+
+
+def test_affine_ratio_along_a_boundary_is_still_refused_or_proven_exactly():
+    p = (2 - v + v1) * (1 + v / 10) + b * v / 10
+    up, ugs = _setup(p, [2 - v + v1, 2 + v - v1], [(0, 10), (0, 32), (0, 32)])
+    res = search_tree(up, ugs, max_boxes=20000)
+    if res.tree is not None:
+        check_tree(finalize_tree(res.tree, up, ugs), up, ugs)
