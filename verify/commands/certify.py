@@ -28,14 +28,14 @@ __all__ = ["command"]
               help="Allow certified-with-tolerance: prove m >= -EPS [m/s] (exact rational, e.g. 1/1000).")
 @click.option("--time-budget", default=120.0, show_default=True, type=float,
               help="Wall-clock budget for the provers [s]; undecided pieces make the verdict inconclusive.")
-@click.option("--pdf", is_flag=True, help="Also write report.pdf (needs the reports PDF pipeline).")
+@click.option("--pdf", is_flag=True, help="Also write report.pdf (typst, offline) next to report.md.")
 @click.option("--cross-check", "cross_check", type=click.Choice(["z3"]), default=None,
               help="Second opinion: decide every piece again with Z3 (nonlinear real arithmetic); "
                    "a disagreement is an error naming the piece.")
 def command(config: str, out_dir: str | None, as_json: bool, tolerance: str | None,
             time_budget: float, pdf: bool, cross_check: str | None = None) -> int:
     """Certify the CBF condition for the saturated CCC of CONFIG (a TOML parameter file)."""
-    from reports.markdown import certification_markdown
+    from reports import render_report
 
     from ..certificate import certificate_from_result, write_certificate
     from ..config import load_config
@@ -76,15 +76,8 @@ def command(config: str, out_dir: str | None, as_json: bool, tolerance: str | No
     doc = certificate_from_result(result, command=command_line)
     cert_path = out / "certificate.json"
     write_certificate(doc, cert_path)
-    md = certification_markdown(doc)
-    (out / "report.md").write_text(md, encoding="utf-8")
-    if pdf:
-        try:
-            from reports import render_report  # provided by the report pipeline
-
-            render_report(doc, out, formats=("pdf",))
-        except ImportError:
-            click.echo("warning: PDF pipeline not available; wrote report.md only", err=True)
+    # one pipeline for Markdown and PDF (same facts, same figures); see reports.render_report
+    written = render_report(doc, out, formats=("md", "pdf") if pdf else ("md",))
     cx = result.counterexample
     if as_json:
         click.echo(json.dumps({
@@ -125,5 +118,5 @@ def command(config: str, out_dir: str | None, as_json: bool, tolerance: str | No
                        f"p < 0 on {xcheck['counterexample']}, no opinion on {xcheck['unknown']} piece(s) "
                        f"({xcheck['compared']} compared with the engine, {xcheck['seconds']:.2f} s)")
         click.echo(f"  certificate: {cert_path}")
-        click.echo(f"  report:      {out / 'report.md'}")
+        click.echo(f"  report:      {written['md']}" + (f", {written['pdf']}" if "pdf" in written else ""))
     return result.verdict.exit_code
