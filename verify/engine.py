@@ -254,7 +254,9 @@ def certify(config, *, tolerance: Fraction | None = None, time_budget: float = 1
         t0 = time.perf_counter()
         if progress:
             progress("falsifier", 0, 1)
-        counterexample, fstats = falsify(config, b_max=float(pset.b_max), seed=seed,
+        # under a tolerance eps only a margin < -eps refutes the claim m >= -eps
+        below = Fraction(0) if tolerance is None else -tolerance
+        counterexample, fstats = falsify(config, b_max=float(pset.b_max), seed=seed, below=below,
                                          deadline=min(deadline, time.perf_counter() + 10))
         tick("falsifier", t0)
 
@@ -268,7 +270,8 @@ def certify(config, *, tolerance: Fraction | None = None, time_budget: float = 1
             pr = prove_piece(pc, deadline=deadline)
             out = PieceOutcome(pc, pr)
             if pr.status is PieceStatus.COUNTEREXAMPLE:
-                cx = _confirm_candidates(config, pc, pr.candidates)
+                cx = _confirm_candidates(config, pc, pr.candidates,
+                                         below=Fraction(0) if tolerance is None else -tolerance)
                 if cx is not None:
                     counterexample = cx
                     outcomes.append(out)
@@ -282,6 +285,9 @@ def certify(config, *, tolerance: Fraction | None = None, time_budget: float = 1
             progress("provers", n, n)
         tick("provers", t0)
 
+    if tolerance is not None and fstats is not None and fstats.min_margin < 0:
+        notes.append(f"the exact condition m >= 0 fails (sampled margin down to {fstats.min_margin:.4g} m/s); "
+                     f"the claim under tolerance is m >= -{fraction_str(tolerance)}")
     if counterexample is not None:
         verdict = Verdict.FALSIFIED
     elif outcomes and all(o.proof.status is PieceStatus.PROVEN for o in outcomes) and len(outcomes) == len(pset.pieces):
@@ -299,7 +305,7 @@ def certify(config, *, tolerance: Fraction | None = None, time_budget: float = 1
         seconds=time.perf_counter() - t_start, notes=notes)
 
 
-def _confirm_candidates(config, piece: Piece, candidates) -> Counterexample | None:
+def _confirm_candidates(config, piece: Piece, candidates, *, below: Fraction = Fraction(0)) -> Counterexample | None:
     for pt in candidates:
         vals = dict(zip(piece.variables, pt))
         b = float(vals["b"])
@@ -307,7 +313,7 @@ def _confirm_candidates(config, piece: Piece, candidates) -> Counterexample | No
         v1 = float(vals["v1"])
         a1 = piece.a1 if piece.a1 is not None else Fraction(0)
         for db in (0.0, 1e-9, 1e-6, 1e-4, 1e-2):
-            cx = confirm(config, b + db, v, v1, float(a1))
+            cx = confirm(config, b + db, v, v1, float(a1), below=below)
             if cx is not None:
                 return cx
     return None

@@ -133,8 +133,12 @@ def _nice(x: float, lo: Fraction, hi: Fraction) -> list[Fraction]:
     return out
 
 
-def confirm(config, b: float, v: float, v1: float, a1: float) -> Counterexample | None:
-    """Exact confirmation of a float candidate (tries short rationals first)."""
+def confirm(config, b: float, v: float, v1: float, a1: float, *,
+            below: Fraction = Fraction(0)) -> Counterexample | None:
+    """Exact confirmation of a float candidate (tries short rationals first).
+
+    Accepted only with exact margin ``< below`` (``below = -eps`` under a tolerance ``eps``).
+    """
     dom = config.domain
     for vq in _nice(v, *dom.v):
         for v1q in _nice(v1, *dom.v1):
@@ -148,15 +152,16 @@ def confirm(config, b: float, v: float, v1: float, a1: float) -> Counterexample 
                     a1q = Fraction(a1)
                 hq = rho + bq
                 cx = exact_margin(config, hq, vq, v1q, a1q)
-                if cx is not None and cx.margin < 0:
+                if cx is not None and cx.margin < below:
                     return cx
     return None
 
 
 def falsify(config, *, b_max: float, n_grid: int = 48, n_random: int = 200_000,
             seed: int = 0, refine_rounds: int = 6, deadline: float | None = None,
-            max_confirm: int = 20) -> tuple[Counterexample | None, FalsifierStats]:
-    """Search for a state with a negative margin; return an exactly confirmed one, or None."""
+            max_confirm: int = 20, below: Fraction = Fraction(0)
+            ) -> tuple[Counterexample | None, FalsifierStats]:
+    """Search for a state with margin ``< below`` (default 0); return an exactly confirmed one, or None."""
     t0 = time.perf_counter()
     rng = np.random.default_rng(seed)
     dom = config.domain
@@ -228,10 +233,10 @@ def falsify(config, *, b_max: float, n_grid: int = 48, n_random: int = 200_000,
     stats = FalsifierStats(states=total, seconds=seconds, min_margin=worst[0][0] if worst else float("nan"))
     tried = 0
     for m0, b0, v0, w0, a0 in worst:
-        if m0 >= 0 or tried >= max_confirm:
+        if m0 >= float(below) or tried >= max_confirm:
             break
         tried += 1
-        cx = confirm(config, b0, v0, w0, a0)
+        cx = confirm(config, b0, v0, w0, a0, below=below)
         if cx is not None:
             return cx, stats
     return None, stats

@@ -229,3 +229,22 @@ def test_sos_second_method_on_engine_pieces():
         if done >= 2:
             break
     assert done >= 1
+
+
+def test_tolerance_gives_certified_with_tolerance_and_its_invariant_set():
+    case = _molnar_cases(1, seed=5)[0]
+    alpha = case["a_b"] * F(98, 100)  # exact condition falsified
+    gamma = 2 * alpha * case["kappa"] * case["T"]
+    cfg = parse_config(molnar_config(kappa=case["kappa"], T=case["T"], dsf=case["dsf"], hst=case["hst"],
+                                     vmax=case["vmax"], alpha=alpha, beta=case["beta"], gamma=gamma))
+    exact = certify(cfg, time_budget=60)
+    assert exact.verdict is Verdict.FALSIFIED
+    worst = -exact.counterexample.margin
+    big = certify(cfg, tolerance=F(10) * (1 + worst), time_budget=60)
+    assert big.verdict is Verdict.CERTIFIED_WITH_TOLERANCE
+    doc = certificate_from_result(big)
+    assert doc["tolerance"] is not None and "b >= -" in doc["invariant_set"]
+    assert verify_certificate(doc).ok
+    # a tolerance smaller than a confirmed violation is still falsified, with margin below -eps
+    small = certify(cfg, tolerance=worst / 4, time_budget=60)
+    assert small.verdict is Verdict.FALSIFIED and small.counterexample.margin < -worst / 4
