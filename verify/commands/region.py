@@ -1,0 +1,170 @@
+"""``cbfcert region CONFIG --axes alpha,beta``: a certified convex region of CCC gains.
+
+Writes ``DIR/region.json`` (re-check with ``cbfcert verify-certificate DIR/region.json``) and
+``DIR/region.png`` / ``.svg`` (inner and outer polygons).
+
+Exit codes: 0 non-empty region, 1 empty (proven: no gain of the box works), 2 bad input,
+3 undecided (no gain certified within the budget, none proven impossible).
+"""
+
+from __future__ import annotations
+
+import json
+import shlex
+import sys
+import time
+from pathlib import Path
+
+import click
+
+__all__ = ["command", "region_figure"]
+
+
+def region_figure(doc: dict, path: Path) -> tuple[Path, Path]:
+    """Draw a region certificate document: inner polygon (filled), outer polygon (dashed),
+    certified vertices, falsified gains, the configured gains. Writes ``.png`` and ``.svg``."""
+    from matplotlib.figure import Figure
+    from matplotlib.patches import Polygon
+
+    from reports.charts import save_figure
+
+    axes = doc["axes"]
+
+    def pts(items):
+        return [[float(_frac(d[axes[0]])), float(_frac(d[axes[1]]))] for d in items]
+
+    fig = Figure(figsize=(6.4, 5.0), layout="constrained")
+    ax = fig.add_subplot()
+    inner, outer = pts(doc["inner"]["vertices"]), pts(doc["outer"]["vertices"])
+    if len(outer) >= 3:
+        ax.add_patch(Polygon(outer, closed=True, fill=False, edgecolor="#54278f", linestyle="--",
+                             linewidth=1.3, label="outer bound (cuts)", zorder=3))
+    if len(inner) >= 3:
+        ax.add_patch(Polygon(inner, closed=True, facecolor="#fd8d3c", alpha=0.5, edgecolor="#a63603",
+                             linewidth=1.3, label="certified (inner)", zorder=2))
+    if inner:
+        ax.plot([p[0] for p in inner], [p[1] for p in inner], "o", color="#a63603", markersize=3.5,
+                label=f"certified vertices ({len(inner)})", zorder=4)
+    fals = pts(doc.get("falsified_gains", []))
+    if fals:
+        ax.plot([p[0] for p in fals], [p[1] for p in fals], "x", color="#d73027", markersize=4,
+                label=f"falsified gains ({len(fals)})", zorder=4)
+    (x0, x1), (y0, y1) = ([float(_frac(t)) for t in doc["box"][a]] for a in axes)
+    ax.set_xlim(x0, x1)
+    ax.set_ylim(y0, y1)
+    ax.set_xlabel(f"{axes[0]} [1/s]")
+    ax.set_ylabel(f"{axes[1]} [1/s]")
+    title = f"{doc['config']['name']}: CBF-certified gains"
+    if doc["status"] == "empty":
+        title += " (empty)"
+    else:
+        title += f", tightness {doc['tightness']:.4f}"
+    ax.set_title(title, fontsize="medium")
+    ax.grid(True, linewidth=0.4, alpha=0.5)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(loc="best", fontsize="small")
+    else:
+        ax.text(0.5, 0.5, "no certified gains" + (f":\n{doc.get('empty_reason') or ''}"[:160] if doc.get("empty_reason")
+                                                   else ""), ha="center", va="center", wrap=True,
+                transform=ax.transAxes, fontsize="small")
+    return save_figure(fig, path)
+
+
+def _frac(text: str):
+    from fractions import Fraction
+
+    return Fraction(text)
+
+
+@click.command("region")
+@click.argument("config", metavar="CONFIG")
+@click.option("--axes", "axes_text", default="alpha,beta", show_default=True,
+              help="Two of alpha, beta, alpha_cc, gamma; the other gains stay as in CONFIG.")
+@click.option("--range", "ranges", multiple=True, metavar="NAME=LO:HI",
+              help="Box of an axis, e.g. --range alpha=0:2 (default alpha, beta, alpha_cc 0:2; gamma 0.05:2).")
+@click.option("--tightness", default=0.98, show_default=True, type=float,
+              help="Refine until area(inner)/area(outer) reaches this.")
+@click.option("--time-budget", default=60.0, show_default=True, type=float, help="Wall-clock budget [s].")
+@click.option("--min-vertices", default=0, show_default=True, type=int,
+              help="Keep refining until the inner polygon has this many certified vertices.")
+@click.option("--workers", default=2, show_default=True, type=int, help="Engine processes (1 = in-process).")
+@click.option("--call-budget", default=10.0, show_default=True, type=float,
+              help="Prover budget per engine call [s].")
+@click.option("--out", "out_dir", default=None, metavar="DIR",
+              help="Directory for region.json and region.png (default: out/<config name>-region).")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object; no progress display.")
+def command(config: str, axes_text: str, ranges: tuple[str, ...], tightness: float, time_budget: float,
+            min_vertices: int, workers: int, call_budget: float, out_dir: str | None, as_json: bool) -> int:
+    """Certify a convex region of gains of CONFIG's CCC (inner polygon) and bound it (outer polygon)."""
+    from controllers.errors import ConfigError
+
+    from ..certificate import write_certificate
+    from ..config import load_config
+    from ..region_certificate import region_certificate
+    from ..regions import compute_region, parse_axes, parse_range, region_box
+
+    cfg = load_config(config)
+    axes = parse_axes(axes_text)
+    rng = dict(parse_range(r) for r in ranges)
+    box = region_box(axes, rng)
+    if not 0 < tightness <= 1:
+        raise ConfigError(f"--tightness = {tightness}: must be in (0, 1]")
+    if workers < 1:
+        raise ConfigError(f"--workers = {workers}: must be >= 1")
+    out = Path(out_dir) if out_dir else Path("out") / f"{cfg.name}-region"
+    progress = None
+    prog = None
+    if not as_json and sys.stderr.isatty():
+        from rich.console import Console
+        from rich.progress import Progress
+
+        prog = Progress(console=Console(stderr=True), transient=True)
+        task = prog.add_task("region", total=1.0)
+
+        def progress(phase: str, tight: float, n: int) -> None:
+            prog.update(task, completed=min(tight / tightness, 1.0),
+                        description=f"{phase}: tightness {tight:.4f}, {n} vertices")
+
+        prog.start()
+    t0 = time.perf_counter()
+    try:
+        result = compute_region(cfg, axes, box, tightness=tightness, time_budget=time_budget,
+                                workers=workers, call_budget=call_budget, min_vertices=min_vertices,
+                                progress=progress)
+    finally:
+        if prog is not None:
+            prog.stop()
+    cmd = "cbfcert " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv else ""
+    doc = region_certificate(result, command=cmd)
+    path = out / "region.json"
+    write_certificate(doc, path)
+    region_figure(doc, out / "region")
+    seconds = time.perf_counter() - t0
+    if as_json:
+        click.echo(json.dumps({
+            "empty": result.empty,
+            "inner": [[float(x), float(y)] for x, y in result.inner],
+            "outer": [[float(x), float(y)] for x, y in result.outer],
+            "tightness": float(result.tightness),
+            "seconds": round(seconds, 3),
+            "certificate": str(path),
+        }))
+    else:
+        st = result.stats
+        click.echo(f"{config}: region over ({axes[0]}, {axes[1]}) is {result.status.value.upper()} "
+                   f"({seconds:.1f} s, {st['engine_calls']} engine calls)")
+        if result.empty:
+            click.echo(f"  {result.empty_reason}")
+        else:
+            click.echo(f"  inner polygon: {len(result.vertices)} engine-certified vertices, area "
+                       f"{float(result.inner_area):.6g}")
+            click.echo(f"  outer polygon: {len(result.outer)} vertices from {len(result.cuts)} exact cuts, area "
+                       f"{float(result.outer_area):.6g}")
+            click.echo(f"  tightness area(inner)/area(outer) = {float(result.tightness):.4f}")
+            for x, y in result.inner:
+                click.echo(f"    {axes[0]} = {float(x):.6g}, {axes[1]} = {float(y):.6g}")
+        for note in result.notes:
+            click.echo(f"  note: {note}")
+        click.echo(f"  certificate: {path}")
+        click.echo(f"  figure:      {out / 'region.png'}")
+    return result.status.exit_code
