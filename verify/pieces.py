@@ -15,6 +15,11 @@ becomes a box in ``(b, v, v1)``. The margin is split into pieces, each "``p >= 0
   regimes, so no assumption on the sign of ``rho_v`` is needed;
 * the ends of ``a1`` (the margin is affine in ``a1``: checking both ends is exact; one
   piece when ``rho_v1 = 0``);
+* the faces ``v1 = v1_min`` / ``v1 = v1_max``, where the lead cannot keep braking /
+  accelerating (``a1 >= 0`` / ``a1 <= 0``): the pieces check both ``a1`` ends on the closed box
+  anyway. That is no stronger than the claim: the margin is continuous in ``v1``, so a negative
+  margin on such a face with the excluded ``a1`` is also negative at nearby interior ``v1``,
+  where that ``a1`` is admissible (the falsifier reports such an interior state);
 * the face ``v = 0`` (when the domain contains it): a stopped truck does not reverse,
   ``u_eff = max(sat(u), 0)``, which adds the pieces "``u <= 0`` at ``v = 0``: ``m`` with
   ``u_eff = 0``". Where ``u >= 0`` the face is the closure of the ``v > 0`` pieces.
