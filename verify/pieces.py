@@ -275,7 +275,8 @@ def build_pieces(config) -> PieceSet:
     closing = domain_box_constraints(config)
     law = ccc_law_pieces(ccc)
     pieces: list[Piece] = []
-    for ri, br in enumerate(config.rho.branches()):
+    branches = config.rho.branches()
+    for ri, br in enumerate(branches):
         rho = br.expr
         rv, rv1 = sympy.diff(rho, V), sympy.diff(rho, V1)
         a1_ends: list[Fraction | None] = [None] if sympy.simplify(rv1) == 0 else [a1lo, a1hi]
@@ -297,7 +298,7 @@ def build_pieces(config) -> PieceSet:
                     p = sympy.expand(mult * ((V1 - V) - rv1 * a1v + gamma * B) - rv * ueff)
                     words = f"{lp.meaning}; {reg_words}; " + (
                         _a1_words(a1) if a1 is not None else "any lead acceleration (rho_v1 = 0)")
-                    if len(config.rho.branches()) > 1:
+                    if len(branches) > 1:
                         words = f"rho branch '{br.meaning}'; " + words
                     pid = f"r{ri}/l{li}/{reg_name}/" + ("a1" if a1 is None else ("a1min" if a1 == a1lo else "a1max"))
                     pc = _make_piece(pid, words, VARS3, [[Fraction(0), b_max], [rvlo, rvhi], [v1lo, v1hi]],
@@ -357,15 +358,16 @@ def _make_piece(pid, words, variables, box, p, mult, region, a1, polynomial) -> 
         return Piece(id=pid, meaning=words, variables=tuple(str(x) for x in variables),
                      box=tuple((lo, hi) for lo, hi in box), p={}, multiplier={(0,) * len(variables): Fraction(1)},
                      constraints=(), constraint_meanings=(), a1=a1, polynomial=False)
-    # drop duplicate constraints
+    # drop duplicate constraints (compared as exact coefficient maps)
     seen, uniq = set(), []
     for g, w in cons:
-        key = sympy.srepr(g)
+        gp = poly_from_sympy(g, variables)
+        key = tuple(sorted(gp.items()))
         if key not in seen:
             seen.add(key)
-            uniq.append((g, w))
+            uniq.append((gp, w))
     return Piece(id=pid, meaning=words, variables=tuple(str(x) for x in variables),
                  box=tuple((lo, hi) for lo, hi in box),
                  p=poly_from_sympy(p, variables), multiplier=poly_from_sympy(mult, variables),
-                 constraints=tuple(poly_from_sympy(g, variables) for g, _ in uniq),
+                 constraints=tuple(g for g, _ in uniq),
                  constraint_meanings=tuple(w for _, w in uniq), a1=a1, polynomial=True)
