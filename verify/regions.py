@@ -1029,8 +1029,13 @@ class _Search:
     def remaining(self, budget: float) -> float:
         return budget - (time.perf_counter() - self.t0)
 
+    def mean_call(self) -> float:
+        """Average wall-clock seconds of one engine call so far (1 s before the first)."""
+        n = self.stats["engine_calls"]
+        return self.stats["engine_seconds"] / n if n else 1.0
+
     def run_engine(self, points: list[Point], budget_left: float) -> list[dict]:
-        tb = max(1.0, min(self.call_budget, budget_left))
+        tb = max(1.0, min(self.call_budget, budget_left - self.mean_call()))
         args = [(fraction_str(p[0]), fraction_str(p[1])) for p in points]
         self.stats["engine_calls"] += len(points)
         if self.workers == 1 or len(points) == 1 and self.pool is None:
@@ -1074,19 +1079,17 @@ class _Search:
             if out.get("cbf_invalid"):
                 self.notes.append("engine: " + out["cbf_invalid"]["words"])
 
-    def deepen(self, state, p: Point) -> None:
-        """Local search around a counterexample for the deepest cut at ``p``: states near it
-        at the lowest headway, at the same headway (counterexamples often sit on a law
-        breakpoint such as h = h_go) and nearby, at three scales."""
+    def neighbours(self, h: float, v: float, v1: float, a1: float, code: int, *, k: int,
+                   scales: Sequence[float]):
+        """Float states near ``(h, v, v1, a1)``: at the lowest headway, at the same headway
+        (binding states often sit on a law breakpoint such as h = h_go; ``code`` >= 0 marks
+        it exact) and at nearby heights, for each relative scale."""
         S = self.samples
         dom = self.config.domain
-        h, v, v1, a1 = (float(x) for x in state)
         rho0 = float(np.asarray(self.config.rho(np.array([v]), np.array([v1]))).ravel()[0])
         b0 = max(h - max(rho0, 0.0), 0.0)
-        code = next((i for i, hb in enumerate(S.h_exact) if hb == state[0]), -1)
-        k = 1000
         bs, vs, ws, hs = [], [], [], []
-        for scale in (0.05, 0.01, 0.002):
+        for scale in scales:
             sv = scale * float(dom.v[1] - dom.v[0] or 1)
             sw = scale * float(dom.v1[1] - dom.v1[0] or 1)
             vq = np.clip(v + self.rng.normal(0, sv, k), float(dom.v[0]), float(dom.v[1]))
@@ -1095,8 +1098,7 @@ class _Search:
             bq = np.clip(b0 + self.rng.normal(0, scale * S.b_max, k), 0, None)
             third = k // 3
             bq[:third] = 0.0
-            same = h - rq[third:2 * third]  # the counterexample's headway
-            bq[third:2 * third] = same
+            bq[third:2 * third] = h - rq[third:2 * third]
             hq = np.full(k, -1)
             if code >= 0:
                 hq[third:2 * third] = code
@@ -1109,8 +1111,15 @@ class _Search:
         aq = np.full(len(bq), a1)
         aq = np.where((wq <= float(dom.v1[0])) & (aq < 0), 0.0, aq)
         aq = np.where((wq >= float(dom.v1[1])) & (aq > 0), 0.0, aq)
+        return bq, vq, wq, aq, hq
+
+    def deepen(self, state, p: Point) -> None:
+        """Local search around a counterexample for the deepest cut at ``p``."""
+        S = self.samples
+        code = next((i for i, hb in enumerate(S.h_exact) if hb == state[0]), -1)
+        h, v, v1, a1 = (float(x) for x in state)
         start = len(S.b)
-        S.add_states(bq, vq, wq, aq, hq)
+        S.add_states(*self.neighbours(h, v, v1, a1, code, k=1000, scales=(0.05, 0.01, 0.002)))
         bad = S.violated(p)
         bad = [r for r in bad if S.idx[r] >= start][:2]
         for r in bad:
@@ -1252,16 +1261,26 @@ class _Search:
             if sc.infeasible:
                 self.set_infeasible(st, sc.infeasible)
                 return
-        rows = S.lp_rows
-        lp = _LP(S.A[rows], S.c[rows])
-        for k in range(n_dirs):
-            ang = 2 * math.pi * k / n_dirs
-            s, binding = lp.support(np.array([math.cos(ang), math.sin(ang)]))
-            self.stats["lp_solves"] += 1
-            for j in binding:
-                self.add_cut(self.cut_from_row(int(rows[j]), [v for v, _ in self.poly], "sampled state"))
-                if not self.poly or self.empty_reason:
-                    return
+        for rnd in range(2):
+            rows = S.lp_rows
+            lp = _LP(S.A[rows], S.c[rows])
+            seeds: set[int] = set()
+            for k in range(n_dirs):
+                ang = 2 * math.pi * (k + 0.5 * rnd) / n_dirs
+                s, binding = lp.support(np.array([math.cos(ang), math.sin(ang)]))
+                self.stats["lp_solves"] += 1
+                for j in binding:
+                    seeds.add(int(S.idx[rows[j]]))
+                    self.add_cut(self.cut_from_row(int(rows[j]), [v for v, _ in self.poly], "sampled state"))
+                    if not self.poly or self.empty_reason:
+                        return
+            if rnd == 0 and seeds:
+                # densify the samples around the binding states, then query the supports again
+                new = [self.neighbours(float(S.b[i]) + max(float(np.asarray(self.config.rho(
+                    np.array([S.v[i]]), np.array([S.v1[i]]))).ravel()[0]), 0.0),
+                    float(S.v[i]), float(S.v1[i]), float(S.a1[i]), int(S.hcode[i]), k=300,
+                    scales=(0.02, 0.004)) for i in sorted(seeds)[:64]]
+                S.add_states(*(np.concatenate([n[j] for n in new]) for j in range(5)))
 
     def find_center(self, budget: float) -> Point | None:
         """A first engine-certified gain: the Chebyshev centre of the sampled polygon (an LP),
@@ -1322,7 +1341,8 @@ class _Search:
         if c is None:
             return
         self.center = c
-        while self.remaining(budget) > 0.5 and self.poly and not self.empty_reason:
+        # stop when one more round of engine calls would overrun the budget
+        while self.remaining(budget) > max(0.5, 1.2 * self.mean_call()) and self.poly and not self.empty_reason:
             inner = convex_hull(self.certified)
             oa = polygon_area(self.outer_pts())
             ia = polygon_area(inner)

@@ -261,3 +261,14 @@ def test_vertex_configs_are_config_with_of_the_base():
         want = config_with(r.config, alpha=vx.point[0], beta=vx.point[1])
         assert vx.certificate["config"]["text"] == want.source_text
     assert convex_hull(r.inner) == list(r.inner)
+
+
+@pytest.mark.slow
+def test_touching_zero_region_tight_within_a_minute():
+    """Saturated tapered CCC: tightness >= 0.98 within 60 s (2 engine processes), and the
+    region certificate (every vertex certificate) re-verifies."""
+    r = compute_region(load_config(TOUCHING_ZERO), ("alpha", "beta"), None, time_budget=60, workers=2)
+    assert r.status is RegionStatus.NONEMPTY
+    assert r.tightness >= F(98, 100) and r.seconds < 60
+    rep = verify_region_certificate(region_certificate(r))
+    assert rep.ok, rep.failures()

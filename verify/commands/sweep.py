@@ -104,11 +104,14 @@ def _heatmap(records: list[dict], axes_names: list[str], values_of, path: Path, 
 @click.option("--workers", default=2, show_default=True, type=int, help="Worker processes.")
 @click.option("--time-budget", default=60.0, show_default=True, type=float,
               help="Per point: engine budget, or region budget with --axes [s].")
+@click.option("--tightness", default=0.95, show_default=True, type=float,
+              help="Region tightness per point (with --axes).")
 @click.option("--out", "out_dir", default=None, metavar="DIR", help="Default: out/<config name>-sweep.")
 @click.option("--resume", is_flag=True, help="Continue the sweep in DIR/sweep.jsonl.")
 @click.option("--overwrite", is_flag=True, help="Start afresh even if DIR/sweep.jsonl holds results.")
 def command(config: str, overs: tuple[str, ...], axes_text: str | None, ranges: tuple[str, ...],
-            executor: str, scheduler: str | None, workers: int, time_budget: float, out_dir: str | None,
+            executor: str, scheduler: str | None, workers: int, time_budget: float, tightness: float,
+            out_dir: str | None,
             resume: bool, overwrite: bool) -> int:
     """Certify CONFIG at every point of a parameter grid; stream results; draw a heat map."""
     from controllers.errors import ConfigError
@@ -136,7 +139,7 @@ def command(config: str, overs: tuple[str, ...], axes_text: str | None, ranges: 
     out = Path(out_dir) if out_dir else Path("out") / f"{cfg.name}-sweep"
     path = out / "sweep.jsonl"
     task = functools.partial(sweep_task, config_text=cfg.source_text, axes=axes, box=box,
-                             time_budget=time_budget)
+                             time_budget=time_budget, tightness=tightness)
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
