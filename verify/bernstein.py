@@ -321,8 +321,12 @@ def _multi_lambda_lp(P: np.ndarray, Gs: list[np.ndarray]) -> list[list[float] | 
     for i in range(k):
         expr = expr - cp.multiply(cp.reshape(mu[:, i], (M, 1), order="C") @ ones, Gn[i])
     prob = cp.Problem(cp.Minimize(cp.sum(sl) + 1e-7 * cp.sum(mu)), [expr >= 0, mu <= 1e6])
+    import warnings
+
     try:
-        prob.solve(solver=cp.CLARABEL)
+        with warnings.catch_warnings():  # "solution may be inaccurate": the exact check decides
+            warnings.simplefilter("ignore")
+            prob.solve(solver=cp.CLARABEL)
     except Exception:  # a solver failure decides nothing
         return [None] * M
     if mu.value is None or sl.value is None:
