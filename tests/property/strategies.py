@@ -276,3 +276,28 @@ def allowed_formula_trees(max_leaves: int = 12):
     """``(source text, tree)`` of random formulas in the allowed grammar (no sqrt)."""
     tree = _st.recursive(_allowed_leaves(), _allowed_extend, max_leaves=max_leaves)
     return tree.map(lambda t: (_unparse(t), t)).filter(lambda p: p[0] is not None)
+
+
+# ---------------------------------------------------------------------------------------
+# verify.simulator / cbfcert stress: closed-loop scenarios (defined in verify/strategies.py,
+# shared with the falsifier CLI)
+# ---------------------------------------------------------------------------------------
+from verify.strategies import (  # noqa: E402
+    cut_ins as cut_ins,
+    default_tol as default_tol,
+    full_throttle as full_throttle,
+    hard_braking_lead as hard_braking_lead,
+    ideal_implementation as ideal_implementation,
+    ideal_radar as ideal_radar,
+    ideal_v2x as ideal_v2x,
+    implementations as implementations,
+    initial_states as initial_states,
+    lead_profiles as lead_profiles,
+    nominal_controllers as nominal_controllers,
+    piecewise_lead as piecewise_lead,
+    radar_specs as radar_specs,
+    scenario_batches as scenario_batches,
+    scenarios as scenarios,
+    stop_and_go_lead as stop_and_go_lead,
+    v2x_specs as v2x_specs,
+)

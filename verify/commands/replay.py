@@ -1,0 +1,66 @@
+"""``cbfcert replay SCENARIO``: re-simulate a scenario written by ``cbfcert stress`` exactly.
+
+Exit codes: 0 no violation, 1 violation (b < -tol inside D), 2 bad input or the scenario
+did not reproduce its recorded ``expected.min_b``.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import click
+
+__all__ = ["command"]
+
+
+@click.command("replay")
+@click.argument("scenario", metavar="SCENARIO")
+@click.option("--config", "config_path", default=None, metavar="CONFIG",
+              help="Use this parameter file instead of the one embedded in SCENARIO.")
+@click.option("--out", "out_dir", default=None, metavar="DIR", help="Also plot the run to DIR/<name>.png.")
+@click.option("--json", "as_json", is_flag=True, help="Print the run's summary as one JSON object.")
+def command(scenario: str, config_path: str | None, out_dir: str | None, as_json: bool) -> int:
+    """Re-simulate SCENARIO (e.g. DIR/scenario.json from `cbfcert stress`) and compare with its record."""
+    from controllers.errors import ScenarioError
+
+    from ..config import load_config
+    from ..scenario import load_scenario
+    from ..simulator import simulate
+    from ..stress import describe_result, describe_scenario, plot_run
+
+    sc = load_scenario(scenario)
+    if config_path is not None:
+        cfg = load_config(config_path)
+    elif sc.config is not None:
+        cfg = sc.config.load()
+    else:
+        raise ScenarioError(
+            f"{scenario}: no embedded configuration (key config); pass --config CONFIG"
+        )
+    res = simulate(cfg, [sc], record=out_dir is not None)
+    summary = res.summary(0)
+    reproduced = None
+    if sc.expected is not None:
+        exp = sc.expected.min_b
+        got = summary["min_b"]
+        reproduced = (exp is None and got is None) or (exp is not None and got is not None and exp == got)
+    if out_dir is not None:
+        stem = Path(scenario).stem
+        plot_run(cfg, sc, Path(out_dir) / f"{stem}.png", result=res,
+                 title=f"{cfg.name}: replay of {Path(scenario).name}")
+    if as_json:
+        click.echo(json.dumps({**summary, "config": cfg.name, "reproduced": reproduced}))
+    else:
+        click.echo(f"cbfcert replay {scenario} (config {cfg.name})")
+        for line in describe_scenario(sc):
+            click.echo(f"  - {line}")
+        click.echo("  " + describe_result(summary))
+        if reproduced is True:
+            click.echo(f"reproduced: min_b = {summary['min_b']!r} m, identical to the recorded value")
+        elif reproduced is False:
+            click.echo(f"NOT reproduced: min_b = {summary['min_b']!r} m, recorded {sc.expected.min_b!r} m",
+                       err=True)
+    if reproduced is False and config_path is None:
+        return 2
+    return 1 if summary["violated"] else 0

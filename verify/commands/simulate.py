@@ -1,0 +1,62 @@
+"""``cbfcert simulate SCENARIO --config CONFIG``: run one scenario file, summarise and plot it.
+
+Exit codes: 0 no violation, 1 violation (b < -tol inside D after starting in C), 2 bad input.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import click
+import numpy as np
+
+__all__ = ["command"]
+
+
+@click.command("simulate")
+@click.argument("scenario", metavar="SCENARIO")
+@click.option("--config", "config_path", default=None, metavar="CONFIG",
+              help="Parameter file (TOML). Required unless SCENARIO embeds one.")
+@click.option("--out", "out_dir", default=None, metavar="DIR",
+              help="Output directory for <name>.png, <name>.npz (trace) and <name>.summary.json "
+                   "(default: out/<config name>/simulate).")
+@click.option("--json", "as_json", is_flag=True, help="Print the summary as one JSON object.")
+def command(scenario: str, config_path: str | None, out_dir: str | None, as_json: bool) -> int:
+    """Simulate SCENARIO (docs/scenario-format.md) in closed loop with the safety filter and plot it."""
+    from controllers.errors import ScenarioError
+
+    from ..config import load_config
+    from ..scenario import load_scenario
+    from ..simulator import simulate
+    from ..stress import describe_result, describe_scenario, plot_run
+
+    sc = load_scenario(scenario)
+    if config_path is not None:
+        cfg = load_config(config_path)
+    elif sc.config is not None:
+        cfg = sc.config.load()
+    else:
+        raise ScenarioError(f"{scenario}: no embedded configuration; pass --config CONFIG")
+    res = simulate(cfg, [sc], record=True)
+    summary = res.summary(0)
+    out = Path(out_dir) if out_dir else Path("out") / cfg.name / "simulate"
+    out.mkdir(parents=True, exist_ok=True)
+    stem = Path(scenario).stem
+    png = plot_run(cfg, sc, out / f"{stem}.png", result=res, title=f"{cfg.name}: {sc.name or stem}")
+    tr = res.trace.row(0)
+    np.savez_compressed(out / f"{stem}.npz", **tr)
+    (out / f"{stem}.summary.json").write_text(
+        json.dumps({**summary, "config": cfg.name, "scenario": str(scenario)}, indent=2) + "\n",
+        encoding="utf-8")
+    if as_json:
+        click.echo(json.dumps({**summary, "config": cfg.name, "plot": str(png)}))
+    else:
+        click.echo(f"cbfcert simulate {scenario} (config {cfg.name})")
+        for line in describe_scenario(sc):
+            click.echo(f"  - {line}")
+        click.echo("  " + describe_result(summary))
+        share = ", ".join(f"{k} {100 * v:.0f} %" for k, v in summary["active_share"].items())
+        click.echo(f"  energy w = {summary['energy']:.4g} J/kg (eq:energy); active: {share}")
+        click.echo(f"wrote {png}, {out / (stem + '.npz')}, {out / (stem + '.summary.json')}")
+    return 1 if summary["violated"] else 0

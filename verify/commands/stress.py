@@ -1,0 +1,140 @@
+"""``cbfcert stress CONFIG``: search for closed-loop scenarios that violate ``b >= 0`` (falsifier).
+
+Exit codes: 0 no violation found, 1 a violation found (scenario written), 2 bad input.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from pathlib import Path
+
+import click
+
+__all__ = ["command"]
+
+
+@click.command("stress")
+@click.argument("config", metavar="CONFIG")
+@click.option("--trials", default=200, show_default=True, type=int,
+              help="Hypothesis examples to try (each a batch of up to 8 scenarios).")
+@click.option("--seed", default=0, show_default=True, type=int, help="Seed of the search.")
+@click.option("--dt-c", "dt_c", default=None, type=float, metavar="DT",
+              help="Controller sample period [s] (zero-order hold; a multiple of --dt). Default: every step.")
+@click.option("--lag", default=0.0, show_default=True, type=float, metavar="TAU",
+              help="First-order actuator lag tau_a [s].")
+@click.option("--v2x-loss", default=0.0, show_default=True, type=float, metavar="P",
+              help="V2X packet-loss probability.")
+@click.option("--v2x-delay", default=0.0, show_default=True, type=float, metavar="D",
+              help="V2X latency [s] (a multiple of --dt).")
+@click.option("--v2x-period", default=0.0, show_default=True, type=float, metavar="T",
+              help="V2X packet period [s] (0.1 = the paper's 10 Hz); 0 = every step.")
+@click.option("--radar-range", default=None, type=float, metavar="R",
+              help="Radar range [m]. Default: unlimited.")
+@click.option("--model", type=click.Choice(["reduced", "full"]), default="reduced", show_default=True,
+              help="Truck model: vdot = u, or eq:vehiclemodel2 with a compensating low-level controller.")
+@click.option("--dt", default=0.05, show_default=True, type=float, help="Simulation step [s].")
+@click.option("--duration", default=20.0, show_default=True, type=float, help="Scenario length [s].")
+@click.option("--tol", default=None, type=float,
+              help="Violation tolerance on b [m]. Default: 0.02 + 2 dt (first-order integration).")
+@click.option("--no-cut-ins", is_flag=True, help="Do not draw nCV cut-ins.")
+@click.option("--out", "out_dir", default=None, metavar="DIR",
+              help="Output directory: scenario.json, scenario.png, .hypothesis/ (default: out/<config name>/stress).")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object; no progress display.")
+def command(config: str, trials: int, seed: int, dt_c: float | None, lag: float, v2x_loss: float,
+            v2x_delay: float, v2x_period: float, radar_range: float | None, model: str, dt: float,
+            duration: float, tol: float | None, no_cut_ins: bool, out_dir: str | None,
+            as_json: bool) -> int:
+    """Falsify the safety filter of CONFIG in closed-loop simulation (Hypothesis as a search engine).
+
+    Scenarios start in the safe set C inside the domain D and the lead respects D; a
+    violation is b = h - rho(v, v1) < -tol while the state stays in D. The minimal
+    violating scenario is written to DIR/scenario.json (replay it with `cbfcert replay`)
+    and plotted in DIR/scenario.png; a rerun replays it first from DIR/.hypothesis.
+    """
+    from controllers.errors import ConfigError
+
+    from ..config import load_config
+    from ..scenario import TruckModel
+    from ..stress import StressOptions, describe_result, describe_scenario, plot_run, run_stress
+
+    cfg = load_config(config)
+    if trials < 1:
+        raise ConfigError(f"--trials = {trials}: must be >= 1")
+    if seed < 0:
+        raise ConfigError(f"--seed = {seed}: must be >= 0")
+    options = StressOptions(
+        trials=trials, seed=seed, dt=dt, duration=duration, dt_c=dt_c, lag=lag,
+        v2x_loss=v2x_loss, v2x_delay=v2x_delay, v2x_period=v2x_period,
+        radar_range=math.inf if radar_range is None else radar_range,
+        model=TruckModel(model), tol=tol, cut_ins=not no_cut_ins,
+    )
+    out = Path(out_dir) if out_dir else Path("out") / cfg.name / "stress"
+    out.mkdir(parents=True, exist_ok=True)
+
+    progress = None
+    bar = None
+    if not as_json:
+        from rich.console import Console
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+        bar = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                       TimeElapsedColumn(), console=Console(stderr=True), transient=True)
+        task = bar.add_task(f"stress {cfg.name}: searching", total=trials)
+
+        def progress(phase: str, done: int) -> None:
+            if phase == "shrinking":
+                bar.update(task, description=f"stress {cfg.name}: violation found, shrinking",
+                           completed=done, total=max(done, trials))
+            else:
+                bar.update(task, completed=done, total=max(done, trials))
+
+        bar.start()
+    try:
+        result = run_stress(cfg, options, database_dir=out / ".hypothesis", progress=progress)
+    finally:
+        if bar is not None:
+            bar.stop()
+
+    scenario_path = None
+    if result.violated:
+        from ..scenario import save_scenario
+
+        sc = result.scenario.with_(name=f"{cfg.name}-stress-violation",
+                                   description=f"found by cbfcert stress --seed {seed} --trials {trials}")
+        scenario_path = save_scenario(sc, out / "scenario.json")
+        plot_run(cfg, sc, out / "scenario.png",
+                 title=f"{cfg.name}: violation found by cbfcert stress (b = {result.min_b:.3g} m)")
+    elif (out / "scenario.json").exists():
+        (out / "scenario.json").unlink()  # a stale file from an earlier search would mislead
+        if (out / "scenario.png").exists():
+            (out / "scenario.png").unlink()
+
+    if as_json:
+        doc = {
+            "violated": result.violated,
+            "min_b": result.min_b if math.isfinite(result.min_b) else None,
+            "trials": result.trials,
+            "scenario": str(scenario_path) if scenario_path is not None else None,
+            "seconds": round(result.seconds, 3),
+        }
+        click.echo(json.dumps(doc))
+    else:
+        head = (f"cbfcert stress {cfg.name}: {result.trials} trials ({result.scenarios} scenarios) "
+                f"in {result.seconds:.1f} s, seed {seed}")
+        click.echo(head)
+        if result.violated:
+            click.echo("VIOLATION: b < -tol inside D after starting in C. Shrunk scenario:")
+            click.echo("  " + describe_result(result.summary))
+            for line in describe_scenario(result.scenario):
+                click.echo(f"  - {line}")
+            click.echo(f"wrote {scenario_path} and {out / 'scenario.png'}")
+            click.echo(f"replay: cbfcert replay {scenario_path}")
+        else:
+            best = f"{result.min_b:.4g} m" if math.isfinite(result.min_b) else "none (nothing checked)"
+            click.echo(f"no violation found; smallest checked b = {best}; "
+                       f"{result.left_domain} of {result.scenarios} scenarios left D "
+                       "(samples after leaving D are not checked)")
+    sys.stdout.flush()
+    return 1 if result.violated else 0

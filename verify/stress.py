@@ -1,0 +1,468 @@
+"""The falsifier: Hypothesis as a search engine for closed-loop scenarios that break ``b >= 0``.
+
+Where :mod:`verify` proves the CBF condition of the *model*, ``cbfcert stress`` attacks the
+*implemented* loop (sample period, actuator lag, packet loss and latency, radar range):
+
+1. Each Hypothesis example is a small batch of scenarios (:func:`verify.strategies.scenario_batches`)
+   inside the configuration's domain, simulated together (:func:`verify.simulator.simulate`).
+2. ``hypothesis.target(-min_b)`` steers the search towards small ``b``.
+3. A violation (``b < -tol`` at a checked sample, i.e. in ``D`` after starting in ``C``)
+   raises, so Hypothesis shrinks the batch to one minimal scenario.
+4. The example database in ``DIR/.hypothesis`` makes a rerun replay what was found first.
+
+The minimal scenario is written as ``DIR/scenario.json`` (with the configuration embedded,
+so ``cbfcert replay`` needs nothing else) and ``DIR/scenario.png``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import time
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from controllers.errors import ConfigError
+
+from .scenario import (
+    EmbeddedConfig,
+    Expected,
+    ImplementationSpec,
+    NominalKind,
+    RadarSpec,
+    Scenario,
+    TruckModel,
+    V2XSpec,
+    save_scenario,
+)
+from .simulator import FULL_THROTTLE, SimulationResult, simulate
+
+__all__ = [
+    "StressOptions",
+    "StressResult",
+    "run_stress",
+    "embed",
+    "describe_scenario",
+    "describe_result",
+    "plot_run",
+    "write_outputs",
+]
+
+
+@dataclass(frozen=True, kw_only=True)
+class StressOptions:
+    """What the falsifier searches over and how hard.
+
+    Attributes
+    ----------
+    trials : int
+        Hypothesis examples to generate (each a batch of up to ``batch`` scenarios).
+    seed : int
+        Seed of the search (same seed, same database contents: same search).
+    dt : float
+        Simulation step [s].
+    duration : float
+        Length of each scenario [s].
+    dt_c : float or None
+        Controller sample period [s] (multiple of ``dt``); ``None`` = every step.
+    lag : float
+        Actuator time constant [s].
+    v2x_loss : float
+        V2X packet-loss probability.
+    v2x_delay : float
+        V2X latency [s] (multiple of ``dt``).
+    v2x_period : float
+        V2X packet period [s]; ``0`` = every step.
+    radar_range : float
+        Radar range [m] (``inf`` = unlimited).
+    model : TruckModel
+        Truck model of every scenario.
+    tol : float or None
+        Violation tolerance [m]; ``None`` = :func:`verify.strategies.default_tol`.
+    batch : int
+        Largest number of scenarios per Hypothesis example.
+    cut_ins : bool
+        Draw nCV cut-ins.
+    """
+
+    trials: int = 200
+    seed: int = 0
+    dt: float = 0.05
+    duration: float = 20.0
+    dt_c: float | None = None
+    lag: float = 0.0
+    v2x_loss: float = 0.0
+    v2x_delay: float = 0.0
+    v2x_period: float = 0.0
+    radar_range: float = math.inf
+    model: TruckModel = TruckModel.REDUCED
+    tol: float | None = None
+    batch: int = 8
+    cut_ins: bool = True
+
+    def __post_init__(self) -> None:
+        for name in ("trials", "batch", "seed"):
+            x = getattr(self, name)
+            if isinstance(x, bool) or not isinstance(x, int) or x < (0 if name == "seed" else 1):
+                raise ConfigError(f"{name} = {x!r}: must be an integer >= {0 if name == 'seed' else 1}")
+        # the scenario classes validate the rest (multiples of dt, ranges): build one now
+        self.template()
+
+    def radar(self) -> RadarSpec:
+        return RadarSpec(range=self.radar_range)
+
+    def v2x(self) -> V2XSpec:
+        return V2XSpec(period=self.v2x_period, loss=self.v2x_loss, latency=self.v2x_delay)
+
+    def implementation(self) -> ImplementationSpec:
+        return ImplementationSpec(dt_c=self.dt_c, lag=self.lag, model=self.model)
+
+    def template(self) -> Scenario:
+        """A scenario with these settings (checks them: multiples of ``dt`` and so on)."""
+        from .scenario import InitialState
+
+        return Scenario(duration=self.duration, dt=self.dt, initial=InitialState(h=0, v=0, v1=0),
+                        radar=self.radar(), v2x=self.v2x(), implementation=self.implementation())
+
+    def digest(self) -> bytes:
+        """What defines the search space (for the example database key)."""
+        keys = ("dt", "duration", "dt_c", "lag", "v2x_loss", "v2x_delay", "v2x_period",
+                "radar_range", "tol", "batch", "cut_ins")
+        text = json.dumps({k: repr(getattr(self, k)) for k in keys} | {"model": self.model.value},
+                          sort_keys=True)
+        return text.encode()
+
+
+@dataclass(frozen=True, kw_only=True)
+class StressResult:
+    """Outcome of a search.
+
+    Attributes
+    ----------
+    violated : bool
+        A violating scenario was found.
+    min_b : float
+        The violating (shrunk) scenario's smallest checked ``b`` [m]; without a violation
+        the smallest checked ``b`` over every trial (``inf`` if nothing was checked).
+    trials : int
+        Hypothesis examples run (every phase: replay, generation, targeting, shrinking).
+    scenarios : int
+        Scenarios simulated.
+    left_domain : int
+        Scenarios that left ``D`` at some sample (their later samples are not checked).
+    seconds : float
+        Wall time of the search [s].
+    scenario : Scenario or None
+        The minimal violating scenario (configuration embedded, ``expected`` filled in).
+    closest : Scenario or None
+        Without a violation: the scenario with the smallest ``min_b``.
+    summary : dict or None
+        :meth:`SimulationResult.summary` of ``scenario`` (or ``closest``).
+    """
+
+    violated: bool
+    min_b: float
+    trials: int
+    scenarios: int
+    left_domain: int
+    seconds: float
+    scenario: Scenario | None = None
+    closest: Scenario | None = None
+    summary: dict | None = None
+
+
+class _Violation(Exception):
+    """Raised inside the search so that Hypothesis shrinks the example."""
+
+
+def embed(config, scenario: Scenario, result: SimulationResult | None = None) -> Scenario:
+    """``scenario`` with ``config`` embedded and (when given) the run's ``expected`` outcome."""
+    sc = replace(scenario, config=EmbeddedConfig(name=config.name, sha256=config.sha256,
+                                                 text=config.source_text))
+    if result is not None:
+        mb = float(result.min_b[0])
+        sc = replace(sc, expected=Expected(min_b=mb if math.isfinite(mb) else None,
+                                           violated=bool(result.violated[0])))
+    return sc
+
+
+def run_stress(
+    config,
+    options: StressOptions,
+    *,
+    database_dir: str | Path | None = None,
+    progress: Callable[[str, int], None] | None = None,
+) -> StressResult:
+    """Search for a scenario that violates ``b >= -tol`` inside ``D``.
+
+    Parameters
+    ----------
+    config : verify.config.Config
+    options : StressOptions
+    database_dir : path, optional
+        Hypothesis example database (``DIR/.hypothesis``); ``None`` = no database.
+    progress : callable, optional
+        Called as ``progress(phase, trials_so_far)`` after every example; ``phase`` is
+        ``"searching"`` or ``"shrinking"``.
+
+    Returns
+    -------
+    StressResult
+    """
+    from hypothesis import HealthCheck, Phase, Verbosity, given, seed, settings, target
+    from hypothesis import strategies as st
+    from hypothesis.database import DirectoryBasedExampleDatabase
+    from hypothesis.errors import Unsatisfiable
+
+    from .strategies import scenario_batches
+
+    strategy = scenario_batches(
+        config,
+        max_size=options.batch,
+        dt=options.dt,
+        duration=options.duration,
+        radar=st.just(options.radar()),
+        v2x=st.just(options.v2x()),
+        implementation=st.just(options.implementation()),
+        cuts=None if options.cut_ins else st.just(()),
+        tol=options.tol,
+    )
+    state: dict = {"calls": 0, "scenarios": 0, "left": 0, "best": math.inf, "closest": None,
+                   "failure": None}
+
+    def search(batch: list[Scenario]) -> None:
+        state["calls"] += 1
+        state["scenarios"] += len(batch)
+        res = simulate(config, batch, record=False, stop_early=True)
+        state["left"] += int(np.count_nonzero(res.left_domain))
+        i = int(np.argmin(res.min_b))
+        mb = float(res.min_b[i])
+        if math.isfinite(mb):
+            target(-mb, label="-min_b")
+            if mb < state["best"]:
+                state["best"], state["closest"] = mb, batch[i]
+        if progress is not None:
+            progress("shrinking" if state["failure"] is not None else "searching", state["calls"])
+        hit = np.nonzero(res.violated)[0]
+        if hit.size:
+            j = int(hit[np.argmin(res.min_b[hit])])
+            state["failure"] = batch[j]
+            raise _Violation(f"b = {float(res.min_b[j])!r} < -tol")
+
+    # the example database is keyed by this function, the configuration and the options
+    search._hypothesis_internal_add_digest = hashlib.sha256(  # type: ignore[attr-defined]
+        config.sha256.encode() + options.digest()
+    ).digest()
+    db = DirectoryBasedExampleDatabase(str(Path(database_dir))) if database_dir is not None else None
+    test = given(strategy)(search)
+    test = seed(options.seed)(test)
+    # settings after seed: @seed switches the database off, these settings switch it back on
+    test = settings(
+        max_examples=options.trials,
+        database=db,
+        deadline=None,
+        verbosity=Verbosity.quiet,
+        report_multiple_bugs=False,
+        suppress_health_check=list(HealthCheck),
+        print_blob=False,
+        # no explain phase: it re-runs the shrunk example many times only to annotate a report
+        phases=(Phase.explicit, Phase.reuse, Phase.generate, Phase.target, Phase.shrink),
+    )(test)
+
+    t0 = time.perf_counter()
+    violated = False
+    try:
+        test()
+    except _Violation:
+        violated = True
+    except Unsatisfiable:  # pragma: no cover - a domain too narrow to draw states from
+        pass
+    seconds = time.perf_counter() - t0
+
+    if violated:
+        sc = state["failure"]
+        res = simulate(config, [sc], record=False)
+        sc = embed(config, sc, res)
+        return StressResult(violated=True, min_b=float(res.min_b[0]), trials=state["calls"],
+                            scenarios=state["scenarios"], left_domain=state["left"],
+                            seconds=seconds, scenario=sc, summary=res.summary(0))
+    closest = state["closest"]
+    summary = None
+    if closest is not None:
+        res = simulate(config, [closest], record=False)
+        closest = embed(config, closest, res)
+        summary = res.summary(0)
+    return StressResult(violated=False, min_b=state["best"], trials=state["calls"],
+                        scenarios=state["scenarios"], left_domain=state["left"], seconds=seconds,
+                        closest=closest, summary=summary)
+
+
+# ---------------------------------------------------------------------------------------
+# words
+# ---------------------------------------------------------------------------------------
+def _n(x: float, unit: str = "") -> str:
+    if x == math.inf:
+        return "unlimited"
+    text = f"{x:.4g}"
+    return f"{text} {unit}".strip()
+
+
+def describe_scenario(sc: Scenario) -> list[str]:
+    """The scenario in words, one line per part."""
+    lines = [f"duration {_n(sc.duration, 's')}, step dt = {_n(sc.dt, 's')}"]
+    ini = sc.initial
+    lines.append(f"start: truck at {_n(ini.v, 'm/s')}, CV at {_n(ini.v1, 'm/s')}, "
+                 f"headway {_n(ini.h, 'm')}")
+    parts = []
+    t = 0.0
+    for seg in sc.lead.segments:
+        what = "keeps its speed" if seg.a1 == 0 else (
+            f"brakes at {_n(-seg.a1, 'm/s^2')}" if seg.a1 < 0 else f"accelerates at {_n(seg.a1, 'm/s^2')}")
+        parts.append(f"t = {_n(t)}-{_n(t + seg.duration)} s {what}")
+        t += seg.duration
+    cap = f"speed kept in [{_n(sc.lead.v1_min)}, {_n(sc.lead.v1_max)}] m/s"
+    lines.append("CV: " + ("; ".join(parts) + "; then constant speed" if parts else "constant speed")
+                 + f" ({cap})")
+    if not sc.cut_ins:
+        lines.append("cut-ins: none")
+    for c in sc.cut_ins:
+        where = f"gap {_n(c.gap, 'm')}" if c.gap is not None else f"b = {_n(c.margin, 'm')} over rho"
+        out = f", leaves at t = {_n(c.t_out, 's')}" if c.t_out is not None else ""
+        lines.append(f"cut-in: at t = {_n(c.t, 's')} an nCV appears at {where}, "
+                     f"{_n(c.v, 'm/s')}, then {_n(c.a, 'm/s^2')}{out}")
+    nom = sc.nominal
+    if nom.kind is NominalKind.FULL_THROTTLE:
+        lines.append("nominal controller: always full throttle (a misbehaving PCC)")
+    elif nom.kind is NominalKind.CONSTANT:
+        lines.append(f"nominal controller: constant command {_n(nom.u, 'm/s^2')}")
+    elif nom.kind is NominalKind.SCHEDULE:
+        segs = ", ".join(f"{_n(g.u if g.u != FULL_THROTTLE else math.inf)} for {_n(g.duration, 's')}"
+                         for g in nom.segments)
+        lines.append(f"nominal controller: commands {segs} (m/s^2), last one held")
+    else:
+        gain = "alpha_cc from the configuration" if nom.alpha_cc is None else f"alpha_cc = {_n(nom.alpha_cc, '1/s')}"
+        if len(nom.s) == 1:
+            lines.append(f"nominal controller: PCC to {_n(nom.v[0], 'm/s')} ({gain})")
+        else:
+            pts = ", ".join(f"{_n(v)} m/s at {_n(s)} m" for s, v in zip(nom.s, nom.v))
+            lines.append(f"nominal controller: PCC on the profile {pts} ({gain})")
+    im, r, x = sc.implementation, sc.radar, sc.v2x
+    impl = []
+    impl.append("controller every step" if im.dt_c is None else f"controller every {_n(im.dt_c, 's')}")
+    impl.append("no actuator lag" if im.lag == 0 else f"actuator lag {_n(im.lag, 's')}")
+    impl.append(f"{im.model.value} truck model")
+    if im.grade_s:
+        impl.append("grade " + ", ".join(f"{_n(p)} rad from {_n(s)} m" for s, p in zip(im.grade_s, im.grade_phi)))
+    if im.grade_error:
+        impl.append(f"grade estimate off by {_n(im.grade_error, 'rad')}")
+    lines.append("implementation: " + ", ".join(impl))
+    lines.append("radar: " + ("off" if not r.enabled else
+                              f"range {_n(r.range, 'm' if r.range != math.inf else '')}, noise "
+                              f"{_n(r.noise_h, 'm')} / {_n(r.noise_v, 'm/s')}"))
+    lines.append("V2X: " + ("off" if not x.enabled else
+                            f"{'every step' if x.period == 0 else 'every ' + _n(x.period, 's')}, "
+                            f"loss {_n(x.loss)}, latency {_n(x.latency, 's')}, GPS noise "
+                            f"{_n(x.noise_h, 'm')} / {_n(x.noise_v, 'm/s')}"
+                            + (", extrapolated" if x.extrapolate else "")))
+    return lines
+
+
+def describe_result(summary: dict) -> str:
+    """One sentence about a run's smallest checked ``b``."""
+    mb = summary["min_b"]
+    if mb is None:
+        return "no sample was checked (the run never was in C ∩ D)"
+    st_ = summary["state_at_min_b"]
+    verdict = "VIOLATION" if summary["violated"] else "no violation"
+    return (f"{verdict}: smallest checked b = {mb:.4g} m at t = {summary['t_min_b']:.4g} s "
+            f"(h = {st_['h']:.4g} m, v = {st_['v']:.4g} m/s, v1 = {st_['v1']:.4g} m/s, "
+            f"{st_['active']} active; tolerance {summary['tol']:.3g} m); "
+            f"{100 * summary['fraction_checked']:.0f} % of the samples checked, "
+            f"{'left D' if summary['left_domain'] else 'stayed in D'}")
+
+
+# ---------------------------------------------------------------------------------------
+# plot
+# ---------------------------------------------------------------------------------------
+_COLORS = {"ACC": "tab:purple", "CCC": "tab:cyan", "PCC": "tab:green"}
+
+
+def plot_run(config, scenario: Scenario, path: str | Path, *, result: SimulationResult | None = None,
+             title: str | None = None) -> Path:
+    """Plot one simulated scenario: headway with ``rho``, ``b``, speeds, controller outputs.
+
+    The active controller is shaded in the last panel (ACC purple, CCC cyan, PCC green).
+    Uses matplotlib's Agg backend (no display needed).
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    if result is None or result.trace is None:
+        result = simulate(config, [scenario], record=True)
+    tr = result.trace.row(0)
+    t = tr["t"]
+    fig, ax = plt.subplots(4, 1, figsize=(9, 10), sharex=True)
+    ax[0].plot(t, tr["h"], color="k", label="h (closest vehicle)")
+    if np.any(np.isfinite(tr["h_r"])):
+        ax[0].plot(t, tr["h_r"], color="tab:purple", lw=0.8, alpha=0.8, label="h_r (radar)")
+    if np.any(np.isfinite(tr["h_c"])):
+        ax[0].plot(t, tr["h_c"], color="tab:cyan", lw=0.8, alpha=0.8, label="h_c (V2X)")
+    ax[0].plot(t, tr["rho"], color="tab:orange", ls="--", label="rho(v, v1) (target)")
+    ax[0].set_ylabel("headway [m]")
+    ax[0].legend(loc="best", fontsize=8)
+
+    tol = float(result.tol[0])
+    ax[1].plot(t, tr["b"], color="k", label="b = h - rho")
+    ax[1].fill_between(t, np.nanmin(tr["b"]) if np.isfinite(np.nanmin(tr["b"])) else -1, tr["b"].max(),
+                       where=~tr["checked"], color="0.9", step="post", label="not checked (outside D)")
+    ax[1].axhline(0, color="tab:red", lw=0.8)
+    ax[1].axhline(-tol, color="tab:red", ls=":", lw=0.8, label=f"-tol = {-tol:.3g} m")
+    if math.isfinite(float(result.min_b[0])):
+        ax[1].plot([result.t_min_b[0]], [result.min_b[0]], "rv", label=f"min checked b = {result.min_b[0]:.3g} m")
+    ax[1].set_ylabel("b [m]")
+    ax[1].legend(loc="best", fontsize=8)
+
+    ax[2].plot(t, tr["v"], color="tab:blue", label="v (truck)")
+    ax[2].plot(t, tr["v1"], color="k", label="v1 (closest vehicle)")
+    if np.any(np.isfinite(tr["v_pcc"])):
+        ax[2].plot(t, tr["v_pcc"], color="tab:green", ls=":", label="v_PCC(s)")
+    ax[2].set_ylabel("speed [m/s]")
+    ax[2].legend(loc="best", fontsize=8)
+
+    lo = -(float(config.limits.u_low) if config.limits.u_low is not None else 10.0) - 1
+    hi = (float(config.limits.u_up) if config.limits.u_up is not None else 10.0) + 1
+    for name, color in _COLORS.items():
+        y = np.clip(tr[f"u_{name.lower()}"], lo, hi)
+        if np.any(np.isfinite(tr[f"u_{name.lower()}"])):
+            ax[3].plot(t, y, color=color, lw=0.9, label=f"u_{name}")
+    ax[3].plot(t, tr["u"], color="k", lw=1.4, label="u (filtered, saturated)")
+    act = tr["active"]
+    for code, (name, color) in enumerate(_COLORS.items()):
+        ax[3].fill_between(t, lo, hi, where=act == code, color=color, alpha=0.12, step="post")
+    ax[3].set_ylim(lo - 0.3, hi + 0.3)  # commands beyond the limits are drawn at lo / hi
+    ax[3].set_ylabel("u [m/s^2]")
+    ax[3].set_xlabel("t [s]")
+    ax[3].legend(loc="best", fontsize=8, title="shading: active controller", title_fontsize=8)
+    fig.suptitle(title or f"{config.name}: {scenario.name or 'scenario'}")
+    fig.tight_layout()
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(p, dpi=110)
+    plt.close(fig)
+    return p
+
+
+def write_outputs(config, scenario: Scenario, out_dir: str | Path, *, stem: str = "scenario",
+                  title: str | None = None) -> tuple[Path, Path]:
+    """Write ``DIR/<stem>.json`` and ``DIR/<stem>.png`` for a scenario."""
+    out = Path(out_dir)
+    json_path = save_scenario(scenario, out / f"{stem}.json")
+    png_path = plot_run(config, scenario, out / f"{stem}.png", title=title)
+    return json_path, png_path
+
