@@ -358,7 +358,7 @@ def _fast_hash(obj):
     sub = _FAST_CLASSES.get(cls)
     if sub is None:
         sub = type(cls.__name__, (cls,), {
-            "__hash__": lambda self: object.__getattribute__(self, "_cbfcert_hash"),
+            "__hash__": _cached_hash,
             "__module__": cls.__module__,
             "__qualname__": cls.__qualname__,
         })
@@ -370,6 +370,14 @@ def _fast_hash(obj):
 
 
 _FAST_CLASSES: dict[type, type] = {}
+
+
+def _cached_hash(self) -> int:
+    h = self.__dict__.get("_cbfcert_hash")
+    if h is None:  # e.g. a dataclasses.replace() copy: hash like the base class, then keep it
+        h = hash(tuple(getattr(self, f) for f in self.__dataclass_fields__))
+        object.__setattr__(self, "_cbfcert_hash", h)
+    return h
 
 
 def _floats(config) -> dict[str, float]:

@@ -21,7 +21,10 @@ __all__ = ["command"]
 @click.option("--out", "out_dir", default=None, metavar="DIR", help="Also plot the run to DIR/<name>.png.")
 @click.option("--json", "as_json", is_flag=True, help="Print the run's summary as one JSON object.")
 def command(scenario: str, config_path: str | None, out_dir: str | None, as_json: bool) -> int:
-    """Re-simulate SCENARIO (e.g. DIR/scenario.json from `cbfcert stress`) and compare with its record."""
+    """Re-simulate a scenario file exactly and compare with its recorded min_b.
+
+    SCENARIO is e.g. DIR/scenario.json written by `cbfcert stress` (configuration embedded).
+    """
     from controllers.errors import ScenarioError
 
     from ..config import load_config
