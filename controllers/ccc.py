@@ -6,7 +6,7 @@ The control laws themselves live in :mod:`controllers.ccc_law`.
 from __future__ import annotations
 
 import enum
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from fractions import Fraction
 
 from ._validate import check_nonnegative, check_positive, set_exact
@@ -70,6 +70,15 @@ class CCCParams:
         set_exact(self, "beta", check_nonnegative(self.beta, "beta", "gain, 1/s"))
         set_exact(self, "alpha_cc", check_nonnegative(self.alpha_cc, "alpha_cc", "cruise gain, 1/s"))
         set_exact(self, "delta", check_positive(self.delta, "delta", "taper length h_CC - h_go, m"))
+
+    def __hash__(self) -> int:
+        # cached: numpy paths look parameters up in lru_caches on every call, and hashing
+        # a tuple of Fractions each time dominated small simulation batches
+        cached = self.__dict__.get("_hash")
+        if cached is None:
+            cached = hash(tuple(getattr(self, f.name) for f in fields(self)))
+            object.__setattr__(self, "_hash", cached)
+        return cached
 
     @property
     def h_go(self) -> Fraction:

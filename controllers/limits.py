@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from fractions import Fraction
 
 from ._validate import check_limit, check_positive, set_exact
@@ -38,6 +38,15 @@ class InputLimits:
         set_exact(self, "max_power", check_limit(self.max_power, "max_power", "P, W"))
         set_exact(self, "effective_mass",
                   check_positive(self.effective_mass, "effective_mass", "m_eff, kg"))
+
+    def __hash__(self) -> int:
+        # cached: numpy paths look parameters up in lru_caches on every call, and hashing
+        # a tuple of Fractions each time dominated small simulation batches
+        cached = self.__dict__.get("_hash")
+        if cached is None:
+            cached = hash(tuple(getattr(self, f.name) for f in fields(self)))
+            object.__setattr__(self, "_hash", cached)
+        return cached
 
     @property
     def power_per_mass(self) -> Fraction | None:

@@ -68,7 +68,8 @@ def upper_limit(v: np.ndarray, limits: InputLimits) -> np.ndarray:
     if ppm is None:
         return up
     pos = v > 0
-    power = np.divide(ppm, v, out=np.full(v.shape, np.inf), where=pos)
+    with np.errstate(over="ignore"):  # P/(m_eff v) -> inf as v -> 0+: no bound, as at v = 0
+        power = np.divide(ppm, v, out=np.full(v.shape, np.inf), where=pos)
     return np.asarray(np.minimum(up, power), dtype=np.float64)
 
 
