@@ -1,0 +1,123 @@
+"""``cbfcert experiment track|highway``: the paper's experiments in simulation.
+
+Runs PCC alone, ACC/CCC behind the connected vehicle (CV) and the safety filter
+``eq:safetyfilter`` behind the same CV on a bundled SYNTHETIC route with the full truck
+model ``eq:vehiclemodel2`` (:mod:`verify.experiments`), ``--runs`` noisy repetitions each
+plus one ideal run, and prints a table like ``tab:NPG_results`` / ``tab:Kentucky_results``
+(final energy ``w``, saving vs CCC, finish time, minimum ``h`` and ``b = h - rho``, mean ±
+std) with the paper's values beside it.
+
+Writes ``DIR/experiment.json`` (``"kind": "experiment"``), ``DIR/traces.png`` + ``.svg``
+(like ``fig:NPG_INT``: headway with ``rho``, speeds, controller outputs with the active one
+shaded) and ``DIR/energy.png`` + ``.svg`` (``w(s)`` of the three runs); with ``--pdf`` also
+``DIR/report.md`` and ``DIR/report.pdf`` (:func:`reports.render_report`).
+
+Exit codes: 0 the paper's ordering holds (PCC and the filter use less energy than CCC on
+average, and the ideal filter run keeps ``b >= 0``); 1 it does not; 2 bad input.
+"""
+
+from __future__ import annotations
+
+import json
+import shlex
+from pathlib import Path
+
+import click
+
+__all__ = ["command"]
+
+
+def _print_table(result, doc: dict) -> None:
+    from rich.console import Console
+    from rich.markup import escape
+    from rich.table import Table
+
+    console = Console(width=170)
+    spec = result.spec
+    table = Table(title=f"{spec.title}\n({result.runs} noisy repetition(s) per controller, "
+                        f"mean ± std; paper values beside)", title_justify="left")
+    cols = list(doc["table"][0])
+    for c in cols:
+        table.add_column(escape(c), justify="left" if c == "controller" else "right",
+                         style="dim" if c.startswith("paper") else None)
+    for row in doc["table"]:
+        table.add_row(*(escape(row[c]) for c in cols))
+    console.print(table)
+    names = spec.controller_names
+    ideal = {r["controller"]: r["ideal"] for r in result.rows}
+    parts = []
+    for c in ("PCC", "CCC", "filter"):
+        i = ideal[c]
+        txt = f"{names[c]} w = {i['energy']:.0f} J/kg, t_f = {i['finish_time']:.1f} s"
+        if i.get("saving") is not None:
+            txt += f", saving {i['saving']:.1f} %"
+        parts.append(txt)
+    console.print("ideal run: " + "; ".join(parts))
+    console.print(f"PCC budget t_max = {result.t_max:.1f} s (the expected CCC finish time behind "
+                  f"the nominal CV); optimal profile w* = {result.pcc_energy:.0f} J/kg")
+    verdict = "[green]holds[/green]" if result.ordering_ok else "[red]does NOT hold[/red]"
+    console.print(f"ordering of the paper (PCC, filter < {names['CCC']}; ideal filter min b = "
+                  f"{result.min_b_filter:.3g} m >= 0): {verdict}")
+
+
+@click.command("experiment")
+@click.argument("name", metavar="track|highway")
+@click.option("--config", "config", default=None, metavar="CONFIG",
+              help="Parameter file (TOML) or preset name; default the experiment's preset "
+                   "(track or highway). Needs a [pcc] section.")
+@click.option("--runs", type=int, default=8, show_default=True,
+              help="Noisy repetitions per controller (the paper repeated each 8-10 times).")
+@click.option("--seed", type=int, default=0, show_default=True,
+              help="Seed of the CV-profile variations and the sensor noise.")
+@click.option("--dt", type=float, default=None,
+              help="Simulation step [s], a divisor of 0.1 (default 0.05).")
+@click.option("--out", "out_dir", default=None, metavar="DIR",
+              help="Output directory (default out/<name>/experiment).")
+@click.option("--json", "as_json", is_flag=True,
+              help='Print {"experiment", "rows", "ordering_ok", "min_b_filter", "seconds", "result"}.')
+@click.option("--pdf", "pdf", is_flag=True,
+              help="Also render DIR/report.md and DIR/report.pdf (reports pipeline).")
+def command(name: str, config: str | None, runs: int, seed: int, dt: float | None,
+            out_dir: str | None, as_json: bool, pdf: bool) -> int:
+    """Reproduce the paper's on-track (track) or highway (highway) experiment in simulation:
+    PCC alone, ACC/CCC and the safety filter behind a CV, energy table and figures."""
+    from ..experiments import experiment_document, get_experiment, plot_energy, plot_traces, run_experiment
+    from .pcc import _resolve_config
+
+    spec = get_experiment(name)
+    cfg = _resolve_config(config if config is not None else spec.preset)
+    result = run_experiment(spec, cfg, runs=runs, seed=seed, dt=dt)
+
+    out = Path(out_dir) if out_dir is not None else Path("out") / spec.name / "experiment"
+    out.mkdir(parents=True, exist_ok=True)
+    figs = [plot_traces(result, out / "traces.png"), plot_energy(result, out / "energy.png")]
+    argv = ["cbfcert", "experiment", spec.name, "--runs", str(runs), "--seed", str(seed)]
+    if config is not None:
+        argv += ["--config", config]
+    if dt is not None:
+        argv += ["--dt", repr(dt)]
+    doc = experiment_document(result, figures=[f.name for f in figs],
+                              command=" ".join(shlex.quote(a) for a in argv))
+    path = out / "experiment.json"
+    path.write_text(json.dumps(doc, indent=2, allow_nan=False) + "\n", encoding="utf-8")
+
+    written = [path, *figs]
+    if pdf:
+        try:
+            from reports import render_report
+        except ImportError as err:  # the reports pipeline is optional here
+            click.echo(f"warning: --pdf skipped: the reports pipeline is not importable ({err})",
+                       err=True)
+        else:
+            files = render_report(doc, out, formats=("md", "pdf"), base_dir=out)
+            written += [files[k] for k in ("md", "pdf") if k in files]
+
+    if as_json:
+        click.echo(json.dumps({"experiment": spec.name, "rows": doc["rows"],
+                               "ordering_ok": result.ordering_ok,
+                               "min_b_filter": doc["min_b_filter"], "seconds": result.seconds,
+                               "result": str(path)}, allow_nan=False))
+    else:
+        _print_table(result, doc)
+        click.echo("wrote " + ", ".join(str(p) for p in written))
+    return 0 if result.ordering_ok else 1
