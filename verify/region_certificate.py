@@ -131,6 +131,7 @@ def region_certificate(result: RegionResult, *, command: str = "") -> dict:
         "stats": result.stats,
         "seconds": round(result.seconds, 4),
         "notes": list(result.notes),
+        "figures": ["region.png"],  # written next to region.json by `cbfcert region`
     }
     doc["digest"] = canonical_digest(doc)
     return doc

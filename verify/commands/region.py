@@ -92,9 +92,10 @@ def _frac(text: str):
               help="Prover budget per engine call [s].")
 @click.option("--out", "out_dir", default=None, metavar="DIR",
               help="Directory for region.json and region.png (default: out/<config name>-region).")
+@click.option("--pdf", is_flag=True, help="Also write report.md and report.pdf (typst, offline).")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object; no progress display.")
 def command(config: str, axes_text: str, ranges: tuple[str, ...], tightness: float, time_budget: float,
-            min_vertices: int, workers: int, call_budget: float, out_dir: str | None, as_json: bool) -> int:
+            min_vertices: int, workers: int, call_budget: float, out_dir: str | None, as_json: bool, pdf: bool = False) -> int:
     """Certify a convex region of gains of CONFIG's CCC (inner polygon) and bound it (outer polygon)."""
     from controllers.errors import ConfigError
 
@@ -139,6 +140,10 @@ def command(config: str, axes_text: str, ranges: tuple[str, ...], tightness: flo
     path = out / "region.json"
     write_certificate(doc, path)
     region_figure(doc, out / "region")
+    if pdf:
+        from reports import render_report
+
+        render_report(doc, out, formats=("md", "pdf"), base_dir=out)
     seconds = time.perf_counter() - t0
     if as_json:
         click.echo(json.dumps({

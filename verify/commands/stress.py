@@ -42,10 +42,11 @@ __all__ = ["command"]
 @click.option("--out", "out_dir", default=None, metavar="DIR",
               help="Output directory: scenario.json, scenario.png, .hypothesis/ (default: out/<config name>/stress).")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object; no progress display.")
+@click.option("--pdf", is_flag=True, help="Also write report.md and report.pdf of DIR/stress.json.")
 def command(config: str, trials: int, seed: int, dt_c: float | None, lag: float, v2x_loss: float,
             v2x_delay: float, v2x_period: float, radar_range: float | None, model: str, dt: float,
             duration: float, tol: float | None, no_cut_ins: bool, out_dir: str | None,
-            as_json: bool) -> int:
+            as_json: bool, pdf: bool = False) -> int:
     """Falsify the safety filter of CONFIG in closed-loop simulation (Hypothesis as a search engine).
 
     Scenarios start in the safe set C inside the domain D and the lead respects D; a
@@ -111,6 +112,7 @@ def command(config: str, trials: int, seed: int, dt_c: float | None, lag: float,
         if (out / "scenario.png").exists():
             (out / "scenario.png").unlink()
 
+    _write_stress_document(cfg, options, result, out, scenario_path, pdf=pdf)
     if as_json:
         doc = {
             "violated": result.violated,
@@ -138,3 +140,44 @@ def command(config: str, trials: int, seed: int, dt_c: float | None, lag: float,
                        "(samples after leaving D are not checked)")
     sys.stdout.flush()
     return 1 if result.violated else 0
+
+
+def _write_stress_document(cfg, options, result, out: Path, scenario_path, *, pdf: bool) -> None:
+    """DIR/stress.json: the search's result as data (rendered by `cbfcert report`)."""
+    import dataclasses
+    import datetime as _dt
+
+    from ..certificate import tool_versions, write_certificate
+    from ..stress import describe_result, describe_scenario
+
+    opts = {k: (v.value if hasattr(v, "value") else (None if isinstance(v, float) and not math.isfinite(v) else v))
+            for k, v in dataclasses.asdict(options).items()}
+    doc = {
+        "kind": "stress",
+        "schema_version": "1.0",
+        "title": f"Closed-loop stress test: {cfg.name}",
+        "created_utc": _dt.datetime.now(_dt.timezone.utc).replace(microsecond=0).isoformat(),
+        "command": "cbfcert " + " ".join(sys.argv[1:]),
+        "tool": tool_versions(),
+        "config": {"name": cfg.name, "path": None if cfg.path is None else str(cfg.path), "sha256": cfg.sha256},
+        "verdict": "violated" if result.violated else "no violation found",
+        "options": opts,
+        "violated": result.violated,
+        "min_b": result.min_b if math.isfinite(result.min_b) else None,
+        "trials": result.trials,
+        "scenarios": result.scenarios,
+        "left_domain": result.left_domain,
+        "seconds": round(result.seconds, 3),
+        "scenario": None if scenario_path is None else str(scenario_path),
+        "scenario_in_words": ([describe_result(result.summary)] + list(describe_scenario(result.scenario))
+                              if result.violated else []),
+        "claim": ("The continuous-time CBF certificate covers an ideal implementation; this search adds "
+                  "sampling, actuator lag, sensor noise, V2X loss/delay, radar range and cut-ins, "
+                  "and looks for b = h - rho < -tol while the state stays in D."),
+        "figures": ["scenario.png"] if result.violated else [],
+    }
+    write_certificate(doc, out / "stress.json")
+    if pdf:
+        from reports import render_report
+
+        render_report(doc, out, formats=("md", "pdf"), base_dir=out)
