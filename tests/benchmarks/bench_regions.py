@@ -147,12 +147,31 @@ BENCHES = {"molnar": bench_molnar, "gamma": bench_gamma, "touching_zero": bench_
 
 
 def main(argv: list[str]) -> None:
-    names = argv or list(BENCHES)
+    """``bench_regions.py [NAME ...] [--out PATH]`` (the convention of tests/benchmarks/run.py)."""
+    import argparse
+
+    ap = argparse.ArgumentParser()
+    ap.add_argument("names", nargs="*", help=f"subset of {sorted(BENCHES)}")
+    ap.add_argument("--out", default=str(ROOT / "tests" / "benchmarks" / "results" / "regions.json"))
+    args = ap.parse_args(argv)
+    names = args.names or list(BENCHES)
+    rows = []
     for name in names:
         t0 = time.perf_counter()
         for row in BENCHES[name]():
             print(json.dumps(row), flush=True)
-        print(json.dumps({"bench": name, "total_seconds": round(time.perf_counter() - t0, 2)}), flush=True)
+            rows.append({k: v for k, v in row.items() if not isinstance(v, (list, dict))})
+        rows.append({"bench": name, "total_seconds": round(time.perf_counter() - t0, 2)})
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps({
+        "name": "regions", "rows": rows,
+        "notes": ("cbfcert region (verify.regions.compute_region): inner polygon of engine-certified "
+                  "vertices, outer polygon of exact cuts; tightness = area(inner)/area(outer). molnar: "
+                  "against the closed-form region of MATH.md section 5 (area ratio); gamma: fixed-gamma "
+                  "regions are nested; touching_zero and curved: saturated tapered CCC. One run each "
+                  "(each run is dozens of engine calls)."),
+    }, indent=1))
 
 
 if __name__ == "__main__":
