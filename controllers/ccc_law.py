@@ -40,7 +40,7 @@ from .range_policy import (
     speed_policy,
     speed_policy_exact,
 )
-from .symbols import h as H, v as V, v1 as V1
+from .symbols import as_expr, h as H, v as V, v1 as V1
 
 __all__ = [
     "ccc_command",
@@ -133,9 +133,9 @@ class LawPiece:
     label: str
 
     def __post_init__(self) -> None:
-        expr = sympy.sympify(self.expr)
+        expr = as_expr(self.expr)
         object.__setattr__(self, "expr", expr)
-        object.__setattr__(self, "region", tuple(sympy.sympify(g) for g in self.region))
+        object.__setattr__(self, "region", tuple(as_expr(g) for g in self.region))
         if not expr.free_symbols <= _ALLOWED or not expr.is_polynomial(H, V, V1):
             raise ConfigError(
                 f"LawPiece {self.label!r}: expr = {expr}: must be a polynomial in h, v, v1 "

@@ -14,6 +14,8 @@ from fractions import Fraction
 
 import sympy
 
+from controllers.symbols import as_expr
+
 from controllers.symbols import v as V_SYM, v1 as V1_SYM
 
 __all__ = ["Interval", "Box", "IPoly", "ipoly_from_sympy", "ipoly_bounds", "ipoly_eval_exact",
@@ -124,7 +126,7 @@ def _enclose(c: sympy.Expr) -> Interval | None:
 
 def ipoly_from_sympy(expr: sympy.Expr) -> IPoly | None:
     """The polynomial of ``expr`` in ``v, v1`` with enclosed coefficients, or ``None``."""
-    expr = sympy.sympify(expr)
+    expr = as_expr(expr)
     if not expr.is_polynomial(V_SYM, V1_SYM):
         return None
     free = expr.free_symbols - {V_SYM, V1_SYM}
@@ -136,7 +138,7 @@ def ipoly_from_sympy(expr: sympy.Expr) -> IPoly | None:
         return None
     out: IPoly = {}
     for (i, j), c in poly.terms():
-        iv = _enclose(sympy.sympify(c))
+        iv = _enclose(as_expr(c))
         if iv is None:
             return None
         out[(int(i), int(j))] = iv

@@ -31,6 +31,8 @@ from typing import Callable
 
 import sympy
 
+from controllers.symbols import as_expr
+
 from controllers.errors import CbfcertError
 from controllers.exact import fraction_str
 from controllers.symbols import v as V_SYM, v1 as V1_SYM
@@ -147,7 +149,7 @@ def _symbolic_branches(rho: AbstractRhoModel) -> tuple[list[RhoBranch], dict, li
         if len(brs) != len(numeric):
             return None
         for bs, bn in zip(brs, numeric):
-            if sympy.expand(sympy.sympify(bs.expr).subs(values) - bn.expr) != 0:
+            if sympy.expand(as_expr(bs.expr).subs(values) - bn.expr) != 0:
                 return None
     except Exception:  # noqa: BLE001 - "where that is easy": anything else falls back
         return None
@@ -331,7 +333,7 @@ def check_assumption1(rho: AbstractRhoModel, domain: Domain) -> Assumption1Resul
             if sym is not None:
                 sbrs, _values, signs = sym
                 t, s = sympy.symbols("t s", nonnegative=True)
-                ds = sympy.diff(sympy.sympify(sbrs[b.index].expr), V_SYM)
+                ds = sympy.diff(as_expr(sbrs[b.index].expr), V_SYM)
                 shifted = sympy.expand(ds.subs({V_SYM: _rat(domain.v[0]) + t,
                                                 V1_SYM: _rat(domain.v1[0]) + s}))
                 if shifted.is_positive:

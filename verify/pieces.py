@@ -50,7 +50,7 @@ import sympy
 from controllers.ccc import CCCVariant
 from controllers.ccc_law import ccc_law_pieces
 from controllers.exact import fraction_str
-from controllers.symbols import b as B, h as H, v as V, v1 as V1
+from controllers.symbols import as_expr, b as B, h as H, v as V, v1 as V1
 
 from .polynomial import Poly, poly_degrees, poly_from_sympy, poly_to_str, to_unit_box
 from .bernstein import bernstein_int
@@ -302,7 +302,7 @@ def build_pieces(config) -> PieceSet:
                         words = f"rho branch '{br.meaning}'; " + words
                     pid = f"r{ri}/l{li}/{reg_name}/" + ("a1" if a1 is None else ("a1min" if a1 == a1lo else "a1max"))
                     pc = _make_piece(pid, words, VARS3, [[Fraction(0), b_max], [rvlo, rvhi], [v1lo, v1hi]],
-                                     p, sympy.sympify(mult), region, a1, br.is_polynomial and polynomial)
+                                     p, as_expr(mult), region, a1, br.is_polynomial and polynomial)
                     if pc is not None:
                         pieces.append(pc)
         # face v = 0: the stopped truck does not reverse (u_eff = max(sat(u), 0))

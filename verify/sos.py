@@ -79,6 +79,8 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 import sympy
 
+from controllers.symbols import as_expr
+
 from controllers.errors import CertificateError, ConfigError
 from controllers.exact import fraction_str, to_fraction
 
@@ -436,7 +438,7 @@ def polynomial_from_sympy(expr: object, variables: Sequence[str]) -> Poly:
     """
     names = tuple(variables)
     try:
-        e = sympy.sympify(expr)
+        e = as_expr(expr)
     except (sympy.SympifyError, TypeError):
         raise ConfigError(f"polynomial {expr!r}: not a sympy expression") from None
     if e.has(sympy.Float):
