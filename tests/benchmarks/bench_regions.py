@@ -29,6 +29,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
+from tests.configs import molnar_text  # noqa: E402
 from verify.config import load_config, parse_config  # noqa: E402
 from verify.regions import (  # noqa: E402
     compute_region,
@@ -38,29 +39,6 @@ from verify.regions import (  # noqa: E402
     polygon_area,
 )
 
-MOLNAR = """name = "molnar"
-[limits]
-max_decel = inf
-max_accel = inf
-max_power = inf
-[ccc]
-variant = "molnar"
-h_st = 5
-kappa = 0.6
-v_max = 15
-alpha = 0.6
-beta = 0.6
-[rho]
-model = "time-headway"
-d0 = 1
-T = {T}
-[domain]
-v = [0, 15]
-v1 = [0, 15]
-a1 = [-3, 2]
-[cbf]
-gamma = {gamma}
-"""
 
 CURVED = """name = "curved"
 [limits]
@@ -104,7 +82,7 @@ def _summary(r) -> dict:
 def bench_molnar(workers: int = 1) -> list[dict]:
     out = []
     for T in ('"5/3"', "1"):
-        cfg = parse_config(MOLNAR.format(T=T, gamma=5), source="molnar")
+        cfg = parse_config(molnar_text(T=T, gamma=5), source="molnar")
         r = compute_region(cfg, ("alpha", "beta"), BOX12, time_budget=60, workers=workers)
         exact = molnar_closed_form_region(cfg, BOX12)
         chart = molnar_chart_region(cfg, BOX12)
@@ -121,7 +99,7 @@ def bench_molnar(workers: int = 1) -> list[dict]:
 def bench_gamma(workers: int = 1) -> list[dict]:
     out = []
     for g in ("0.5", "1", "2", "5"):
-        cfg = parse_config(MOLNAR.format(T='"5/3"', gamma=g), source="molnar")
+        cfg = parse_config(molnar_text(T='"5/3"', gamma=g), source="molnar")
         r = compute_region(cfg, ("alpha", "beta"), BOX12, time_budget=60, workers=workers)
         out.append({"bench": "gamma", "gamma": g, **_summary(r)})
     return out

@@ -17,6 +17,7 @@ from verify.cli import cli
 from verify.config import config_with, load_config, parse_config
 from verify.falsifier import exact_margin
 from verify.region_certificate import region_certificate, verify_region_certificate
+from tests.configs import molnar_text
 from verify.regions import (
     RegionStatus,
     compute_region,
@@ -35,31 +36,6 @@ TRACK = ROOT / "controllers" / "presets" / "track.toml"
 BOX = ((F(0), F(6, 5)), (F(0), F(6, 5)))
 
 
-def molnar_text(T: str = '"5/3"', gamma: str = "5") -> str:
-    """Molnar, Orosz & Ames's setting: molnar law, no saturation, rho = 1 + T v, v, v1 in [0, 15]."""
-    return f"""name = "molnar"
-[limits]
-max_decel = inf
-max_accel = inf
-max_power = inf
-[ccc]
-variant = "molnar"
-h_st = 5
-kappa = 0.6
-v_max = 15
-alpha = 0.6
-beta = 0.6
-[rho]
-model = "time-headway"
-d0 = 1
-T = {T}
-[domain]
-v = [0, 15]
-v1 = [0, 15]
-a1 = [-3, 2]
-[cbf]
-gamma = {gamma}
-"""
 
 
 @functools.lru_cache(maxsize=None)

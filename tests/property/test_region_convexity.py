@@ -14,37 +14,15 @@ from hypothesis import given, settings, strategies as st
 from verify.config import parse_config
 from verify.engine import Verdict, certify
 from verify.falsifier import exact_margin
+from tests.configs import molnar_text
 from verify.regions import compute_region, gains_config
 
-_TEXT = """name = "molnar"
-[limits]
-max_decel = inf
-max_accel = inf
-max_power = inf
-[ccc]
-variant = "molnar"
-h_st = 5
-kappa = 0.6
-v_max = 15
-alpha = 0.6
-beta = 0.6
-[rho]
-model = "time-headway"
-d0 = 1
-T = {T}
-[domain]
-v = [0, 15]
-v1 = [0, 15]
-a1 = [-3, 2]
-[cbf]
-gamma = 2
-"""
 BOX = ((F(0), F(6, 5)), (F(0), F(6, 5)))
 
 
 @functools.lru_cache(maxsize=None)
 def _region(T: str):
-    cfg = parse_config(_TEXT.format(T=T), source="molnar")
+    cfg = parse_config(molnar_text(T=T, gamma="2"), source="molnar")
     return compute_region(cfg, ("alpha", "beta"), BOX, time_budget=60, workers=1)
 
 
