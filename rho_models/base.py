@@ -130,10 +130,15 @@ class AbstractRhoModel:
     def exact(self, v: Fraction, v1: Fraction) -> tuple[Fraction, Fraction, Fraction]:
         """``(rho, rho_v, rho_v1)`` at rational ``(v, v1)``, from the first branch containing it."""
         v, v1 = Fraction(v), Fraction(v1)
-        subs = {V_SYM: sympy.Rational(v.numerator, v.denominator),
-                V1_SYM: sympy.Rational(v1.numerator, v1.denominator)}
-        for br in self.branches():
+        for br, compiled in self._exact_table():
+            if compiled is not None:  # polynomial branch: Fraction arithmetic, no sympy
+                expr, rv, rv1, region = compiled
+                if all(_peval(g, v, v1) >= 0 for g in region):
+                    return _peval(expr, v, v1), _peval(rv, v, v1), _peval(rv1, v, v1)
+                continue
             if br.contains(v, v1):
+                subs = {V_SYM: sympy.Rational(v.numerator, v.denominator),
+                        V1_SYM: sympy.Rational(v1.numerator, v1.denominator)}
                 vals = [e.subs(subs) for e in (br.expr, br.rho_v(), br.rho_v1())]
                 if all(x.is_Rational for x in vals):
                     return tuple(Fraction(int(x.p), int(x.q)) for x in vals)  # type: ignore
@@ -142,6 +147,20 @@ class AbstractRhoModel:
                     "needs a polynomial branch"
                 )
         raise ConfigError(f"rho model {self.name!r}: no branch contains v={v}, v1={v1}")
+
+    def _exact_table(self) -> list:
+        """Per branch: exact coefficient maps of rho, rho_v, rho_v1 and the region (cached)."""
+        table = self.__dict__.get("_exact_cache")
+        if table is None:
+            table = []
+            for br in self.branches():
+                if br.is_polynomial:
+                    table.append((br, (_pdict(br.expr), _pdict(br.rho_v()), _pdict(br.rho_v1()),
+                                       tuple(_pdict(g) for g in br.region))))
+                else:
+                    table.append((br, None))
+            object.__setattr__(self, "_exact_cache", table)
+        return table
 
     # ---- numpy ------------------------------------------------------------------------
     def __call__(self, v: np.ndarray, v1: np.ndarray) -> np.ndarray:  # pragma: no cover
@@ -239,3 +258,15 @@ def rho_model_names() -> list[str]:
 def iter_rho_models() -> Iterator[type[AbstractRhoModel]]:
     for n in rho_model_names():
         yield _REGISTRY[n]
+
+
+def _pdict(expr: sympy.Expr) -> dict[tuple[int, int], Fraction]:
+    P = sympy.Poly(sympy.expand(expr), V_SYM, V1_SYM, domain=sympy.QQ)
+    return {(int(i), int(j)): Fraction(int(c.numerator), int(c.denominator)) for (i, j), c in P.terms()}
+
+
+def _peval(p: dict[tuple[int, int], Fraction], v: Fraction, v1: Fraction) -> Fraction:
+    total = Fraction(0)
+    for (i, j), c in p.items():
+        total += c * v ** i * v1 ** j
+    return total

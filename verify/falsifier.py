@@ -10,6 +10,7 @@ arithmetic and only a negative exact margin is reported.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 from fractions import Fraction
@@ -122,38 +123,39 @@ def exact_margin(config, h: Fraction, v: Fraction, v1: Fraction, a1: Fraction) -
                           u_allowed=allowed)
 
 
-def _nice(x: float, lo: Fraction, hi: Fraction) -> list[Fraction]:
-    """Short rationals near ``x`` (for readable counterexamples), then ``x`` itself exactly."""
-    out = []
-    for den in (1, 2, 4, 10, 100, 1000, 10**6):
-        f = Fraction(round(x * den), den)
-        if lo <= f <= hi:
-            out.append(f)
-    out.append(min(max(Fraction(x), lo), hi))
-    return out
+_DENOMINATORS = (1, 2, 4, 10, 100, 1000, 10**6)
+
+
+def _short(x: float, den: int | None, lo: Fraction, hi: Fraction, *, down: bool = False) -> Fraction:
+    """``x`` as a rational with denominator ``den`` (``None``: exactly), clamped to ``[lo, hi]``."""
+    if den is None:
+        f = Fraction(x)
+    else:
+        f = Fraction(math.floor(x * den) if down else round(x * den), den)
+    return min(max(f, lo), hi)
 
 
 def confirm(config, b: float, v: float, v1: float, a1: float, *,
             below: Fraction = Fraction(0)) -> Counterexample | None:
-    """Exact confirmation of a float candidate (tries short rationals first).
+    """Exact confirmation of a float candidate: short rationals first (readable), then exactly.
 
     Accepted only with exact margin ``< below`` (``below = -eps`` under a tolerance ``eps``).
+    ``b`` is rounded down: a smaller ``b`` only lowers ``gamma b``.
     """
     dom = config.domain
-    for vq in _nice(v, *dom.v):
-        for v1q in _nice(v1, *dom.v1):
-            try:
-                rho = config.rho.exact(vq, v1q)[0]
-            except Exception:
-                continue
-            for bq in _nice(b, Fraction(0), Fraction(10**9)):
-                a1q = Fraction(a1).limit_denominator(10**6)
-                if not (dom.a1[0] <= a1q <= dom.a1[1]):
-                    a1q = Fraction(a1)
-                hq = rho + bq
-                cx = exact_margin(config, hq, vq, v1q, a1q)
-                if cx is not None and cx.margin < below:
-                    return cx
+    a1q = Fraction(a1).limit_denominator(10**6)
+    if not (dom.a1[0] <= a1q <= dom.a1[1]):
+        a1q = Fraction(a1)
+    for den in (*_DENOMINATORS, None):
+        vq, v1q = _short(v, den, *dom.v), _short(v1, den, *dom.v1)
+        bq = _short(b, den, Fraction(0), Fraction(10**9), down=True)
+        try:
+            rho = config.rho.exact(vq, v1q)[0]
+        except Exception:  # noqa: BLE001 - no exact value there: try the next rounding
+            continue
+        cx = exact_margin(config, rho + bq, vq, v1q, a1q)
+        if cx is not None and cx.margin < below:
+            return cx
     return None
 
 
