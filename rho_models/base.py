@@ -173,8 +173,13 @@ class AbstractRhoModel:
         raise NotImplementedError
 
     # ---- helpers ----------------------------------------------------------------------
-    def params(self) -> dict[str, object]:
+    def parameter_values(self) -> dict[str, object]:
+        """The model's parameters by name (the dataclass fields)."""
         return {f.name: getattr(self, f.name) for f in fields(self)}
+
+    # ``params()`` is kept for the built-in models; the ``expression`` model has a field of
+    # that name (its formula's parameters), so generic code calls ``parameter_values()``.
+    params = parameter_values
 
     def _validate_parameters(self) -> None:
         """Convert every field named in :attr:`parameters` to a Fraction and check its rule.

@@ -140,9 +140,12 @@ class Expression(AbstractRhoModel):
             expr = parse_formula(self.formula, values)
         except FormulaError as err:
             raise FormulaError(f"{where}: {err}") from None
+        _check_no_state_denominator(expr, self.formula, where)
         branches = tuple(split_branches(expr))
         try:
-            check_continuity(branches)
+            # also against the formula itself: its value on a quadrant edge (e.g.
+            # "0 if 0 < v else 1" at v = 0) must be that of a branch active there
+            check_continuity(branches, expr=expr)
         except FormulaError as err:
             raise FormulaError(f"{where}: formula = {self.formula!r}: {err}") from None
         # every node must be one the numpy evaluator knows (checked once, here)
@@ -409,7 +412,7 @@ def _boundary_samples(branches, hi: float, n: int, max_constraints: int = 200) -
     return np.array(pts, dtype=float).reshape(-1, 2)
 
 
-def check_continuity(branches, hi: float = 100.0, n: int = 41) -> None:
+def check_continuity(branches, hi: float = 100.0, n: int = 41, *, expr: sympy.Expr | None = None) -> None:
     """Check (by sampling) that branches agree where their regions meet.
 
     A critical distance must be continuous: where ``rho`` jumps up, the safe set's
@@ -422,7 +425,7 @@ def check_continuity(branches, hi: float = 100.0, n: int = 41) -> None:
     FormulaError
         Naming a point where two active branches give different values.
     """
-    if len(branches) < 2:
+    if len(branches) < 2 and expr is None:
         return
     pts = _boundary_samples(branches, hi, n)
     if len(pts) == 0:
@@ -438,6 +441,18 @@ def check_continuity(branches, hi: float = 100.0, n: int = 41) -> None:
             act.append(m >= -tol)
             vals.append(np.broadcast_to(np.asarray(_np_eval(br.expr, v, v1, {}), float), v.shape))
     vals_a, act_a = np.array(vals), np.array(act) & np.isfinite(np.array(vals))
+    if expr is not None:  # the formula read literally must equal some active branch
+        with np.errstate(all="ignore"):
+            lit = np.broadcast_to(np.asarray(_np_eval(expr, v, v1, {}), float), v.shape)
+        close = np.abs(vals_a - lit[None, :]) <= 1e-6 * (1.0 + np.abs(lit[None, :]))
+        orphan = np.isfinite(lit) & act_a.any(axis=0) & ~(close & act_a).any(axis=0)
+        if np.any(orphan):
+            k = int(np.argmax(orphan))
+            i = int(np.argmax(act_a[:, k]))
+            raise FormulaError(
+                f"is discontinuous at v = {v[k]:.6g}, v1 = {v1[k]:.6g}: the formula gives "
+                f"{lit[k]:.6g} m there but its branch '{branches[i].meaning}' tends to "
+                f"{vals_a[i, k]:.6g} m; a critical distance must be continuous")
     hi_v = np.where(act_a, vals_a, -np.inf).max(axis=0)
     lo_v = np.where(act_a, vals_a, np.inf).min(axis=0)
     gap = np.where(act_a.sum(axis=0) >= 2, hi_v - lo_v, 0.0)
@@ -517,3 +532,20 @@ def _np_eval(e: sympy.Basic, v: np.ndarray, v1: np.ndarray, memo: dict) -> np.nd
         raise FormulaError(f"cannot evaluate {_short(e)} with numpy ({type(e).__name__})")
     memo[e] = out
     return out
+
+
+def _check_no_state_denominator(expr: sympy.Expr, formula: str, where: str) -> None:
+    """Refuse ``1/f(v, v1)`` (and negative powers of it).
+
+    A critical distance must be defined and continuous on the whole domain (``v, v1 >= 0``);
+    a denominator in ``v`` or ``v1`` may vanish there (``1/v`` at standstill), which makes
+    ``rho`` unbounded and every exact evaluation undefined. Division by a number or a
+    parameter is fine.
+    """
+    state = {V, V1}
+    for node in sympy.preorder_traversal(expr):
+        if isinstance(node, sympy.Pow) and node.exp.is_negative and node.base.free_symbols & state:
+            raise FormulaError(
+                f"{where}: formula = {formula!r}: divides by {node.base}, an expression in v, v1; "
+                "rho must be defined on the whole domain v, v1 >= 0, where a denominator can vanish "
+                "(write a polynomial, or bound it with min/max/Piecewise)")

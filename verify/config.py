@@ -632,7 +632,7 @@ def _rho_table(rho: AbstractRhoModel) -> dict[str, Any]:
     """The ``[rho]`` table of a model (``model`` then its parameters)."""
     out: dict[str, Any] = {"model": rho.name}
     to_mapping = getattr(rho, "to_mapping", None)
-    params = to_mapping() if callable(to_mapping) else rho.params()
+    params = to_mapping() if callable(to_mapping) else rho.parameter_values()
     for key, value in params.items():
         if key == "model":
             continue

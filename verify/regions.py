@@ -1464,7 +1464,7 @@ def _molnar_params(config):
     ccc, rho = config.ccc, config.rho
     if ccc.variant.value != "molnar" or rho.name != "time-headway":
         raise ConfigError("the closed-form region needs variant = \"molnar\" and rho model \"time-headway\"")
-    p = dict(rho.params()) if callable(getattr(rho, "params", None)) else {}
+    p = dict(rho.parameter_values())
     T, d_sf = Fraction(p["T"]), Fraction(p["d0"])
     return ccc.kappa, T, d_sf, ccc.h_st, ccc.v_max
 

@@ -248,3 +248,25 @@ def test_tolerance_gives_certified_with_tolerance_and_its_invariant_set():
     # a tolerance smaller than a confirmed violation is still falsified, with margin below -eps
     small = certify(cfg, tolerance=worst / 4, time_budget=60)
     assert small.verdict is Verdict.FALSIFIED and small.counterexample.margin < -worst / 4
+
+
+def test_expression_rho_certifies_and_rechecks():
+    """A user formula goes through the whole pipeline: pieces, proofs, certificate, re-check."""
+    text = TOUCHING_ZERO.read_text().replace(
+        'model = "time-headway"', 'model = "expression"\nformula = "d0 + T*v"\n[rho.params]'
+    )
+    cfg = parse_config(text)
+    res = certify(cfg, time_budget=60)
+    assert res.verdict is Verdict.CERTIFIED
+    doc = certificate_from_result(res)
+    assert verify_certificate(doc).ok
+
+
+def test_formula_dividing_by_the_state_is_refused():
+    from controllers.errors import FormulaError
+
+    text = TOUCHING_ZERO.read_text().replace(
+        'model = "time-headway"', 'model = "expression"\nformula = "d0 + T*v + 1/(v + 1)"\n[rho.params]'
+    )
+    with pytest.raises(FormulaError, match="divides by"):
+        parse_config(text)

@@ -568,8 +568,11 @@ def test_expression_must_be_continuous():
         Expression(formula="v if v*v1 < 100 else 10", params={})
     with pytest.raises(FormulaError, match="discontinuous"):
         Expression(formula="Piecewise((v, v < v1), (v1 + 1, True))", params={})
+    # a jump exactly on the quadrant's edge (found by the random-formula property test)
+    with pytest.raises(FormulaError, match="discontinuous"):
+        Expression(formula="0 if 0 < v else 1", params={})
     # continuous arms are accepted, also along a curved switch v*v1 = 100
-    Expression(formula="v if v*v1 < 100 else 100/v1", params={})
+    Expression(formula="v*v1 if v*v1 < 100 else 100", params={})
     Expression(formula="d0 + (T*v if v < 20 else 20*T + 2*T*(v - 20))", params={"d0": 1, "T": 2})
 
 
