@@ -11,7 +11,7 @@ v = v1 = 0``) is no numerical dead end. The box is bisected (de Casteljau) until
 * ``X i``: all coefficients of ``g_i`` are ``< 0``: the leaf misses the region;
 * ``L``: ``p - sum_i lambda_i g_i`` has coefficients ``>= 0`` with exact ``lambda_i >= 0``, so
   ``p >= sum lambda_i g_i >= 0`` on the region. Multipliers are found exactly (an interval of
-  admissible values for one constraint) or by an LP (cvxpy + Clarabel) for several, then
+  admissible values for one constraint) or by an LP (Clarabel, called directly) for several, then
   rounded to rationals; either way the exact check below decides.
 
 The search runs in floating point (vectorised numpy); the resulting tree is then re-checked
@@ -303,38 +303,49 @@ def _float_bernstein(up: UnitPolynomial) -> tuple[np.ndarray, int]:
 def _multi_lambda_lp(P: np.ndarray, Gs: list[np.ndarray]) -> list[list[float] | None]:
     """For each row (a box): ``mu >= 0`` with ``P - sum_i mu_i G_i >= 0`` (Bernstein coefficients).
 
-    One LP for all boxes (cvxpy + Clarabel): minimise the total slack ``s`` in
-    ``P - sum mu G + s >= 0``; rows whose slack vanishes are candidates. Floats only: the
-    multipliers are rounded to rationals and re-checked exactly by the caller.
+    One LP for all boxes, solved by Clarabel (the conic solver cvxpy uses; called directly
+    because this LP is rebuilt at every level of the search and cvxpy's compile step cost
+    ~20 ms a call): minimise the total slack ``s`` in ``P - sum mu G + s >= 0``; rows whose
+    slack vanishes are candidates. Floats only: the multipliers are rounded to rationals and
+    re-checked exactly by the caller.
     """
-    import cvxpy as cp
+    import warnings
+
+    import clarabel
+    import scipy.sparse as sp
 
     M, K = P.shape
     k = len(Gs)
     scale = np.maximum(np.abs(P).max(axis=1, keepdims=True), 1e-300)
     Pn = P / scale
-    Gn = [G / scale for G in Gs]
-    mu = cp.Variable((M, k), nonneg=True)
-    sl = cp.Variable(M, nonneg=True)
-    ones = np.ones((1, K))
-    expr = Pn + cp.reshape(sl, (M, 1), order="C") @ ones
-    for i in range(k):
-        expr = expr - cp.multiply(cp.reshape(mu[:, i], (M, 1), order="C") @ ones, Gn[i])
-    prob = cp.Problem(cp.Minimize(cp.sum(sl) + 1e-7 * cp.sum(mu)), [expr >= 0, mu <= 1e6])
-    import warnings
-
+    Gn = np.stack([G / scale for G in Gs], axis=2)  # (M, K, k)
+    n_mu = M * k
+    # rows: G mu - s <= Pn  (M*K rows); -mu <= 0; -s <= 0; mu <= 1e6
+    rows = np.repeat(np.arange(M * K), k)
+    cols = (np.arange(M)[:, None, None] * k + np.arange(k)[None, None, :]).repeat(K, axis=1).ravel()
+    A1 = sp.csc_matrix((Gn.ravel(), (rows, cols)), shape=(M * K, n_mu + M))
+    A1s = sp.csc_matrix((-np.ones(M * K), (np.arange(M * K), n_mu + np.repeat(np.arange(M), K))),
+                        shape=(M * K, n_mu + M))
+    I = sp.identity(n_mu + M, format="csc")
+    A = sp.vstack([A1 + A1s, -I, sp.hstack([sp.identity(n_mu), sp.csc_matrix((n_mu, M))])], format="csc")
+    b = np.concatenate([Pn.ravel(), np.zeros(n_mu + M), np.full(n_mu, 1e6)])
+    q = np.concatenate([np.full(n_mu, 1e-7), np.ones(M)])
+    Pq = sp.csc_matrix((n_mu + M, n_mu + M))
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
     try:
-        with warnings.catch_warnings():  # "solution may be inaccurate": the exact check decides
+        with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            prob.solve(solver=cp.CLARABEL)
+            solver = clarabel.DefaultSolver(Pq, q, A, b, [clarabel.NonnegativeConeT(A.shape[0])], settings)
+            sol = solver.solve()
     except Exception:  # a solver failure decides nothing
         return [None] * M
-    if mu.value is None or sl.value is None:
+    x = np.asarray(sol.x)
+    if x.size != n_mu + M or not np.all(np.isfinite(x)):
         return [None] * M
-    out: list[list[float] | None] = []
-    for r in range(M):
-        out.append([float(x) for x in mu.value[r]] if sl.value[r] < 1e-9 else None)
-    return out
+    mu = x[:n_mu].reshape(M, k)
+    sl = x[n_mu:]
+    return [[float(max(y, 0.0)) for y in mu[r]] if sl[r] < 1e-9 else None for r in range(M)]
 
 
 def search_tree(p: UnitPolynomial, gs: Sequence[UnitPolynomial], *, max_boxes: int = 200_000,
@@ -403,7 +414,7 @@ def search_tree(p: UnitPolynomial, gs: Sequence[UnitPolynomial], *, max_boxes: i
                 idx = np.nonzero(sel)[0][ok]
                 lam_by[idx] = i
             undecided &= lam_by < 0
-        # several multipliers at once: one LP (cvxpy + Clarabel) for the boxes still undecided
+        # several multipliers at once: one LP (Clarabel) for the boxes still undecided
         lm_by: dict[int, list[float]] = {}
         if k >= 2 and undecided.any() and use_lp:
             cand = np.nonzero(undecided & (level.sum(axis=1) >= lp_min_level))[0][:lp_max_boxes]
