@@ -6,10 +6,10 @@ The control laws themselves live in :mod:`controllers.ccc_law`.
 from __future__ import annotations
 
 import enum
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from fractions import Fraction
 
-from ._validate import check_nonnegative, check_positive, set_exact
+from ._validate import cached_field_hash, check_nonnegative, check_positive, set_exact
 from .errors import ConfigError
 
 __all__ = ["CCCVariant", "CCCParams"]
@@ -71,14 +71,8 @@ class CCCParams:
         set_exact(self, "alpha_cc", check_nonnegative(self.alpha_cc, "alpha_cc", "cruise gain, 1/s"))
         set_exact(self, "delta", check_positive(self.delta, "delta", "taper length h_CC - h_go, m"))
 
-    def __hash__(self) -> int:
-        # cached: numpy paths look parameters up in lru_caches on every call, and hashing
-        # a tuple of Fractions each time dominated small simulation batches
-        cached = self.__dict__.get("_hash")
-        if cached is None:
-            cached = hash(tuple(getattr(self, f.name) for f in fields(self)))
-            object.__setattr__(self, "_hash", cached)
-        return cached
+    # cached: numpy paths look parameters up in lru_caches on every call
+    __hash__ = cached_field_hash
 
     @property
     def h_go(self) -> Fraction:

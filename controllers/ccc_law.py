@@ -40,7 +40,7 @@ from .range_policy import (
     speed_policy,
     speed_policy_exact,
 )
-from .symbols import as_expr, h as H, v as V, v1 as V1
+from .symbols import as_expr, h as H, rational, v as V, v1 as V1
 
 __all__ = [
     "ccc_command",
@@ -103,9 +103,7 @@ acc_command_exact = ccc_command_exact
 _ALLOWED = {H, V, V1}
 
 
-def _rat(x: Fraction | int) -> sympy.Rational:
-    x = Fraction(x)
-    return sympy.Rational(x.numerator, x.denominator)
+_rat = rational  # Fraction -> sympy.Rational, exactly
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from fractions import Fraction
 
-from ._validate import check_limit, check_positive, set_exact
+from ._validate import cached_field_hash, check_limit, check_positive, set_exact
 
 __all__ = ["InputLimits"]
 
@@ -39,14 +39,8 @@ class InputLimits:
         set_exact(self, "effective_mass",
                   check_positive(self.effective_mass, "effective_mass", "m_eff, kg"))
 
-    def __hash__(self) -> int:
-        # cached: numpy paths look parameters up in lru_caches on every call, and hashing
-        # a tuple of Fractions each time dominated small simulation batches
-        cached = self.__dict__.get("_hash")
-        if cached is None:
-            cached = hash(tuple(getattr(self, f.name) for f in fields(self)))
-            object.__setattr__(self, "_hash", cached)
-        return cached
+    # cached: numpy paths look parameters up in lru_caches on every call
+    __hash__ = cached_field_hash
 
     @property
     def power_per_mass(self) -> Fraction | None:

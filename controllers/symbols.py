@@ -7,7 +7,7 @@
 
 import sympy
 
-__all__ = ["h", "v", "v1", "a1", "b", "u", "as_expr"]
+__all__ = ["h", "v", "v1", "a1", "b", "u", "as_expr", "rational"]
 
 h, v, v1, a1, b, u = sympy.symbols("h v v1 a1 b u", real=True)
 
@@ -29,3 +29,11 @@ def as_expr(x: object) -> sympy.Basic:
     if isinstance(x, Fraction):
         return sympy.Rational(x.numerator, x.denominator)
     raise TypeError(f"{type(x).__name__} is not a sympy expression or an exact number")
+
+
+def rational(x: object) -> sympy.Rational:
+    """Exact sympy Rational of an int, Fraction or decimal text (never through a float)."""
+    from fractions import Fraction
+
+    q = Fraction(x)
+    return sympy.Rational(q.numerator, q.denominator)

@@ -34,14 +34,14 @@ from __future__ import annotations
 import difflib
 from dataclasses import dataclass, fields
 from fractions import Fraction
-from typing import Callable, ClassVar, Iterator
+from typing import ClassVar, Iterator
 
 import numpy as np
 import sympy
 
 from controllers.errors import ConfigError, UnknownNameError
 from controllers.exact import fraction_str, to_fraction
-from controllers.symbols import v as V_SYM, v1 as V1_SYM
+from controllers.symbols import rational, v as V_SYM, v1 as V1_SYM
 
 __all__ = [
     "ParamSpec",
@@ -209,10 +209,7 @@ class AbstractRhoModel:
             object.__setattr__(self, spec.name, x)
 
 
-def _rat(x: Fraction | int) -> sympy.Rational:
-    """Exact sympy Rational of a Fraction (never through a float)."""
-    x = Fraction(x)
-    return sympy.Rational(x.numerator, x.denominator)
+_rat = rational  # Fraction -> sympy.Rational, exactly (used by every model module)
 
 
 def _as_arrays(v: object, v1: object) -> tuple[np.ndarray, np.ndarray]:

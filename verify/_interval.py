@@ -14,9 +14,7 @@ from fractions import Fraction
 
 import sympy
 
-from controllers.symbols import as_expr
-
-from controllers.symbols import v as V_SYM, v1 as V1_SYM
+from controllers.symbols import as_expr, v as V_SYM, v1 as V1_SYM
 
 __all__ = ["Interval", "Box", "IPoly", "ipoly_from_sympy", "ipoly_bounds", "ipoly_eval_exact",
            "ipoly_is_exact", "ipoly_shift_exact", "ipoly_text"]

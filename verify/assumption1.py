@@ -31,11 +31,9 @@ from typing import Callable
 
 import sympy
 
-from controllers.symbols import as_expr
-
 from controllers.errors import CbfcertError
 from controllers.exact import fraction_str
-from controllers.symbols import v as V_SYM, v1 as V1_SYM
+from controllers.symbols import as_expr, rational, v as V_SYM, v1 as V1_SYM
 from rho_models.base import AbstractRhoModel, RhoBranch
 
 from ._interval import (
@@ -101,8 +99,7 @@ class Assumption1Result:
 
 
 # ---------------------------------------------------------------------------------------
-def _rat(x: Fraction) -> sympy.Rational:
-    return sympy.Rational(x.numerator, x.denominator)
+_rat = rational  # Fraction -> sympy.Rational, exactly
 
 
 def _derivative_text(brs: list[RhoBranch]) -> str:

@@ -27,7 +27,7 @@ from pathlib import Path
 from controllers.errors import CbfcertError, CertificateError
 from controllers.exact import fraction_str, parse_fraction
 
-__all__ = ["SCHEMA_VERSION", "certificate_from_result", "write_certificate", "load_certificate",
+__all__ = ["SCHEMA_VERSION", "document_header", "certificate_from_result", "write_certificate", "load_certificate",
            "verify_certificate", "VerificationReport", "canonical_digest", "tool_versions",
            "certificate_schema"]
 
@@ -128,6 +128,20 @@ def _integration(result) -> dict:
     }
 
 
+def document_header(schema: str, version: str, kind: str, cfg, command: str) -> dict:
+    """The opening keys every result document shares: schema, kind, date, tool, configuration."""
+    return {
+        "schema": schema,
+        "schema_version": version,
+        "kind": kind,
+        "created_utc": _dt.datetime.now(_dt.timezone.utc).replace(microsecond=0).isoformat(),
+        "command": command,
+        "tool": tool_versions(),
+        "config": {"name": cfg.name, "path": None if cfg.path is None else str(cfg.path),
+                   "sha256": cfg.sha256, "text": cfg.source_text},
+    }
+
+
 def certificate_from_result(result, *, command: str = "") -> dict:
     """The JSON document for a :class:`verify.engine.CertificationResult`."""
     from .config import config_to_dict
@@ -148,14 +162,7 @@ def certificate_from_result(result, *, command: str = "") -> dict:
         })
     cx = result.counterexample
     doc = {
-        "schema": SCHEMA_ID,
-        "schema_version": SCHEMA_VERSION,
-        "kind": "certification",
-        "created_utc": _dt.datetime.now(_dt.timezone.utc).replace(microsecond=0).isoformat(),
-        "command": command,
-        "tool": tool_versions(),
-        "config": {"name": cfg.name, "path": None if cfg.path is None else str(cfg.path),
-                   "sha256": cfg.sha256, "text": cfg.source_text},
+        **document_header(SCHEMA_ID, SCHEMA_VERSION, "certification", cfg, command),
         "parameters": config_to_dict(cfg),
         "claim": _claim(cfg),
         "domain": {

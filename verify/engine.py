@@ -160,7 +160,6 @@ def _failing_region_words(piece: Piece) -> str:
     """Bounding box, in words, of a dense float grid where the piece's polynomial is negative."""
     import numpy as np
 
-    n = len(piece.variables)
     axes = [np.linspace(float(lo), float(hi), 161) for lo, hi in piece.box]
     grids = np.meshgrid(*axes, indexing="ij")
     pts = [g.ravel() for g in grids]

@@ -47,10 +47,9 @@ from typing import Sequence
 
 import sympy
 
-from controllers.ccc import CCCVariant
 from controllers.ccc_law import ccc_law_pieces
 from controllers.exact import fraction_str
-from controllers.symbols import as_expr, b as B, h as H, v as V, v1 as V1
+from controllers.symbols import as_expr, b as B, h as H, rational, v as V, v1 as V1
 
 from .polynomial import Poly, poly_degrees, poly_from_sympy, poly_to_str, to_unit_box
 from .bernstein import bernstein_int
@@ -62,9 +61,7 @@ VARS3 = (B, V, V1)
 VARS_FACE = (B, V1)
 
 
-def rat(x: Fraction | int) -> sympy.Rational:
-    x = Fraction(x)
-    return sympy.Rational(x.numerator, x.denominator)
+rat = rational  # Fraction -> sympy.Rational, exactly
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -14,7 +14,7 @@ from typing import Sequence
 
 from controllers.errors import CertificateError
 
-from .bernstein import BernsteinTree, check_tree, finalize_tree, search_tree, tree_from_json, tree_to_json
+from .bernstein import check_tree, finalize_tree, search_tree, tree_from_json, tree_to_json
 from .pieces import Piece
 from .polynomial import to_unit_box
 

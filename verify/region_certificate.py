@@ -17,14 +17,13 @@ the tightness, and re-checks the reason of an empty region.
 
 from __future__ import annotations
 
-import datetime as _dt
 import hashlib
 from fractions import Fraction
 
 from controllers.errors import CbfcertError
 from controllers.exact import fraction_str, parse_fraction
 
-from .certificate import VerificationReport, canonical_digest, tool_versions, verify_certificate
+from .certificate import VerificationReport, canonical_digest, document_header, verify_certificate
 from .regions import (
     CONVEXITY_WORDS,
     RegionResult,
@@ -75,14 +74,7 @@ def region_certificate(result: RegionResult, *, command: str = "") -> dict:
     """The JSON document of a :class:`verify.regions.RegionResult`."""
     cfg, axes = result.config, result.axes
     doc = {
-        "schema": REGION_SCHEMA,
-        "schema_version": REGION_SCHEMA_VERSION,
-        "kind": "region",
-        "created_utc": _dt.datetime.now(_dt.timezone.utc).replace(microsecond=0).isoformat(),
-        "command": command,
-        "tool": tool_versions(),
-        "config": {"name": cfg.name, "path": None if cfg.path is None else str(cfg.path),
-                   "sha256": cfg.sha256, "text": cfg.source_text},
+        **document_header(REGION_SCHEMA, REGION_SCHEMA_VERSION, "region", cfg, command),
         "axes": list(axes),
         "box": {axes[i]: [fraction_str(result.box[i][0]), fraction_str(result.box[i][1])] for i in (0, 1)},
         "fixed": {k: fraction_str(v) for k, v in _fixed(cfg, axes).items()},

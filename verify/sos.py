@@ -79,10 +79,9 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 import sympy
 
-from controllers.symbols import as_expr
-
 from controllers.errors import CertificateError, ConfigError
 from controllers.exact import fraction_str, to_fraction
+from controllers.symbols import as_expr
 
 from ._exact_linalg import psd_violation, solve_consistent, symmetry_violation
 

@@ -13,7 +13,6 @@ Exit codes: 0 the sweep finished, 2 bad input, 1 a task failed.
 from __future__ import annotations
 
 import functools
-import sys
 import time
 from fractions import Fraction
 from pathlib import Path
