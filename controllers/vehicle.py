@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, fields
 from fractions import Fraction
 
-from ._validate import check_positive, check_nonnegative, set_exact
+from ._validate import cached_field_hash, check_positive, check_nonnegative, set_exact
 
 __all__ = ["VehicleParams"]
 
@@ -53,6 +53,9 @@ class VehicleParams:
                 f"effective_mass = {float(self.effective_mass)}: must be >= mass = "
                 f"{float(self.mass)} (m_eff = m + I/R^2 includes rotating inertia)"
             )
+
+    # cached: numpy paths look parameters up in lru_caches on every call
+    __hash__ = cached_field_hash
 
     def as_dict(self) -> dict[str, Fraction]:
         return {f.name: getattr(self, f.name) for f in fields(self)}

@@ -344,42 +344,6 @@ class _SpaceTable:
         return self.y0 + self.slope * np.minimum(np.maximum(s - self.s0, 0.0), self.width)
 
 
-def _fast_hash(obj):
-    """A copy of a frozen parameter dataclass whose hash is computed once.
-
-    The numpy laws in :mod:`controllers` cache their float64 parameters with
-    ``functools.lru_cache`` keyed by the parameter object, and hashing a dataclass of
-    Fractions costs more than the law itself on a small batch; the copy (same fields, same
-    behaviour) hashes in O(1).
-    """
-    import dataclasses
-
-    cls = type(obj)
-    sub = _FAST_CLASSES.get(cls)
-    if sub is None:
-        sub = type(cls.__name__, (cls,), {
-            "__hash__": _cached_hash,
-            "__module__": cls.__module__,
-            "__qualname__": cls.__qualname__,
-        })
-        _FAST_CLASSES[cls] = sub
-    kwargs = {f.name: getattr(obj, f.name) for f in dataclasses.fields(obj) if f.init}
-    copy = sub(**kwargs)
-    object.__setattr__(copy, "_cbfcert_hash", hash(obj))
-    return copy
-
-
-_FAST_CLASSES: dict[type, type] = {}
-
-
-def _cached_hash(self) -> int:
-    h = self.__dict__.get("_cbfcert_hash")
-    if h is None:  # e.g. a dataclasses.replace() copy: hash like the base class, then keep it
-        h = hash(tuple(getattr(self, f) for f in self.__dataclass_fields__))
-        object.__setattr__(self, "_cbfcert_hash", h)
-    return h
-
-
 def _floats(config) -> dict[str, float]:
     d = config.domain
     return {
@@ -585,7 +549,8 @@ class _Batch:
     # ---------------------------------------------------------------------------------
     def run(self) -> SimulationResult:
         cfg, f, dt, n, rows = self.config, self.f, self.dt, self.n, self.rows
-        params, limits, vehicle = _fast_hash(cfg.ccc), _fast_hash(cfg.limits), _fast_hash(cfg.vehicle)
+        # parameter objects cache their own hash (controllers._validate.cached_field_hash)
+        params, limits, vehicle = cfg.ccc, cfg.limits, cfg.vehicle
         rho_fn = cfg.rho
         v_max = f["v_max"]
 
