@@ -74,6 +74,10 @@ class RhoBranch:
         ``rho`` on this branch [m], in ``v, v1`` with rational coefficients.
     region : tuple of sympy.Expr
         The branch holds on the closure of ``{g >= 0 for g in region}`` (in ``v, v1``).
+    strict : tuple of bool
+        Per constraint of ``region``: the formula's case is ``g > 0`` (True) or ``g >= 0``. The
+        branch is *active* where its case holds; it is checked on the closure. Empty means all
+        ``>= 0`` (the built-in models).
     meaning : str
         The branch in words, e.g. ``"lead brakes harder than needed: rho = d0 + tau v"``.
     """
@@ -81,6 +85,7 @@ class RhoBranch:
     expr: sympy.Expr
     region: tuple[sympy.Expr, ...] = ()
     meaning: str = ""
+    strict: tuple[bool, ...] = ()
 
     @property
     def is_polynomial(self) -> bool:
@@ -111,6 +116,10 @@ class AbstractRhoModel:
     parameters: ClassVar[tuple[ParamSpec, ...]] = ()
     source: ClassVar[str] = ""
     formula: ClassVar[str] = ""  #: human-readable formula for listings
+    #: True for user formulas: which branches are active on the domain, and that rho is
+    #: defined and continuous there, is then decided exactly by ``verify.rho_domain`` (the
+    #: built-in models are continuous by construction, which their conformance tests check)
+    user_formula: ClassVar[bool] = False
 
     # ---- exact form -------------------------------------------------------------------
     def branches(self) -> list[RhoBranch]:  # pragma: no cover - abstract

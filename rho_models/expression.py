@@ -28,7 +28,7 @@ from controllers.symbols import v as V, v1 as V1
 from ._parser import check_parameter_name, parse_formula
 from .base import AbstractRhoModel, ParamSpec, RhoBranch, _as_arrays, register_rho_model
 
-__all__ = ["Expression", "FrozenParams", "split_branches", "check_continuity", "MAX_BRANCHES"]
+__all__ = ["Expression", "FrozenParams", "split_branches", "MAX_BRANCHES"]
 
 MAX_BRANCHES = 256
 _SPLIT_TYPES = (sympy.Min, sympy.Max, sympy.Piecewise, sympy.Abs)
@@ -107,6 +107,8 @@ class Expression(AbstractRhoModel):
         ),
     )
     source: ClassVar[str] = "custom (user formula, whitelist-parsed)"
+    #: continuity and branch activity are decided on the domain (verify.rho_domain)
+    user_formula: ClassVar[bool] = True
     listing_formula: ClassVar[str] = "a user formula in v, v1 and named parameters"
 
     formula: str = field()
@@ -141,13 +143,11 @@ class Expression(AbstractRhoModel):
         except FormulaError as err:
             raise FormulaError(f"{where}: {err}") from None
         _check_no_state_denominator(expr, self.formula, where)
+        _check_rational_constants(expr, self.formula, where)
         branches = tuple(split_branches(expr))
-        try:
-            # also against the formula itself: its value on a quadrant edge (e.g.
-            # "0 if 0 < v else 1" at v = 0) must be that of a branch active there
-            check_continuity(branches, expr=expr)
-        except FormulaError as err:
-            raise FormulaError(f"{where}: formula = {self.formula!r}: {err}") from None
+        # Which branches are active on the verification domain, and that rho is defined and
+        # continuous there, is decided exactly by verify.rho_domain once the domain is known
+        # (a Config runs it); nothing here is decided by sampling.
         # every node must be one the numpy evaluator knows (checked once, here)
         probe = np.array([0.5, 7.0])
         with np.errstate(all="ignore"):
@@ -218,7 +218,7 @@ def _short(e: sympy.Basic, n: int = 60) -> str:
     return s if len(s) <= n else s[: n - 3] + "..."
 
 
-Conj = tuple  # a conjunction of closed constraints g >= 0
+Conj = tuple  # a conjunction of constraints (g, strict): g > 0 if strict else g >= 0
 
 
 def _product(parts: list[list[Conj]]) -> list[Conj]:
@@ -231,7 +231,7 @@ def _product(parts: list[list[Conj]]) -> list[Conj]:
 
 
 def _pos(c: sympy.Basic) -> list[Conj]:
-    """Closure of the set where ``c`` holds, as a disjunction of conjunctions of ``g >= 0``."""
+    """The set where ``c`` holds, as a disjunction of conjunctions of ``g > 0`` / ``g >= 0``."""
     if c is sympy.true:
         return [()]
     if c is sympy.false:
@@ -242,19 +242,23 @@ def _pos(c: sympy.Basic) -> list[Conj]:
         return [x for a in c.args for x in _pos(a)]
     if isinstance(c, sympy.Not):
         return _neg(c.args[0])
-    if isinstance(c, (sympy.StrictLessThan, sympy.LessThan)):
-        return [(c.rhs - c.lhs,)]
-    if isinstance(c, (sympy.StrictGreaterThan, sympy.GreaterThan)):
-        return [(c.lhs - c.rhs,)]
+    if isinstance(c, sympy.StrictLessThan):
+        return [((c.rhs - c.lhs, True),)]
+    if isinstance(c, sympy.LessThan):
+        return [((c.rhs - c.lhs, False),)]
+    if isinstance(c, sympy.StrictGreaterThan):
+        return [((c.lhs - c.rhs, True),)]
+    if isinstance(c, sympy.GreaterThan):
+        return [((c.lhs - c.rhs, False),)]
     if isinstance(c, sympy.Eq):
-        return [(c.lhs - c.rhs, c.rhs - c.lhs)]
+        return [((c.lhs - c.rhs, False), (c.rhs - c.lhs, False))]
     if isinstance(c, sympy.Ne):
-        return [()]
+        return [((c.lhs - c.rhs, True),), ((c.rhs - c.lhs, True),)]
     raise FormulaError(f"condition {_short(c)} cannot be split into branches")
 
 
 def _neg(c: sympy.Basic) -> list[Conj]:
-    """Closure of the set where ``c`` fails."""
+    """The set where ``c`` fails (same form as :func:`_pos`)."""
     if c is sympy.true:
         return []
     if c is sympy.false:
@@ -265,14 +269,18 @@ def _neg(c: sympy.Basic) -> list[Conj]:
         return _product([_neg(a) for a in c.args])
     if isinstance(c, sympy.Not):
         return _pos(c.args[0])
-    if isinstance(c, (sympy.StrictLessThan, sympy.LessThan)):
-        return [(c.lhs - c.rhs,)]
-    if isinstance(c, (sympy.StrictGreaterThan, sympy.GreaterThan)):
-        return [(c.rhs - c.lhs,)]
+    if isinstance(c, sympy.StrictLessThan):  # not (l < r): l >= r
+        return [((c.lhs - c.rhs, False),)]
+    if isinstance(c, sympy.LessThan):  # not (l <= r): l > r
+        return [((c.lhs - c.rhs, True),)]
+    if isinstance(c, sympy.StrictGreaterThan):
+        return [((c.rhs - c.lhs, False),)]
+    if isinstance(c, sympy.GreaterThan):
+        return [((c.rhs - c.lhs, True),)]
     if isinstance(c, sympy.Eq):
-        return [()]
+        return [((c.lhs - c.rhs, True),), ((c.rhs - c.lhs, True),)]
     if isinstance(c, sympy.Ne):
-        return [(c.lhs - c.rhs, c.rhs - c.lhs)]
+        return [((c.lhs - c.rhs, False), (c.rhs - c.lhs, False))]
     raise FormulaError(f"condition {_short(c)} cannot be split into branches")
 
 
@@ -283,13 +291,13 @@ def _cases(node: sympy.Basic) -> list[tuple[sympy.Expr, Conj, str]]:
         args = node.args
         out = []
         for i, a in enumerate(args):
-            gs = tuple((a - b) if word == "max" else (b - a) for j, b in enumerate(args) if j != i)
+            gs = tuple(((a - b) if word == "max" else (b - a), False) for j, b in enumerate(args) if j != i)
             out.append((a, gs, f"{_short(node, 40)} = {_short(a, 40)}"))
         return out
     if isinstance(node, sympy.Abs):
         a = node.args[0]
-        return [(a, (a,), f"{_short(a, 40)} >= 0"), (-a, (-a,), f"{_short(a, 40)} <= 0")]
-    # Piecewise: arm i holds where c_i holds and no earlier c_j does (closures)
+        return [(a, ((a, False),), f"{_short(a, 40)} >= 0"), (-a, ((-a, False),), f"{_short(a, 40)} <= 0")]
+    # Piecewise: arm i holds where c_i holds and no earlier c_j does
     out = []
     n = len(node.args)
     earlier: list[sympy.Basic] = []
@@ -304,20 +312,19 @@ def _cases(node: sympy.Basic) -> list[tuple[sympy.Expr, Conj, str]]:
 
 
 def _clean(region: Conj) -> Conj | None:
-    """Drop constant-true constraints and duplicates; ``None`` if a constant one fails."""
-    out: list[sympy.Expr] = []
-    for g in region:
+    """Drop constant-true constraints and duplicates (strict wins); ``None`` if a constant one fails."""
+    out: dict[sympy.Expr, bool] = {}
+    for g, strict in region:
         if g.is_number:
             try:
-                ok = bool(g >= 0)
+                ok = bool(g > 0) if strict else bool(g >= 0)
             except TypeError:
                 ok = True  # not decidable: keep the branch, drop the constraint
             if not ok:
                 return None
             continue
-        if g not in out:
-            out.append(g)
-    return tuple(out)
+        out[g] = out.get(g, False) or strict
+    return tuple(out.items())
 
 
 def _first_split_node(exprs: Iterable[sympy.Basic]) -> sympy.Basic | None:
@@ -343,130 +350,48 @@ def split_branches(expr: sympy.Expr) -> list[RhoBranch]:
     done: list[RhoBranch] = []
 
     def rec(e: sympy.Expr, region: Conj, words: tuple[str, ...]) -> None:
-        node = _first_split_node((e,) + tuple(region))
+        node = _first_split_node((e,) + tuple(g for g, _ in region))
         if node is None:
             meaning = "; ".join(words) if words else "everywhere"
-            done.append(RhoBranch(expr=e, region=region, meaning=f"{meaning}: rho = {_short(e)}"))
+            done.append(RhoBranch(expr=e, region=tuple(g for g, _ in region),
+                                  strict=tuple(st for _, st in region), meaning=f"{meaning}: rho = {_short(e)}"))
             if len(done) > MAX_BRANCHES:
                 raise FormulaError(f"formula splits into more than {MAX_BRANCHES} branches (limit)")
             return
         for repl, gs, w in _cases(node):
             sub = {node: repl}
             new_e = e.xreplace(sub)
-            new_region = _clean(tuple(g.xreplace(sub) for g in region) + tuple(gs))
+            new_region = _clean(tuple((g.xreplace(sub), st) for g, st in region) + tuple(gs))
             if new_region is None:
                 continue
             rec(new_e, new_region, words + (w,))
 
     rec(expr, (), ())
-    kept = [br for br in done if not _outside_open_quadrant(br.region)]
+    kept = [br for br in done if not _outside_closed_quadrant(br)]
     if not kept:
         raise FormulaError(f"formula {_short(expr)}: no branch is active for v, v1 >= 0")
     return kept
 
 
-def _outside_open_quadrant(region: Conj) -> bool:
-    """True if some ``g >= 0`` of ``region`` fails on all of ``v > 0, v1 > 0``.
+def _outside_closed_quadrant(br: RhoBranch) -> bool:
+    """True if the branch's case provably never holds on the closed quadrant ``v, v1 >= 0``.
 
-    A nonzero polynomial whose coefficients are all ``<= 0`` is ``< 0`` on the open
-    quadrant, so such a branch (e.g. the ``v <= 0`` side of a ``0 <= v < 20`` test) only
-    touches the quadrant on a set with empty interior, which the other (closed) branches
-    cover: dropping it keeps the cover and removes a spurious boundary value.
+    Exact and conservative: a polynomial whose coefficients are all ``<= 0`` is at most its
+    constant term at every point with ``v, v1 >= 0``; so ``g >= 0`` fails everywhere when that
+    term is ``< 0``, and ``g > 0`` when it is ``<= 0`` (the arm ``v < 0`` of ``0 <= v < v1``). A
+    branch whose case holds only on a face (``v1 <= 0``, i.e. on ``v1 = 0``) is NOT dropped:
+    the face belongs to the domain. (Exactly on the domain: :mod:`verify.rho_domain`.)
     """
-    for g in region:
+    strict = br.strict or (False,) * len(br.region)
+    for g, st in zip(br.region, strict):
         if not g.is_polynomial(V, V1):
             continue
-        coeffs = sympy.Poly(g, V, V1).coeffs()
-        if coeffs and all(c <= 0 for c in coeffs) and any(c != 0 for c in coeffs):
+        P = sympy.Poly(g, V, V1)
+        coeffs = P.coeffs()
+        const = P.coeff_monomial(1)
+        if coeffs and all(c <= 0 for c in coeffs) and (const <= 0 if st else const < 0):
             return True
     return False
-
-
-# ---- continuity -------------------------------------------------------------------------
-def _boundary_samples(branches, hi: float, n: int, max_constraints: int = 200) -> np.ndarray:
-    """Float points on the polynomial region boundaries ``g = 0`` inside ``[0, hi]^2``."""
-    grid = np.linspace(0.0, hi, n)
-    pts: list[tuple[float, float]] = []
-    seen: set = set()
-    for br in branches:
-        for g in br.region:
-            if g in seen or not g.is_polynomial(V, V1):
-                continue
-            seen.add(g)
-            if len(seen) > max_constraints:
-                break
-            for var, other in ((V1, V), (V, V1)):
-                if not g.has(var):
-                    continue
-                coeffs = sympy.Poly(g, var).all_coeffs()
-                with np.errstate(all="ignore"):
-                    vals = [np.broadcast_to(_np_eval(c, grid, grid, {}), grid.shape) for c in coeffs]
-                for k, x in enumerate(grid):
-                    cs = np.array([c[k] for c in vals], dtype=float)
-                    if not np.all(np.isfinite(cs)) or not np.any(cs[:-1]):
-                        continue
-                    for r in np.roots(cs):
-                        if abs(r.imag) < 1e-9 and -1e-9 <= r.real <= hi:
-                            y = max(float(r.real), 0.0)
-                            pts.append((y, float(x)) if var == V else (float(x), y))
-    return np.array(pts, dtype=float).reshape(-1, 2)
-
-
-def check_continuity(branches, hi: float = 100.0, n: int = 41, *, expr: sympy.Expr | None = None) -> None:
-    """Check (by sampling) that branches agree where their regions meet.
-
-    A critical distance must be continuous: where ``rho`` jumps up, the safe set's
-    boundary jumps and a branch-wise CBF condition no longer implies invariance. This
-    samples points on every polynomial region boundary in ``[0, hi]^2`` (roots of
-    ``g = 0`` along a grid of the other speed) and compares every branch active there.
-
-    Raises
-    ------
-    FormulaError
-        Naming a point where two active branches give different values.
-    """
-    if len(branches) < 2 and expr is None:
-        return
-    pts = _boundary_samples(branches, hi, n)
-    if len(pts) == 0:
-        return
-    v, v1 = pts[:, 0], pts[:, 1]
-    tol = 1e-9 * (1.0 + v + v1) ** 2
-    vals, act = [], []
-    with np.errstate(all="ignore"):
-        for br in branches:
-            m = np.full(v.shape, np.inf)
-            for g in br.region:
-                m = np.fmin(m, np.broadcast_to(_np_eval(g, v, v1, {}), v.shape))
-            act.append(m >= -tol)
-            vals.append(np.broadcast_to(np.asarray(_np_eval(br.expr, v, v1, {}), float), v.shape))
-    vals_a, act_a = np.array(vals), np.array(act) & np.isfinite(np.array(vals))
-    if expr is not None:  # the formula read literally must equal some active branch
-        with np.errstate(all="ignore"):
-            lit = np.broadcast_to(np.asarray(_np_eval(expr, v, v1, {}), float), v.shape)
-        close = np.abs(vals_a - lit[None, :]) <= 1e-6 * (1.0 + np.abs(lit[None, :]))
-        orphan = np.isfinite(lit) & act_a.any(axis=0) & ~(close & act_a).any(axis=0)
-        if np.any(orphan):
-            k = int(np.argmax(orphan))
-            i = int(np.argmax(act_a[:, k]))
-            raise FormulaError(
-                f"is discontinuous at v = {v[k]:.6g}, v1 = {v1[k]:.6g}: the formula gives "
-                f"{lit[k]:.6g} m there but its branch '{branches[i].meaning}' tends to "
-                f"{vals_a[i, k]:.6g} m; a critical distance must be continuous")
-    hi_v = np.where(act_a, vals_a, -np.inf).max(axis=0)
-    lo_v = np.where(act_a, vals_a, np.inf).min(axis=0)
-    gap = np.where(act_a.sum(axis=0) >= 2, hi_v - lo_v, 0.0)
-    bad = gap > 1e-6 * (1.0 + np.abs(hi_v))
-    if np.any(bad):
-        k = int(np.argmax(np.where(bad, gap, -np.inf)))
-        i = int(np.argmax(np.where(act_a[:, k], vals_a[:, k], -np.inf)))
-        j = int(np.argmin(np.where(act_a[:, k], vals_a[:, k], np.inf)))
-        raise FormulaError(
-            f"is discontinuous near v = {v[k]:.6g}, v1 = {v1[k]:.6g}: branch "
-            f"'{branches[i].meaning}' gives {vals_a[i, k]:.6g} m and branch "
-            f"'{branches[j].meaning}' gives {vals_a[j, k]:.6g} m; a critical distance must be "
-            "continuous (make the arms agree where the condition switches)"
-        )
 
 
 # ---- numpy evaluation of a sympy tree --------------------------------------------------
@@ -532,6 +457,24 @@ def _np_eval(e: sympy.Basic, v: np.ndarray, v1: np.ndarray, memo: dict) -> np.nd
         raise FormulaError(f"cannot evaluate {_short(e)} with numpy ({type(e).__name__})")
     memo[e] = out
     return out
+
+
+def _check_rational_constants(expr: sympy.Expr, formula: str, where: str) -> None:
+    """Refuse constants that are not rational (``sqrt(5)``, ``sqrt(d0)`` with ``d0 = 2``).
+
+    Every proof and every counterexample of the toolkit is exact rational arithmetic; an
+    irrational constant would have to be rounded somewhere, silently. The user rounds it
+    instead, visibly, and the tool then verifies exactly the rho that was written.
+    """
+    for node in sympy.preorder_traversal(expr):
+        if isinstance(node, sympy.Basic) and not isinstance(node, sympy.logic.boolalg.Boolean) \
+                and getattr(node, "is_number", False) and not node.is_Rational \
+                and not isinstance(node, sympy.logic.boolalg.BooleanAtom):
+            approx = sympy.N(node, 12)
+            raise FormulaError(
+                f"{where}: formula = {formula!r}: the constant {sympy.sstr(node)} is not rational; exact "
+                f"verification needs rational constants: write a decimal such as {approx} (rho is then "
+                "verified exactly as written)")
 
 
 def _check_no_state_denominator(expr: sympy.Expr, formula: str, where: str) -> None:

@@ -281,10 +281,16 @@ def check_assumption1(rho: AbstractRhoModel, domain: Domain) -> Assumption1Resul
             if ipoly_eval_exact(b.d, pv, pv1) > 0:
                 return
         else:
-            # exact substitution; nsimplify would turn rationals into approximate radicals
-            val = b.d_expr.subs({V_SYM: _rat(pv), V1_SYM: _rat(pv1)})
-            if not val.is_Rational or val > 0:
+            # non-polynomial (sqrt): the sign of rho_v decided exactly by rigorous enclosure
+            from .enclosure import Undefined, decide_sign
+
+            try:
+                sign, enc = decide_sign(b.d_expr, pv, pv1)
+            except (Undefined, TypeError):
                 return
+            if sign is None or sign > 0:
+                return
+            raise _Refuted((pv, pv1, enc.hi))
         try:  # confirm with the model's own exact evaluation (first branch containing it)
             _, rv, _ = rho.exact(pv, pv1)
         except CbfcertError:
@@ -341,9 +347,17 @@ def check_assumption1(rho: AbstractRhoModel, domain: Domain) -> Assumption1Resul
             if b.d is None:
                 for pv, pv1 in candidates(b):
                     try_point(b, pv, pv1)
-                notes.append(f"{name}: unknown: rho_v = {sympy.sstr(b.d_expr)} is not a "
-                             "polynomial with real constant coefficients (only exact "
-                             "sampling, which found no counterexample)")
+                from .rho_domain import positive_on
+
+                cons = list(b.br.region) + [g for g in _domain_exprs(domain)]
+                if positive_on(b.d_expr, cons, (tuple(domain.v), tuple(domain.v1)), strict=True):
+                    notes.append(f"{name}: interval branch-and-bound: exact rational interval bounds (with "
+                                 f"rigorous sqrt enclosures) give rho_v = {sympy.sstr(b.d_expr)} > 0 on the "
+                                 "branch region within D")
+                    continue
+                notes.append(f"{name}: unknown: rho_v = {sympy.sstr(b.d_expr)} is not a polynomial; exact "
+                             "interval bounds did not decide its sign within the effort bound, and exact "
+                             "sampling found no counterexample")
                 undecided = True
                 continue
             # 2. exact corner proof on the tightened box
@@ -376,6 +390,15 @@ def check_assumption1(rho: AbstractRhoModel, domain: Domain) -> Assumption1Resul
                                  failing_region=region)
     verdict = Assumption1Verdict.UNKNOWN if undecided else Assumption1Verdict.PROVEN
     return Assumption1Result(verdict=verdict, method="; ".join(notes), derivative=derivative)
+
+
+def _domain_exprs(domain) -> list[sympy.Expr]:
+    (vlo, vhi), (wlo, whi) = domain.v, domain.v1
+    out = [V_SYM - _rat(vlo), _rat(vhi) - V_SYM, V1_SYM - _rat(wlo), _rat(whi) - V1_SYM]
+    if domain.closing_max is not None:
+        c = _rat(domain.closing_max)
+        out += [c - V_SYM + V1_SYM, c + V_SYM - V1_SYM]
+    return out
 
 
 def _branch_and_bound(b: _Branch, box: Box,

@@ -57,6 +57,7 @@ whose message names the file, the ``[section] key``, the value, the rule and the
 from __future__ import annotations
 
 import difflib
+import functools
 import hashlib
 import json
 import math
@@ -69,7 +70,7 @@ from typing import Any, Mapping
 
 from controllers._validate import check_nonnegative, check_positive, set_exact
 from controllers.ccc import CCCParams, CCCVariant
-from controllers.errors import CbfcertError, ConfigError, UnknownNameError
+from controllers.errors import CbfcertError, ConfigError, FormulaError, UnknownNameError
 from controllers.exact import fraction_str, is_number, to_fraction
 from controllers.limits import InputLimits
 from controllers.vehicle import VehicleParams
@@ -173,6 +174,21 @@ class Config:
         set_exact(self, "gamma", check_positive(self.gamma, "gamma", "class-K gain, 1/s"))
         if self.path is not None and not isinstance(self.path, Path):
             set_exact(self, "path", Path(self.path))
+        if getattr(self.rho, "user_formula", False):
+            # a user formula: branch activity, definedness and continuity on D, decided exactly
+            # (docs/verification.md#piecewise-rho); refused here so that every command, and
+            # verify-certificate, sees the same verdict
+            try:
+                _rho_on_domain(self.rho, self.domain)
+            except FormulaError as err:
+                raise FormulaError(f"[rho] formula = {getattr(self.rho, 'formula', '')!r}: {err}") from None
+
+
+@functools.lru_cache(maxsize=256)
+def _rho_on_domain(rho: AbstractRhoModel, domain: Domain):
+    from .rho_domain import analyse_rho_on_domain
+
+    return analyse_rho_on_domain(rho, domain)
 
 
 def _sha256(text: str) -> str:

@@ -112,6 +112,16 @@ class Domain:
                 )
         else:
             cmf = None
+        if cmf is not None:
+            # D = box ∩ {|v - v1| <= closing_max} must have interior points: v - v1 ranges over
+            # [v_lo - v1_hi, v_hi - v1_lo], which must overlap (-closing_max, closing_max)
+            lo_d, hi_d = v[0] - v1[1], v[1] - v1[0]
+            if not (lo_d < cmf and hi_d > -cmf):
+                gap = lo_d if lo_d >= cmf else -hi_d
+                raise ConfigError(
+                    f"domain is empty: v = {_show(self.v)} and v1 = {_show(self.v1)} are at least "
+                    f"{_show(gap)} m/s apart, but closing_max = {_show(cm)} bounds |v - v1| (these "
+                    "bounds exclude each other; widen a range or raise closing_max)")
         set_exact(self, "v", v)
         set_exact(self, "v1", v1)
         set_exact(self, "a1", a1)

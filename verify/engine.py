@@ -19,8 +19,11 @@ import sympy
 from controllers.exact import fraction_str
 from controllers.symbols import v as V, v1 as V1
 
+from .claims import check_words
 from .falsifier import Counterexample, FalsifierStats, confirm, falsify
-from .pieces import Piece, PieceSet, build_pieces, domain_box_constraints, rat, _make_piece
+from .pieces import Piece, PieceSet, build_pieces
+from .polynomial import poly_eval
+from .preliminary import nonpolynomial_witness, preliminary_pieces
 from .prover import PieceProof, PieceStatus, prove_piece
 
 __all__ = ["Verdict", "CheckResult", "PieceOutcome", "CertificationResult", "certify",
@@ -48,6 +51,7 @@ class CheckResult:
     pieces: list[tuple[Piece, PieceProof]] = field(default_factory=list)
     witness: dict | None = None
     failing_region: str | None = None
+    reason: str = ""  #: why undecided (informational)
 
 
 @dataclass
@@ -74,70 +78,15 @@ class CertificationResult:
     notes: list[str] = field(default_factory=list)
 
 
-def _poly_piece(pid, words, variables, box, p, region) -> Piece | None:
-    syms = tuple(sympy.Symbol(n, real=True) for n in variables)
-    # reuse the shared symbols so sympy expressions match
-    from controllers import symbols as S
-
-    syms = tuple(getattr(S, n) for n in variables)
-    return _make_piece(pid, words, syms, box, p, sympy.Integer(1), region, None, True)
-
-
-def preliminary_pieces(config) -> tuple[list[Piece], list[Piece]]:
-    """Pieces of the two preliminary checks.
-
-    (a) ``rho`` is a valid CBF under the input limits: ``u = -u_low`` satisfies the condition
-    on ``C ∩ D``. The margin grows with ``b``, so ``b = 0`` suffices: polynomials in ``(v, v1)``,
-    and on the face ``v = 0`` (no reversing, ``u_eff = 0``) in ``v1``.
-    (b) ``C ∩ D`` excludes collision: ``rho >= 0`` on ``D``.
-    """
-    dom, lim = config.domain, config.limits
-    (vlo, vhi), (v1lo, v1hi) = dom.v, dom.v1
-    closing = domain_box_constraints(config)
-    valid, coll = [], []
-    for ri, br in enumerate(config.rho.branches()):
-        if not br.is_polynomial:
-            continue
-        rho = br.expr
-        rv, rv1 = sympy.diff(rho, V), sympy.diff(rho, V1)
-        region = [(g, f"rho branch: {br.meaning}") for g in br.region] + closing
-        ends = [None] if sympy.simplify(rv1) == 0 else [dom.a1[0], dom.a1[1]]
-        for a1 in ends:
-            a1v = 0 if a1 is None else rat(a1)
-            tag = "a1" if a1 is None else ("a1min" if a1 == dom.a1[0] else "a1max")
-            if lim.u_low is not None:
-                p = (V1 - V) + rv * rat(lim.u_low) - rv1 * a1v
-                pc = _poly_piece(f"valid/r{ri}/{tag}", f"full braking u = -u_low on the boundary b = 0 ({br.meaning})",
-                                 ("v", "v1"), [[vlo, vhi], [v1lo, v1hi]], p, region)
-                if pc is not None:
-                    valid.append(pc)
-            if vlo == 0:
-                p0 = (V1 - rv1 * a1v).subs(V, 0)
-                reg0 = [(sympy.expand(g.subs(V, 0)), w) for g, w in region]
-                from controllers import symbols as S
-
-                pc = _make_piece(f"valid/r{ri}/stopped/{tag}", "stopped truck holds still (u_eff = 0) at b = 0",
-                                 (S.v1,), [[v1lo, v1hi]], sympy.expand(p0), sympy.Integer(1), reg0, None, True)
-                if pc is not None:
-                    valid.append(pc)
-        pc = _poly_piece(f"collision/r{ri}", f"rho >= 0 ({br.meaning})", ("v", "v1"),
-                         [[vlo, vhi], [v1lo, v1hi]], rho, region)
-        if pc is not None:
-            coll.append(pc)
-    return valid, coll
-
-
-def _run_check(name: str, pieces: list[Piece], deadline: float, config, words_ok: str,
-               words_bad: str, grid_fn) -> CheckResult:
-    res = CheckResult(name=name, holds=True, words=words_ok)
+def _run_check(name: str, pieces: list[Piece], deadline: float, config, grid_fn) -> CheckResult:
+    res = CheckResult(name=name, holds=True, words="")
+    undecided_reason = ""
     for pc in pieces:
         pr = prove_piece(pc, deadline=deadline, max_boxes=60_000, try_sos=False)
         res.pieces.append((pc, pr))
         if pr.status is PieceStatus.PROVEN:
             continue
         # exact witness: a candidate point where the polynomial is negative on the region
-        from .polynomial import poly_eval
-
         witness = None
         for pt in pr.candidates:
             if poly_eval(pc.p, pt) < 0 and all(poly_eval(g, pt) >= 0 for g in pc.constraints) and all(
@@ -146,13 +95,23 @@ def _run_check(name: str, pieces: list[Piece], deadline: float, config, words_ok
                 witness["value"] = fraction_str(poly_eval(pc.p, pt))
                 break
         if witness is not None:
+            witness["piece"] = pc.id
             res.holds = False
             res.witness = witness
-            res.words = words_bad
             res.failing_region = grid_fn(pc)
-            return res
+            break
         res.holds = None
-        res.words = f"undecided ({pr.reason})"
+        undecided_reason = undecided_reason or pr.reason
+    if res.holds is not False and any(not pc.polynomial for pc, _ in res.pieces):
+        w = nonpolynomial_witness(config, name)
+        if w is not None:
+            res.holds, res.witness = False, w
+            res.failing_region = "near the witness point (non-polynomial rho: no region estimate)"
+        else:
+            res.holds = None
+            undecided_reason = undecided_reason or "a rho branch is not polynomial (sqrt)"
+    res.words = check_words(name, res.holds, config)
+    res.reason = undecided_reason if res.holds is None else ""
     return res
 
 
@@ -195,8 +154,9 @@ def certify(config, *, tolerance: Fraction | None = None, time_budget: float = 1
     ----------
     config : verify.config.Config
     tolerance : Fraction, optional
-        ``eps`` [m/s] allowing ``certified-with-tolerance`` (proves ``m >= -eps``; then
-        ``{b >= -eps/gamma}`` is invariant).
+        ``eps`` [m/s] allowing ``certified-with-tolerance``: when the exact claim is not proven,
+        ``m >= -eps`` is proven on the inflated set ``b >= -eps/gamma`` (pieces rebuilt with
+        ``b_lo = -eps/gamma``), which is then the set shown invariant relative to D.
     time_budget : float
         Wall-clock budget [s] for the provers; pieces left undecided make the verdict
         ``inconclusive``.
@@ -209,14 +169,10 @@ def certify(config, *, tolerance: Fraction | None = None, time_budget: float = 1
     def tick(phase, t0):
         timings[phase] = timings.get(phase, 0.0) + time.perf_counter() - t0
 
-    # Assumption 1 (exact)
     t0 = time.perf_counter()
-    try:
-        from .assumption1 import check_assumption1
+    from .assumption1 import check_assumption1
 
-        a1res = check_assumption1(config.rho, config.domain)
-    except ImportError:  # pragma: no cover
-        a1res = None
+    a1res = check_assumption1(config.rho, config.domain)
     tick("assumption1", t0)
 
     t0 = time.perf_counter()
@@ -227,24 +183,11 @@ def certify(config, *, tolerance: Fraction | None = None, time_budget: float = 1
     t0 = time.perf_counter()
     valid_pcs, coll_pcs = preliminary_pieces(config)
     if config.limits.u_low is None:
-        cbf_valid = CheckResult("cbf_valid_under_limits", None if a1res is None else
-                                (a1res.verdict.value == "proven") or None,
-                                "no braking limit (u_low = inf): valid wherever rho_v > 0 (Assumption 1)")
-        if cbf_valid.holds is not True:
-            cbf_valid.holds = None
+        holds = True if a1res.verdict.value == "proven" else (False if a1res.verdict.value == "refuted" else None)
+        cbf_valid = CheckResult("cbf_valid_under_limits", holds, check_words("cbf_valid_under_limits", holds, config))
     else:
-        cbf_valid = _run_check(
-            "cbf_valid_under_limits", valid_pcs, deadline, config,
-            f"full braking u = -u_low = -{fraction_str(config.limits.u_low)} m/s^2 satisfies the CBF "
-            "condition everywhere on C ∩ D: rho is a valid CBF under the input limits",
-            "full braking does NOT satisfy the CBF condition everywhere: no controller within the "
-            "limits can keep C ∩ D invariant (rho is not a valid CBF under the limits)",
-            _failing_region_words)
-    collision = _run_check(
-        "collision_free_set", coll_pcs, deadline, config,
-        "rho >= 0 on D, so every state of C ∩ D has h >= 0 (C ∩ D excludes collision)",
-        "rho < 0 somewhere on D: C ∩ D contains states with h < 0 (collision); the set does not exclude it",
-        _failing_region_words)
+        cbf_valid = _run_check("cbf_valid_under_limits", valid_pcs, deadline, config, _failing_region_words)
+    collision = _run_check("collision_free_set", coll_pcs, deadline, config, _failing_region_words)
     tick("preliminary", t0)
 
     counterexample: Counterexample | None = None
@@ -253,55 +196,71 @@ def certify(config, *, tolerance: Fraction | None = None, time_budget: float = 1
         t0 = time.perf_counter()
         if progress:
             progress("falsifier", 0, 1)
-        # under a tolerance eps only a margin < -eps refutes the claim m >= -eps
-        below = Fraction(0) if tolerance is None else -tolerance
-        counterexample, fstats = falsify(config, b_max=float(pset.b_max), seed=seed, below=below,
+        counterexample, fstats = falsify(config, b_max=float(pset.b_max), seed=seed,
                                          deadline=min(deadline, time.perf_counter() + 10))
         tick("falsifier", t0)
 
     outcomes: list[PieceOutcome] = []
     if counterexample is None:
         t0 = time.perf_counter()
-        n = len(pset.pieces)
-        for i, pc in enumerate(pset.pieces):
-            if progress:
-                progress("provers", i, n)
-            pr = prove_piece(pc, deadline=deadline)
-            out = PieceOutcome(pc, pr)
-            if pr.status is PieceStatus.COUNTEREXAMPLE:
-                cx = _confirm_candidates(config, pc, pr.candidates,
-                                         below=Fraction(0) if tolerance is None else -tolerance)
-                if cx is not None:
-                    counterexample = cx
-                    outcomes.append(out)
-                    break
-            if pr.status is not PieceStatus.PROVEN and tolerance is not None and pc.polynomial:
-                pr2 = prove_piece(pc.with_tolerance(tolerance), deadline=deadline)
-                if pr2.status is PieceStatus.PROVEN:
-                    out = PieceOutcome(pc, pr2, tolerance=tolerance)
-            outcomes.append(out)
-        if progress:
-            progress("provers", n, n)
+        outcomes, counterexample = _prove_all(config, pset, deadline, progress, tolerance=None)
         tick("provers", t0)
-
-    if tolerance is not None and fstats is not None and fstats.min_margin < 0:
-        notes.append(f"the exact condition m >= 0 fails (sampled margin down to {fstats.min_margin:.4g} m/s); "
-                     f"the claim under tolerance is m >= -{fraction_str(tolerance)}")
-    if counterexample is not None:
-        verdict = Verdict.FALSIFIED
-    elif outcomes and all(o.proof.status is PieceStatus.PROVEN for o in outcomes) and len(outcomes) == len(pset.pieces):
-        verdict = (Verdict.CERTIFIED_WITH_TOLERANCE if any(o.tolerance is not None for o in outcomes)
-                   else Verdict.CERTIFIED)
-    else:
-        verdict = Verdict.INCONCLUSIVE
-        if not pset.pieces:
-            notes.append("no pieces were generated")
+    exact_proven = (counterexample is None and len(outcomes) == len(pset.pieces)
+                    and all(o.proof.status is PieceStatus.PROVEN for o in outcomes))
+    verdict = Verdict.CERTIFIED if exact_proven else (
+        Verdict.FALSIFIED if counterexample is not None else Verdict.INCONCLUSIVE)
+    used_tolerance: Fraction | None = None
+    if tolerance is not None and not exact_proven and not (
+            counterexample is not None and counterexample.margin < -tolerance):
+        # the weaker claim m >= -eps, proven where it makes a set invariant: b >= -eps/gamma
+        t0 = time.perf_counter()
+        tset = build_pieces(config, b_lo=-tolerance / config.gamma)
+        touts, tcx = _prove_all(config, tset, deadline, progress, tolerance=tolerance)
+        tick("provers (tolerance)", t0)
+        if tcx is None and len(touts) == len(tset.pieces) and all(
+                o.proof.status is PieceStatus.PROVEN for o in touts):
+            if counterexample is not None:
+                notes.append(f"the exact condition m >= 0 fails (exact margin {fraction_str(counterexample.margin)} "
+                             f"at h = {fraction_str(counterexample.h)}, v = {fraction_str(counterexample.v)}, "
+                             f"v1 = {fraction_str(counterexample.v1)}); the claim under tolerance is "
+                             f"m >= -{fraction_str(tolerance)} on b >= -{fraction_str(tolerance / config.gamma)}")
+            verdict, pset, outcomes, counterexample = Verdict.CERTIFIED_WITH_TOLERANCE, tset, touts, None
+            used_tolerance = tolerance
+        elif tcx is not None and counterexample is None:
+            counterexample, verdict = tcx, Verdict.FALSIFIED
+    if verdict is Verdict.INCONCLUSIVE and not pset.pieces:
+        notes.append("no pieces were generated")
     return CertificationResult(
-        config=config, verdict=verdict,
-        tolerance=tolerance if verdict is Verdict.CERTIFIED_WITH_TOLERANCE else None,
+        config=config, verdict=verdict, tolerance=used_tolerance,
         piece_set=pset, outcomes=outcomes, counterexample=counterexample, assumption1=a1res,
         cbf_valid=cbf_valid, collision_free=collision, falsifier=fstats, timings=timings,
         seconds=time.perf_counter() - t_start, notes=notes)
+
+
+def _prove_all(config, pset: PieceSet, deadline: float, progress, *, tolerance: Fraction | None
+               ) -> tuple[list[PieceOutcome], Counterexample | None]:
+    """Prove every piece (``m >= -tolerance``); stop at the first exactly confirmed counterexample.
+
+    A counterexample found under a tolerance is one of the exact claim too (its ``b >= 0`` and its
+    margin is ``< -eps < 0``); candidates with ``b < 0`` are not states of C and are not reported.
+    """
+    outcomes: list[PieceOutcome] = []
+    below = Fraction(0) if tolerance is None else -tolerance
+    n = len(pset.pieces)
+    for i, pc in enumerate(pset.pieces):
+        if progress:
+            progress("provers", i, n)
+        target = pc if tolerance is None else pc.with_tolerance(tolerance)
+        pr = prove_piece(target, deadline=deadline)
+        out = PieceOutcome(pc, pr, tolerance=tolerance if pr.status is PieceStatus.PROVEN else None)
+        outcomes.append(out)
+        if pr.status is PieceStatus.COUNTEREXAMPLE:
+            cx = _confirm_candidates(config, pc, pr.candidates, below=below)
+            if cx is not None:
+                return outcomes, cx
+    if progress:
+        progress("provers", n, n)
+    return outcomes, None
 
 
 def _confirm_candidates(config, piece: Piece, candidates, *, below: Fraction = Fraction(0)) -> Counterexample | None:

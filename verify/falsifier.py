@@ -17,40 +17,12 @@ from fractions import Fraction
 
 import numpy as np
 
-from controllers.ccc_law import ccc_command, ccc_command_exact
-from controllers.exact import fraction_str
-from controllers.saturation import effective_input, effective_input_exact
+from controllers.ccc_law import ccc_command
+from controllers.saturation import effective_input
+
+from .margin import Counterexample, exact_margin, rho_upper
 
 __all__ = ["Counterexample", "margin_numpy", "margin_batched", "exact_margin", "falsify", "FalsifierStats"]
-
-
-@dataclass(frozen=True, kw_only=True)
-class Counterexample:
-    """A state and lead acceleration where the exact CBF margin is negative.
-
-    All fields exact: ``h`` [m], ``v``, ``v1`` [m/s], ``a1`` [m/s^2], ``margin`` [m/s],
-    ``b = h - rho`` [m], ``u_ccc`` the commanded and ``u_eff`` the applied acceleration,
-    ``u_allowed`` the largest acceleration the condition allows there (``None`` if
-    ``rho_v <= 0``).
-    """
-
-    h: Fraction
-    v: Fraction
-    v1: Fraction
-    a1: Fraction
-    margin: Fraction
-    b: Fraction
-    rho: Fraction
-    u_ccc: Fraction
-    u_eff: Fraction
-    u_allowed: Fraction | None
-
-    def to_json(self) -> dict:
-        out = {k: fraction_str(getattr(self, k)) for k in
-               ("h", "v", "v1", "a1", "margin", "b", "rho", "u_ccc", "u_eff")}
-        out["u_allowed"] = None if self.u_allowed is None else fraction_str(self.u_allowed)
-        out["float"] = {k: float(getattr(self, k)) for k in ("h", "v", "v1", "a1", "margin")}
-        return out
 
 
 @dataclass(frozen=True)
@@ -95,34 +67,6 @@ def margin_batched(config, b, v, v1, a1, *, workers: int = 2):
     return out
 
 
-def exact_margin(config, h: Fraction, v: Fraction, v1: Fraction, a1: Fraction) -> Counterexample | None:
-    """Exact margin at a rational state, or ``None`` if the state is not admissible.
-
-    Admissible: ``(v, v1)`` in the domain (incl. ``closing_max``), ``h >= max(rho, 0)``, ``a1`` in
-    range, and the boundary rules ``v1 = v1_min => a1 >= 0``, ``v1 = v1_max => a1 <= 0``.
-    """
-    dom = config.domain
-    if not (dom.v[0] <= v <= dom.v[1] and dom.v1[0] <= v1 <= dom.v1[1] and dom.a1[0] <= a1 <= dom.a1[1]):
-        return None
-    if dom.closing_max is not None and abs(v - v1) > dom.closing_max:
-        return None
-    if (v1 == dom.v1[0] and a1 < 0) or (v1 == dom.v1[1] and a1 > 0):
-        return None
-    try:
-        rho, rv, rv1 = config.rho.exact(v, v1)
-    except Exception:
-        return None
-    if h < rho or h < 0:
-        return None
-    u = ccc_command_exact(config.ccc, h, v, v1)
-    ueff = effective_input_exact(u, v, config.limits)
-    b = h - rho
-    m = (v1 - v) - rv * ueff - rv1 * a1 + config.gamma * b
-    allowed = ((v1 - v) - rv1 * a1 + config.gamma * b) / rv if rv > 0 else None
-    return Counterexample(h=h, v=v, v1=v1, a1=a1, margin=m, b=b, rho=rho, u_ccc=u, u_eff=ueff,
-                          u_allowed=allowed)
-
-
 _DENOMINATORS = (1, 2, 4, 10, 100, 1000, 10**6)
 
 
@@ -149,9 +93,8 @@ def confirm(config, b: float, v: float, v1: float, a1: float, *,
     for den in (*_DENOMINATORS, None):
         vq, v1q = _short(v, den, *dom.v), _short(v1, den, *dom.v1)
         bq = _short(b, den, Fraction(0), Fraction(10**9), down=True)
-        try:
-            rho = config.rho.exact(vq, v1q)[0]
-        except Exception:  # noqa: BLE001 - no exact value there: try the next rounding
+        rho = rho_upper(config, vq, v1q)
+        if rho is None:  # no exact value or bound there: try the next rounding
             continue
         cx = exact_margin(config, rho + bq, vq, v1q, a1q)
         if cx is not None and cx.margin < below:
@@ -222,6 +165,8 @@ def falsify(config, *, b_max: float, n_grid: int = 48, n_random: int = 200_000,
         worst.sort()
         seeds = worst[:32]
         worst = worst[:64]
+        if not seeds:  # nothing sampled (no admissible state): nothing to refine
+            break
         scale = 0.1 / (3 ** r)
         k = 4000
         S = np.array([s[1:4] for s in seeds])  # (seeds, 3): b, v, v1

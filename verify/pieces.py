@@ -54,7 +54,7 @@ from controllers.symbols import as_expr, b as B, h as H, rational, v as V, v1 as
 from .polynomial import Poly, poly_degrees, poly_from_sympy, poly_to_str, to_unit_box
 from .bernstein import bernstein_int
 
-__all__ = ["Piece", "PieceSet", "build_pieces", "rho_bounds", "VARS3", "VARS_FACE",
+__all__ = ["Piece", "PieceSet", "build_pieces", "make_piece", "rho_bounds", "VARS3", "VARS_FACE",
            "rat", "domain_box_constraints"]
 
 VARS3 = (B, V, V1)
@@ -88,7 +88,12 @@ class Piece:
     a1 : Fraction or None
         The ``a1`` end of this piece [m/s^2] (``None`` when ``rho_v1 = 0``).
     polynomial : bool
-        False when a branch of ``rho`` is not polynomial: such a piece can only be falsified.
+        False when a branch of ``rho`` is not polynomial (``sqrt``): there is then no polynomial
+        to prove (``p`` and ``constraints`` are empty and ``margin_text`` states the margin); such
+        a piece is *undecided* unless falsified: no prover accepts it and ``verify-certificate``
+        rejects any certificate that claims it proven.
+    margin_text : str
+        The margin (times ``multiplier``) as sympy text, for non-polynomial pieces.
     """
 
     id: str
@@ -101,6 +106,7 @@ class Piece:
     constraint_meanings: tuple[str, ...]
     a1: Fraction | None
     polynomial: bool = True
+    margin_text: str = ""
 
     def degrees(self) -> tuple[int, ...]:
         n = len(self.variables)
@@ -109,6 +115,8 @@ class Piece:
 
     def with_tolerance(self, eps: Fraction) -> "Piece":
         """``p + eps * multiplier`` (proves ``m >= -eps``)."""
+        if not self.polynomial:
+            return self
         p = dict(self.p)
         for e, c in self.multiplier.items():
             p[e] = p.get(e, Fraction(0)) + eps * c
@@ -121,7 +129,8 @@ class Piece:
             "meaning": self.meaning,
             "variables": list(self.variables),
             "box": [[fraction_str(lo), fraction_str(hi)] for lo, hi in self.box],
-            "polynomial": poly_to_str(self.p, self.variables) if self.polynomial else "non-polynomial",
+            "polynomial": (poly_to_str(self.p, self.variables) if self.polynomial
+                           else f"non-polynomial: {self.margin_text}"),
             "multiplier": poly_to_str(self.multiplier, self.variables),
             "constraints": [poly_to_str(g, self.variables) for g in self.constraints],
             "constraint_meanings": list(self.constraint_meanings),
@@ -139,16 +148,24 @@ class PieceSet:
     h_star: Fraction
     rho_min: Fraction
     rho_max: Fraction
+    b_lo: Fraction = Fraction(0)
     notes: tuple[str, ...] = field(default_factory=tuple)
 
 
 def rho_bounds(config) -> tuple[Fraction, Fraction]:
-    """Exact lower/upper bounds of ``rho`` on the domain box (Bernstein enclosure per branch)."""
+    """Exact lower/upper bounds of ``rho`` on the domain box (Bernstein enclosure per branch).
+
+    A non-polynomial branch (``sqrt``) is bounded by exact rational interval arithmetic on a
+    16 x 16 grid of sub-boxes (rigorous, if cruder): never by float sampling.
+    """
     (vlo, vhi), (v1lo, v1hi) = config.domain.v, config.domain.v1
     lo, hi = None, None
     for br in config.rho.branches():
         if not br.is_polynomial:
-            raise _NonPolynomial(br)
+            blo, bhi = _enclosure_bounds(br.expr, (vlo, vhi), (v1lo, v1hi))
+            lo = blo if lo is None else min(lo, blo)
+            hi = bhi if hi is None else max(hi, bhi)
+            continue
         P = poly_from_sympy(br.expr, (V, V1))
         up = to_unit_box(P, [vlo, v1lo], [vhi, v1hi], poly_degrees(P, 2))
         Bc = bernstein_int(up)
@@ -165,10 +182,30 @@ def rho_bounds(config) -> tuple[Fraction, Fraction]:
     return lo, hi
 
 
-class _NonPolynomial(Exception):
-    def __init__(self, branch) -> None:
-        super().__init__(branch.meaning)
-        self.branch = branch
+def _enclosure_bounds(expr, vr, wr, n: int = 16) -> tuple[Fraction, Fraction]:
+    from ._interval import Interval
+    from .enclosure import Undefined, enclose
+
+    lo = hi = None
+    for i in range(n):
+        for j in range(n):
+            iv = Interval(vr[0] + (vr[1] - vr[0]) * Fraction(i, n), vr[0] + (vr[1] - vr[0]) * Fraction(i + 1, n))
+            iw = Interval(wr[0] + (wr[1] - wr[0]) * Fraction(j, n), wr[0] + (wr[1] - wr[0]) * Fraction(j + 1, n))
+            try:
+                e = enclose(expr, {V: iv, V1: iw})
+            except Undefined:
+                # outside the branch's own region sqrt may be undefined; rho_domain proved it is
+                # defined where the branch applies, so bound that sub-box by its region-free
+                # neighbours only if some other value is known
+                continue
+            lo = e.lo if lo is None else min(lo, e.lo)
+            hi = e.hi if hi is None else max(hi, e.hi)
+    if lo is None or hi is None:
+        from controllers.errors import FormulaError
+
+        raise FormulaError(f"rho branch {sympy.sstr(expr)[:60]}: no exact bound on the domain "
+                           "(its sqrt argument is negative there)")
+    return lo, hi
 
 
 def _axis_bound(g: sympy.Expr, variables: Sequence[sympy.Symbol]):
@@ -246,24 +283,28 @@ def _sat_regimes(limits, vlo: Fraction, vhi: Fraction):
     return regs
 
 
-def build_pieces(config) -> PieceSet:
-    """All pieces of the CBF condition for ``config`` (a :class:`verify.config.Config`)."""
+def build_pieces(config, *, b_lo: Fraction = Fraction(0)) -> PieceSet:
+    """All pieces of the CBF condition for ``config`` (a :class:`verify.config.Config`).
+
+    Parameters
+    ----------
+    b_lo : Fraction
+        Lower end of ``b = h - rho`` [m], ``<= 0``. ``0`` (the claim on ``C ∩ D``); a tolerance
+        claim ``m >= -eps`` is proven on ``b >= -eps/gamma`` so that the inflated set
+        ``{b >= -eps/gamma}`` is the one that is invariant (its boundary is inside the pieces).
+    """
+    if b_lo > 0:
+        raise ValueError("b_lo must be <= 0")
     dom, ccc, limits = config.domain, config.ccc, config.limits
     gamma = rat(config.gamma)
     (vlo, vhi), (v1lo, v1hi) = dom.v, dom.v1
     a1lo, a1hi = dom.a1
     notes: list[str] = []
     polynomial = all(br.is_polynomial for br in config.rho.branches())
-    if polynomial:
-        rho_min, rho_max = rho_bounds(config)
-    else:  # bounds by dense exact-free sampling are not proofs; only falsification is possible
-        import numpy as np
-
-        vv, ww = np.meshgrid(np.linspace(float(vlo), float(vhi), 201),
-                             np.linspace(float(v1lo), float(v1hi), 201))
-        r = config.rho(vv, ww)
-        rho_min, rho_max = Fraction(float(r.min()) - 1), Fraction(float(r.max()) + 1)
-        notes.append("rho has a non-polynomial branch: pieces can be falsified, not proven")
+    rho_min, rho_max = rho_bounds(config)
+    if not polynomial:
+        notes.append("rho has a non-polynomial branch (sqrt): its pieces are undecided unless falsified; "
+                     "no prover of this tool accepts them")
     h_law = ccc.h_law_constant
     b_max = max(h_law - rho_min, Fraction(0))
     if b_max == 0:
@@ -279,7 +320,7 @@ def build_pieces(config) -> PieceSet:
         a1_ends: list[Fraction | None] = [None] if sympy.simplify(rv1) == 0 else [a1lo, a1hi]
         if a1lo == a1hi:
             a1_ends = [a1lo]
-        rho_nonneg = polynomial and rho_min >= 0
+        rho_nonneg = rho_min + b_lo >= 0
         for li, lp in enumerate(law):
             u = sympy.expand(lp.expr.subs(H, rho + B))
             law_g = [(sympy.expand(g.subs(H, rho + B)), f"law region {lp.label}") for g in lp.region]
@@ -298,7 +339,7 @@ def build_pieces(config) -> PieceSet:
                     if len(branches) > 1:
                         words = f"rho branch '{br.meaning}'; " + words
                     pid = f"r{ri}/l{li}/{reg_name}/" + ("a1" if a1 is None else ("a1min" if a1 == a1lo else "a1max"))
-                    pc = _make_piece(pid, words, VARS3, [[Fraction(0), b_max], [rvlo, rvhi], [v1lo, v1hi]],
+                    pc = make_piece(pid, words, VARS3, [[b_lo, b_max], [rvlo, rvhi], [v1lo, v1hi]],
                                      p, as_expr(mult), region, a1, br.is_polynomial and polynomial)
                     if pc is not None:
                         pieces.append(pc)
@@ -321,16 +362,18 @@ def build_pieces(config) -> PieceSet:
                     words = (f"truck stopped (v = 0), CCC asks to brake so u_eff = 0; {lp.meaning}; "
                              + (_a1_words(a1) if a1 is not None else "any lead acceleration"))
                     pid = f"r{ri}/l{li}/stopped/" + ("a1" if a1 is None else ("a1min" if a1 == a1lo else "a1max"))
-                    pc = _make_piece(pid, words, VARS_FACE, [[Fraction(0), b_max], [v1lo, v1hi]],
+                    pc = make_piece(pid, words, VARS_FACE, [[b_lo, b_max], [v1lo, v1hi]],
                                      sympy.expand(m0), sympy.Integer(1), region, a1,
                                      br.is_polynomial and polynomial)
                     if pc is not None:
                         pieces.append(pc)
     return PieceSet(pieces=tuple(pieces), b_max=b_max, h_law=h_law, h_star=h_star,
-                    rho_min=rho_min, rho_max=rho_max, notes=tuple(notes))
+                    rho_min=rho_min, rho_max=rho_max, b_lo=b_lo, notes=tuple(notes))
 
 
-def _make_piece(pid, words, variables, box, p, mult, region, a1, polynomial) -> Piece | None:
+def make_piece(pid, words, variables, box, p, mult, region, a1, polynomial) -> Piece | None:
+    """One piece ``p >= 0`` on ``box ∩ {g >= 0}`` from sympy data (``None`` if its region is empty
+    or a face a neighbour covers); axis-aligned linear constraints become box bounds."""
     box = [list(x) for x in box]
     cons: list[tuple[sympy.Expr, str]] = []
     for g, w in region:
@@ -352,9 +395,12 @@ def _make_piece(pid, words, variables, box, p, mult, region, a1, polynomial) -> 
         if lo >= hi:  # empty, or a face covered by a neighbour (see module docstring)
             return None
     if not polynomial:
+        # no polynomial to prove: the piece states its margin and is undecided unless falsified
         return Piece(id=pid, meaning=words, variables=tuple(str(x) for x in variables),
                      box=tuple((lo, hi) for lo, hi in box), p={}, multiplier={(0,) * len(variables): Fraction(1)},
-                     constraints=(), constraint_meanings=(), a1=a1, polynomial=False)
+                     constraints=(), constraint_meanings=tuple(w for _, w in cons), a1=a1, polynomial=False,
+                     margin_text=sympy.sstr(sympy.expand(p)) + (
+                         "  on  " + ", ".join(f"{sympy.sstr(g)} >= 0" for g, _ in cons) if cons else ""))
     # drop duplicate constraints (compared as exact coefficient maps)
     seen, uniq = set(), []
     for g, w in cons:

@@ -14,14 +14,17 @@ from typing import Sequence
 
 from controllers.errors import CertificateError
 
-from .bernstein import check_tree, finalize_tree, search_tree, tree_from_json, tree_to_json
+from .bernstein import check_tree, finalize_tree, search_tree, tree_to_json
 from .pieces import Piece
-from .polynomial import to_unit_box
+from .recheck import recheck_piece_certificate, sympy_of, unit_polys
 
 __all__ = ["PieceStatus", "PieceProof", "prove_piece", "recheck_piece_certificate", "unit_polys"]
 
 
 class PieceStatus(enum.Enum):
+    """Outcome of one piece. Only ``PROVEN`` carries a certificate; in a certificate file every
+    other status is written as ``"undecided"`` (with its reason) because none of them is evidence."""
+
     PROVEN = "proven"
     COUNTEREXAMPLE = "counterexample-candidate"
     UNPROVEN = "unproven"
@@ -39,15 +42,6 @@ class PieceProof:
     reason: str = ""
 
 
-def unit_polys(piece: Piece):
-    deg = piece.degrees()
-    lo = [a for a, _ in piece.box]
-    hi = [b for _, b in piece.box]
-    up = to_unit_box(piece.p, lo, hi, deg)
-    ugs = [to_unit_box(g, lo, hi, deg) for g in piece.constraints]
-    return up, ugs
-
-
 def _unit_to_point(piece: Piece, s: Sequence[float]) -> tuple[Fraction, ...]:
     out = []
     for (lo, hi), x in zip(piece.box, s):
@@ -60,7 +54,9 @@ def prove_piece(piece: Piece, *, deadline: float | None = None, max_boxes: int =
     """Try to prove ``piece``; the proof returned has been re-checked exactly."""
     t0 = time.perf_counter()
     if not piece.polynomial:
-        return PieceProof(PieceStatus.NON_POLYNOMIAL, reason="rho branch is not polynomial")
+        return PieceProof(PieceStatus.NON_POLYNOMIAL,
+                          reason="undecided: the rho branch is not polynomial (sqrt); no exact prover "
+                                 "of this tool handles it, so the piece can only be falsified")
     up, ugs = unit_polys(piece)
     res = search_tree(up, ugs, max_boxes=max_boxes, deadline=deadline)
     if res.tree is not None:
@@ -87,19 +83,6 @@ def prove_piece(piece: Piece, *, deadline: float | None = None, max_boxes: int =
                       reason=reason)
 
 
-def _sympy_of(piece: Piece):
-    import sympy
-
-    syms = sympy.symbols(" ".join(piece.variables), real=True)
-    syms = syms if isinstance(syms, tuple) else (syms,)
-
-    def conv(poly):
-        return sympy.Add(*[sympy.Rational(c.numerator, c.denominator)
-                           * sympy.Mul(*[s ** k for s, k in zip(syms, e)]) for e, c in poly.items()])
-
-    return syms, conv
-
-
 def _try_sos(piece: Piece, deadline: float | None) -> dict | None:
     try:
         from . import sos as sos_mod
@@ -108,7 +91,7 @@ def _try_sos(piece: Piece, deadline: float | None) -> dict | None:
     remaining = None if deadline is None else deadline - time.perf_counter()
     if remaining is not None and remaining < 0.5:
         return None
-    syms, conv = _sympy_of(piece)
+    syms, conv = sympy_of(piece)
     p = conv(piece.p)
     gs = [conv(g) for g in piece.constraints]
     box = {str(s): (lo, hi) for s, (lo, hi) in zip(syms, piece.box)}
@@ -126,26 +109,3 @@ def _try_sos(piece: Piece, deadline: float | None) -> dict | None:
     return {"method": "sos", "sos": cert.to_json()}
 
 
-def recheck_piece_certificate(piece: Piece, cert: object) -> None:
-    """Exactly re-check a stored piece certificate (no solver). Raises CertificateError."""
-    if not isinstance(cert, dict) or cert.get("method") not in ("bernstein", "sos"):
-        raise CertificateError(f"piece {piece.id}: certificate must have method 'bernstein' or 'sos'")
-    if cert["method"] == "bernstein":
-        up, ugs = unit_polys(piece)
-        tree = tree_from_json(cert.get("tree"), len(piece.variables), len(piece.constraints))
-        try:
-            check_tree(tree, up, ugs)
-        except CertificateError as err:
-            raise CertificateError(f"piece {piece.id}: {err}") from None
-        return
-    from . import sos as sos_mod
-
-    syms, conv = _sympy_of(piece)
-    p = conv(piece.p)
-    gs = [conv(g) for g in piece.constraints]
-    box = {str(s): (lo, hi) for s, (lo, hi) in zip(syms, piece.box)}
-    c = sos_mod.SOSCertificate.from_json(cert.get("sos"))
-    try:
-        sos_mod.check_sos_certificate(c, p, gs, [str(s) for s in syms], box=box)
-    except CertificateError as err:
-        raise CertificateError(f"piece {piece.id}: SOS certificate: {err}") from None

@@ -17,13 +17,15 @@ the tightness, and re-checks the reason of an empty region.
 
 from __future__ import annotations
 
+import copy
 import hashlib
 from fractions import Fraction
 
 from controllers.errors import CbfcertError
 from controllers.exact import fraction_str, parse_fraction
 
-from .certificate import VerificationReport, canonical_digest, document_header, verify_certificate
+from .certificate import canonical_digest, document_header
+from .checker import VerificationReport, differences, verify_certificate
 from .regions import (
     CONVEXITY_WORDS,
     RegionResult,
@@ -51,14 +53,17 @@ def _pt(axes, p) -> dict:
 
 
 def _claim_words(result: RegionResult) -> str:
-    ax = result.axes
-    (x0, x1), (y0, y1) = result.box
-    fixed = ", ".join(f"{k} = {fraction_str(v)}" for k, v in _fixed(result.config, ax).items())
+    return _claim_words_for(result.config, result.axes, result.box)
+
+
+def _claim_words_for(config, ax, box) -> str:
+    (x0, x1), (y0, y1) = box
+    fixed = ", ".join(f"{k} = {fraction_str(v)}" for k, v in _fixed(config, ax).items())
     return (
         f"Every gain pair ({ax[0]}, {ax[1]}) in the inner polygon (the convex hull of the listed "
-        f"vertices) makes the saturated {result.config.ccc.variant.value} CCC of the embedded configuration "
-        f"({fixed}) satisfy the CBF condition on C ∩ D, so C ∩ D is forward invariant while the lead stays "
-        f"in D. Every safe gain pair of the box {ax[0]} in [{fraction_str(x0)}, {fraction_str(x1)}], "
+        f"vertices) makes the saturated {config.ccc.variant.value} CCC of the embedded configuration "
+        f"({fixed}) satisfy the CBF condition on C ∩ D, so C ∩ D is invariant relative to D (h >= rho holds "
+        f"while the state stays in D). Every safe gain pair of the box {ax[0]} in [{fraction_str(x0)}, {fraction_str(x1)}], "
         f"{ax[1]} in [{fraction_str(y0)}, {fraction_str(y1)}] lies in the outer polygon (the box cut by the "
         "listed half-planes, each implied by one admissible state)."
     )
@@ -149,7 +154,7 @@ def verify_region_certificate(data: dict, *, recheck_vertices: bool = True) -> V
         ``.ok`` and ``.checks`` (name, ok, message).
     """
     from .config import parse_config
-    from .falsifier import exact_margin
+    from .margin import exact_margin
 
     rep = VerificationReport()
     ok = (data.get("schema") == REGION_SCHEMA and data.get("schema_version") == REGION_SCHEMA_VERSION
@@ -177,7 +182,9 @@ def verify_region_certificate(data: dict, *, recheck_vertices: bool = True) -> V
         rep.add("setup", False, f"configuration, axes or box unusable: {err}")
         return rep
     status = data.get("status")
-    rep.add("status", status in ("non-empty", "empty", "undecided"), f"status {status!r}")
+    rep.add("status", status in ("non-empty", "empty", "undecided") and data.get("verdict") == status,
+            f"status {status!r}" if data.get("verdict") == status else
+            f"verdict {data.get('verdict')!r} differs from status {status!r}")
 
     # vertices: each engine-certified for exactly config_with(base, axes = vertex)
     verts = []
@@ -295,4 +302,64 @@ def verify_region_certificate(data: dict, *, recheck_vertices: bool = True) -> V
     elif status == "non-empty":
         rep.add("non-empty", bool(verts), f"{len(verts)} certified vertices" if verts else
                 "status non-empty without certified vertices")
+    elif status == "undecided":
+        rep.add("undecided", not verts, "no certified vertex" if not verts else
+                "status undecided but the certificate lists certified vertices (it is non-empty)")
+
+    # every claim-bearing field re-derived from the configuration and the evidence
+    try:
+        expected = copy.deepcopy(data)
+        expected["axes"] = list(axes)
+        expected["box"] = {axes[i]: [fraction_str(box[i][0]), fraction_str(box[i][1])] for i in (0, 1)}
+        expected["fixed"] = {k: fraction_str(v) for k, v in _fixed(base, axes).items()}
+        expected["claim"] = {"words": _claim_words_for(base, axes, box), "convexity": CONVEXITY_WORDS}
+        hull = convex_hull(verts)
+        expected["inner"] = {"vertices": [_pt(axes, q) for q in hull], "area": fraction_str(polygon_area(hull)),
+                             "area_float": float(polygon_area(hull)),
+                             "words": "convex hull of the engine-certified vertices below (counter-clockwise)"}
+        expected["outer"] = {"vertices": [_pt(axes, q) for q in outer], "area": fraction_str(polygon_area(outer)),
+                             "area_float": float(polygon_area(outer)),
+                             "words": "the box intersected with the cuts' half-planes (counter-clockwise)"}
+        if status == "empty":
+            expected["outer"] = data["outer"] if isinstance(data.get("outer"), dict) else expected["outer"]
+        oa = polygon_area(outer)
+        tight = polygon_area(hull) / oa if oa > 0 else Fraction(0)
+        if status != "empty":
+            expected["tightness"] = float(tight)
+            expected["tightness_exact"] = fraction_str(tight)
+        for i, ct in enumerate(expected.get("cuts", [])):
+            line = lines[i] if i < len(lines) else None
+            if line is not None:
+                ct["inequality"] = _inequality_text(axes, line)
+        diffs = [d for d in differences(data, expected) if not _region_informational(d)]
+    except (CbfcertError, KeyError, TypeError, ValueError, IndexError) as err:
+        diffs = [f"unreadable ({err})"]
+    rep.add("claim-fields", not diffs, "claim, box, fixed gains, polygons, areas and tightness equal their "
+            "re-derivation" if not diffs else f"{len(diffs)} field(s) differ from their re-derivation: "
+            + ", ".join(diffs[:6]))
     return rep
+
+
+#: region-certificate fields that are not evidence (search records, timings, labels)
+REGION_INFORMATIONAL = ("created_utc", "command", "tool", "config.name", "config.path", "vertices.*.method",
+                        "vertices.*.seconds", "cuts.*.source", "falsified_gains", "inconclusive_gains",
+                        "certified_points", "stats", "seconds", "notes", "figures", "empty_reason")
+
+
+def _region_informational(diff_path: str) -> bool:
+    parts = ["*" if x.isdigit() else x for x in diff_path.split(" ")[0].split(".")]
+    for pat in REGION_INFORMATIONAL:
+        pp = pat.split(".")
+        if len(parts) >= len(pp) and all(a == b for a, b in zip(parts, pp)):
+            return True
+    return False
+
+
+def _inequality_text(axes, line) -> str:
+    """The cut ``n . theta <= bound`` in words, as :meth:`verify.regions.Cut.inequality` writes it."""
+    terms = []
+    for c, n in zip(line[:2], axes):
+        if c:
+            terms.append(f"{'-' if c < 0 else '+'} {fraction_str(abs(c))}*{n}")
+    text = " ".join(terms).lstrip("+ ") if terms else "0"
+    return f"{text} <= {fraction_str(line[2])}"

@@ -374,7 +374,7 @@ def _lower_clip(limits, v: Fraction) -> Fraction | None:
 
 
 def _admissible(config, h: Fraction, v: Fraction, v1: Fraction, a1: Fraction) -> bool:
-    from .falsifier import exact_margin
+    from .margin import exact_margin
 
     return exact_margin(config, h, v, v1, a1) is not None
 
@@ -522,7 +522,7 @@ def make_cut(config, axes: tuple[str, str], state: Sequence[Fraction], candidate
     """The exact cut of ``state`` that excludes the most of ``candidates`` (e.g. the current
     outer polygon's vertices, or a falsified gain), with the most violating candidate as
     witness whose exact margin is confirmed negative; ``None`` if no form excludes any."""
-    from .falsifier import exact_margin
+    from .margin import exact_margin
 
     h, v, v1, a1 = (Fraction(x) for x in state)
     sc = state_cuts(config, axes, h, v, v1, a1)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+from fractions import Fraction
 import json
 import random
 from fractions import Fraction as F
@@ -11,7 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from verify.certificate import canonical_digest, certificate_from_result, verify_certificate
+from verify.certificate import canonical_digest, certificate_from_result
+from verify.checker import verify_certificate
 from verify.config import load_config, parse_config
 from verify.engine import Verdict, certify
 from verify.falsifier import exact_margin, margin_numpy
@@ -158,21 +160,22 @@ def test_tamper_parameter_is_caught(touching_zero_doc):
     doc["config"]["sha256"] = hashlib.sha256(doc["config"]["text"].encode()).hexdigest()
     _redigest(doc)
     fails = _failing(verify_certificate(doc))
-    assert fails & {"pieces-match", "piece-certificates"}
+    assert fails & {"claim-fields", "piece-certificates"}
 
 
 def test_tamper_removed_piece_is_caught(touching_zero_doc):
     doc = copy.deepcopy(touching_zero_doc)
     doc["pieces"].pop(3)
     _redigest(doc)
-    assert "pieces-complete" in _failing(verify_certificate(doc))
+    assert "pieces-rebuilt" in _failing(verify_certificate(doc))
 
 
 def test_tamper_polynomial_is_caught(touching_zero_doc):
     doc = copy.deepcopy(touching_zero_doc)
     doc["pieces"][2]["polynomial"] = doc["pieces"][2]["polynomial"] + " + 1"
     _redigest(doc)
-    assert "pieces-match" in _failing(verify_certificate(doc))
+    # the stored description differs from the rebuilt piece's: a claim field, re-derived
+    assert "claim-fields" in _failing(verify_certificate(doc))
 
 
 @pytest.mark.parametrize("preset", ["highway", "track"])
@@ -188,7 +191,12 @@ def test_presets_falsified_with_exact_counterexample(preset):
     bad = copy.deepcopy(doc)
     bad["counterexample"]["margin"] = "1"
     _redigest(bad)
-    assert "counterexample" in _failing(verify_certificate(bad))
+    # the margin is re-derived from the stored state: the edited one differs
+    assert "claim-fields" in _failing(verify_certificate(bad))
+    moved = copy.deepcopy(doc)
+    moved["counterexample"]["h"] = str(Fraction(doc["counterexample"]["h"]) + 10**6)
+    _redigest(moved)
+    assert _failing(verify_certificate(moved)) & {"counterexample", "claim-fields"}
 
 
 def test_certified_is_never_falsified_by_denser_sampling(touching_zero_doc):

@@ -190,9 +190,24 @@ def test_effort_bound_gives_unknown(monkeypatch: pytest.MonkeyPatch) -> None:
     assert res.verdict is UNKNOWN and "stopped after 3 boxes" in res.method
 
 
-def test_non_polynomial_branch_is_unknown() -> None:
+def test_non_polynomial_branch_is_proven_by_exact_interval_bounds() -> None:
+    # rho = 3 sqrt(v + 2): rho_v = 3/(2 sqrt(v + 2)) > 0, bounded by rigorous sqrt enclosures
     res = check_assumption1(_Sqrt(), SMALL)
-    assert res.verdict is UNKNOWN and "not a polynomial" in res.method
+    assert res.verdict is PROVEN and "interval branch-and-bound" in res.method
+
+
+@dataclass(frozen=True, kw_only=True)
+class _NegSqrt(AbstractRhoModel):
+    name: ClassVar[str] = "test-negsqrt"
+
+    def branches(self) -> list[RhoBranch]:
+        return [RhoBranch(expr=10 - sympy.sqrt(V + 2), region=(), meaning="decreasing sqrt")]
+
+
+def test_non_polynomial_branch_is_refuted_at_an_exact_point() -> None:
+    res = check_assumption1(_NegSqrt(), SMALL)
+    assert res.verdict is REFUTED
+    assert res.counterexample[2] < 0
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -561,19 +561,30 @@ def test_expression_params_are_immutable_and_hashable():
 
 def test_expression_must_be_continuous():
     # rho jumping up at v = 20 would let the state leave C while each branch's CBF
-    # condition holds: rejected, naming the place and both branch values
-    with pytest.raises(FormulaError, match=r"discontinuous near v = 20.*gives 101 m.*gives 1 m"):
-        Expression(formula="d0 if v < 20 else d0 + 100", params={"d0": 1})
+    # condition holds: refused (exactly, on the domain), naming the place and the jump
+    from verify.domain import Domain
+    from verify.rho_domain import analyse_rho_on_domain
+
+    D = Domain(v=(0, 100), v1=(0, 100), a1=(-1, 1))
+
+    def check(formula, **params):
+        return analyse_rho_on_domain(Expression(formula=formula, params=params), D)
+
+    with pytest.raises(FormulaError, match=r"discontinuous at v = 20 m/s.*differ by 100 m"):
+        check("d0 if v < 20 else d0 + 100", d0=1)
     with pytest.raises(FormulaError, match="discontinuous"):
-        Expression(formula="v if v*v1 < 100 else 10", params={})
+        check("v if v*v1 < 100 else 10")
     with pytest.raises(FormulaError, match="discontinuous"):
-        Expression(formula="Piecewise((v, v < v1), (v1 + 1, True))", params={})
+        check("Piecewise((v, v < v1), (v1 + 1, True))")
     # a jump exactly on the quadrant's edge (found by the random-formula property test)
-    with pytest.raises(FormulaError, match="discontinuous"):
-        Expression(formula="0 if 0 < v else 1", params={})
+    with pytest.raises(FormulaError, match="discontinuous at v = 0 m/s"):
+        check("0 if 0 < v else 1")
     # continuous arms are accepted, also along a curved switch v*v1 = 100
-    Expression(formula="v*v1 if v*v1 < 100 else 100", params={})
-    Expression(formula="d0 + (T*v if v < 20 else 20*T + 2*T*(v - 20))", params={"d0": 1, "T": 2})
+    check("v*v1 if v*v1 < 100 else 100")
+    check("d0 + (T*v if v < 20 else 20*T + 2*T*(v - 20))", d0=1, T=2)
+    # a jump outside D does not matter: D = [0, 10]^2 never reaches v = 20
+    analyse_rho_on_domain(Expression(formula="d0 if v < 20 else d0 + 100", params={"d0": 1}),
+                          Domain(v=(0, 10), v1=(0, 10), a1=(-1, 1)))
 
 
 def test_expression_rejections():

@@ -17,7 +17,8 @@ __all__ = ["command"]
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object with every check.")
 def command(file: str, as_json: bool) -> int:
     """Re-check certificate FILE exactly: configuration, pieces, coverage, proofs, counterexample."""
-    from ..certificate import load_certificate, verify_certificate
+    from ..certificate import load_certificate
+    from ..checker import verify_certificate
 
     data = load_certificate(file)
     kind = data.get("kind") if isinstance(data, dict) else None

@@ -1,0 +1,174 @@
+"""The two preliminary checks, as pieces, and their exact witnesses (docs/verification.md).
+
+(a) ``rho`` is a valid CBF under the input limits: full braking ``u = -u_low`` satisfies the
+CBF condition on ``C ∩ D``. The margin grows with ``b``, so ``b = 0`` suffices: polynomials in
+``(v, v1)``, and on the face ``v = 0`` (no reversing, ``u_eff = 0``) in ``v1``.
+(b) ``C ∩ D`` excludes collision: ``rho >= 0`` on ``D``.
+
+Each check is three-valued: it holds (every piece proven, re-checked exactly), it fails (an
+exact witness: a point of a piece's region where the quantity is negative, re-checked
+exactly, by rigorous enclosure where rho is irrational there), or it is undecided. A
+non-polynomial branch (``sqrt``) has no polynomial to prove: the check is then undecided unless
+a witness is found, never vacuously true. Part of the trusted base (docs/trusted-base.md).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from fractions import Fraction
+
+import sympy
+
+from controllers.exact import fraction_str, parse_fraction
+from controllers.symbols import v as V, v1 as V1
+
+from .pieces import Piece, domain_box_constraints, make_piece, rat
+from .polynomial import poly_eval
+
+__all__ = ["preliminary_pieces", "nonpolynomial_witness", "recheck_witness", "PrelimSpec", "preliminary_specs"]
+
+
+@dataclass(frozen=True, kw_only=True)
+class PrelimSpec:
+    """One preliminary piece as sympy data: ``expr >= 0`` on ``box ∩ region`` (``a1`` fixed)."""
+
+    check: str
+    id: str
+    words: str
+    variables: tuple[sympy.Symbol, ...]
+    box: tuple[tuple[Fraction, Fraction], ...]
+    expr: sympy.Expr
+    region: tuple[tuple[sympy.Expr, str], ...]
+    a1: Fraction | None
+    polynomial: bool
+
+
+def preliminary_specs(config) -> list[PrelimSpec]:
+    """Every preliminary piece of ``config``, in a fixed order (validity pieces, then collision)."""
+    dom, lim = config.domain, config.limits
+    (vlo, vhi), (v1lo, v1hi) = dom.v, dom.v1
+    closing = domain_box_constraints(config)
+    valid: list[PrelimSpec] = []
+    coll: list[PrelimSpec] = []
+    box2 = ((vlo, vhi), (v1lo, v1hi))
+    for ri, br in enumerate(config.rho.branches()):
+        poly = br.is_polynomial
+        rho = br.expr
+        rv, rv1 = sympy.diff(rho, V), sympy.diff(rho, V1)
+        region = tuple([(g, f"rho branch: {br.meaning}") for g in br.region] + closing)
+        ends = [None] if sympy.simplify(rv1) == 0 else [dom.a1[0], dom.a1[1]]
+        for a1 in ends:
+            a1v = 0 if a1 is None else rat(a1)
+            tag = "a1" if a1 is None else ("a1min" if a1 == dom.a1[0] else "a1max")
+            if lim.u_low is not None:
+                valid.append(PrelimSpec(
+                    check="cbf_valid_under_limits", id=f"valid/r{ri}/{tag}",
+                    words=f"full braking u = -u_low on the boundary b = 0 ({br.meaning})",
+                    variables=(V, V1), box=box2, expr=(V1 - V) + rv * rat(lim.u_low) - rv1 * a1v,
+                    region=region, a1=a1, polynomial=poly))
+            if vlo == 0:
+                reg0 = tuple((sympy.expand(g.subs(V, 0)), w) for g, w in region)
+                valid.append(PrelimSpec(
+                    check="cbf_valid_under_limits", id=f"valid/r{ri}/stopped/{tag}",
+                    words="stopped truck holds still (u_eff = 0) at b = 0", variables=(V1,),
+                    box=((v1lo, v1hi),), expr=sympy.expand((V1 - rv1 * a1v).subs(V, 0)),
+                    region=reg0, a1=a1, polynomial=poly))
+        coll.append(PrelimSpec(check="collision_free_set", id=f"collision/r{ri}",
+                               words=f"rho >= 0 ({br.meaning})", variables=(V, V1), box=box2, expr=rho,
+                               region=region, a1=None, polynomial=poly))
+    return valid + coll
+
+
+def preliminary_pieces(config) -> tuple[list[Piece], list[Piece]]:
+    """The pieces of the two checks: ``(validity pieces, collision pieces)``."""
+    valid, coll = [], []
+    for sp in preliminary_specs(config):
+        pc = make_piece(sp.id, sp.words, sp.variables, [list(b) for b in sp.box], sp.expr, sympy.Integer(1),
+                        list(sp.region), None, sp.polynomial)
+        if pc is not None:
+            (valid if sp.check == "cbf_valid_under_limits" else coll).append(pc)
+    return valid, coll
+
+
+def _spec_witness(config, sp: PrelimSpec, point: dict[str, Fraction]) -> dict | None:
+    """The witness record if ``point`` is in the spec's region and its quantity is < 0 there."""
+    from .enclosure import Undefined, decide_sign
+
+    dom = config.domain
+    pv = point.get("v", Fraction(0))
+    pw = point["v1"]
+    if "v" not in point and sp.variables != (V1,):
+        return None
+    if not all(lo <= x <= hi for x, (lo, hi) in zip([point[str(s)] for s in sp.variables], sp.box)):
+        return None
+    if not dom.contains(pv, pw):
+        return None
+    try:
+        for g, _ in sp.region:
+            s, _enc = decide_sign(g, pv, pw)
+            if s is None or s < 0:
+                return None
+        sign, enc = decide_sign(sp.expr, pv, pw)
+    except (Undefined, TypeError):
+        return None
+    if sign != -1:
+        return None
+    w = {str(s): fraction_str(point[str(s)]) for s in sp.variables}
+    w["value"] = fraction_str(enc.hi) if enc.lo == enc.hi else None
+    w["value_upper_bound"] = fraction_str(enc.hi)
+    w["piece"] = sp.id
+    return w
+
+
+def nonpolynomial_witness(config, check: str) -> dict | None:
+    """Search rational points of D for an exact witness that ``check`` fails on a non-polynomial
+    branch (a 17 x 17 grid; signs decided by rigorous enclosure)."""
+    dom = config.domain
+    (vlo, vhi), (wlo, whi) = dom.v, dom.v1
+    n = 16
+    pts = [(vlo + (vhi - vlo) * Fraction(i, n), wlo + (whi - wlo) * Fraction(j, n))
+           for i in range(n + 1) for j in range(n + 1)]
+    for sp in preliminary_specs(config):
+        if sp.check != check or sp.polynomial:
+            continue
+        for pv, pw in pts:
+            point = {"v1": pw} if sp.variables == (V1,) else {"v": pv, "v1": pw}
+            if sp.variables == (V1,) and pv != vlo:
+                continue
+            w = _spec_witness(config, sp, point)
+            if w is not None:
+                return w
+    return None
+
+
+def recheck_witness(config, check: str, witness: object, pieces: list[Piece]) -> str | None:
+    """Re-check a stored witness exactly; ``None`` if it proves the check fails, else the reason."""
+    if not isinstance(witness, dict):
+        return "the witness is not an object"
+    pid = witness.get("piece")
+    spec = next((sp for sp in preliminary_specs(config) if sp.id == pid and sp.check == check), None)
+    if spec is None:
+        return f"the witness names no piece of this check ({pid!r})"
+    try:
+        point = {str(s): parse_fraction(witness[str(s)], str(s)) for s in spec.variables}
+    except (KeyError, TypeError, ValueError) as err:
+        return f"the witness point is unreadable ({err})"
+    if spec.polynomial:
+        pc = next((p for p in pieces if p.id == pid), None)
+        if pc is None:
+            return f"piece {pid} is not a piece of this configuration"
+        pt = tuple(point[n] for n in pc.variables)
+        if not all(lo <= x <= hi for x, (lo, hi) in zip(pt, pc.box)):
+            return "the witness point is outside its piece's box"
+        if not all(poly_eval(g, pt) >= 0 for g in pc.constraints):
+            return "the witness point is outside its piece's region"
+        val = poly_eval(pc.p, pt)
+        expected = {**{n: fraction_str(x) for n, x in zip(pc.variables, pt)}, "value": fraction_str(val),
+                    "piece": pid}
+        if val >= 0:
+            return f"the quantity is {fraction_str(val)} >= 0 at the witness point"
+        return None if witness == expected else "the witness record differs from the re-derived one"
+    w = _spec_witness(config, spec, point)
+    if w is None:
+        return "the quantity is not proven negative at the witness point (rigorous enclosure)"
+    return None if w == witness else "the witness record differs from the re-derived one"
