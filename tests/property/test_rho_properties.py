@@ -166,23 +166,35 @@ def test_expression_reproduces_builtin_time_headway(d0, T, pt):
     assert a.exact(v, v1) == b.exact(v, v1)
 
 
-@settings(suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+@settings(max_examples=60, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 @given(allowed_formula_trees(max_leaves=10), st.lists(speed_pairs(), min_size=1, max_size=3))
 def test_random_expression_models_are_consistent_or_rejected(pair, points):
-    """Random formulas: the model is built (and then numpy == sympy == branches) or the
-    formula is rejected with a FormulaError (e.g. discontinuous), never anything else."""
+    """Random formulas: accepted on the domain (and then the formula read literally, numpy and
+    the exact evaluation by branches agree at every point of D) or refused with a FormulaError
+    (e.g. discontinuous, decided exactly), never anything else."""
+    from verify.domain import Domain
+    from verify.rho_domain import analyse_rho_on_domain
+
     text, _ = pair
     try:
         model = make_rho_model("expression", {"formula": text, "params": {"d0": 2, "T": F(6, 5)}})
+        analyse_rho_on_domain(model, Domain(v=(0, 40), v1=(0, 40), a1=(-1, 1)))
     except FormulaError:
         return
     expr = model.expression()
     for v, v1 in points:
+        if not (0 <= v <= 40 and 0 <= v1 <= 40):
+            continue
         want = expr.subs({V: sympy.Rational(v), V1: sympy.Rational(v1)})
         got = float(model(float(v), float(v1)))
         if want.is_Rational:
             assert math.isclose(got, float(want), rel_tol=1e-9, abs_tol=1e-9), (text, v, v1)
             assert any(br.contains(v, v1) for br in model.branches())
+            # every branch whose closed region contains the point gives the literal value
+            for br in model.branches():
+                if br.contains(v, v1):
+                    val = br.expr.subs({V: sympy.Rational(v), V1: sympy.Rational(v1)})
+                    assert val == want, (text, v, v1, br.meaning)
             assert model.exact(v, v1)[0] == F(int(want.p), int(want.q)), (text, v, v1)
         else:  # no sqrt in these formulas: only a division by zero at this very point
             assert want.has(sympy.zoo, sympy.nan, sympy.oo), (text, v, v1, want)

@@ -85,9 +85,10 @@ def command(config: str, out_dir: str | None, as_json: bool, tolerance: str | No
             "tolerance": None if result.tolerance is None else fraction_str(result.tolerance),
             "counterexample": None if cx is None else {
                 "h": fraction_str(cx.h), "v": fraction_str(cx.v), "v1": fraction_str(cx.v1),
-                "a1": fraction_str(cx.a1), "margin": fraction_str(cx.margin)},
-            "cbf_valid_under_limits": result.cbf_valid.holds is True,
-            "collision_free_set": result.collision_free.holds is True,
+                "a1": fraction_str(cx.a1), "margin": fraction_str(cx.margin), "exact": cx.exact},
+            # three-valued: true, false, or null (undecided), never a guess
+            "cbf_valid_under_limits": result.cbf_valid.holds,
+            "collision_free_set": result.collision_free.holds,
             "pieces": len(result.piece_set.pieces),
             "seconds": round(result.seconds, 4),
             "certificate": str(cert_path),
@@ -101,18 +102,22 @@ def command(config: str, out_dir: str | None, as_json: bool, tolerance: str | No
         a1 = result.assumption1
         if a1 is not None:
             click.echo(f"  Assumption 1: {a1.verdict.value}")
-        click.echo(f"  rho valid CBF under limits: {result.cbf_valid.holds}; collision-free set: "
-                   f"{result.collision_free.holds}")
+        words = {True: "holds", False: "FAILS", None: "undecided"}
+        click.echo(f"  rho valid CBF under limits: {words[result.cbf_valid.holds]}; collision-free set: "
+                   f"{words[result.collision_free.holds]}")
         if cx is not None:
+            margin = (f"margin = {fraction_str(cx.margin)} (≈ {float(cx.margin):.4g}) < 0" if cx.exact else
+                      f"margin <= {fraction_str(cx.margin)} (≈ {float(cx.margin):.4g}) < 0 (rigorous bound: "
+                      "rho is irrational here)")
             click.echo(f"  counterexample: h = {fraction_str(cx.h)} m, v = {fraction_str(cx.v)} m/s, "
-                       f"v1 = {fraction_str(cx.v1)} m/s, a1 = {fraction_str(cx.a1)} m/s^2: "
-                       f"margin = {fraction_str(cx.margin)} (≈ {float(cx.margin):.4g}) < 0")
+                       f"v1 = {fraction_str(cx.v1)} m/s, a1 = {fraction_str(cx.a1)} m/s^2: {margin}")
             click.echo(f"    CCC commands {float(cx.u_ccc):.4g} m/s^2 (applied {float(cx.u_eff):.4g}); "
                        + (f"the condition allows at most {float(cx.u_allowed):.4g} m/s^2"
                           if cx.u_allowed is not None else ""))
         if result.tolerance is not None:
-            click.echo(f"  with tolerance {fraction_str(result.tolerance)}: invariant set "
-                       f"b >= -{fraction_str(result.tolerance / cfg.gamma)} m")
+            click.echo(f"  with tolerance {fraction_str(result.tolerance)}: proven m >= -{fraction_str(result.tolerance)} "
+                       f"on the inflated set b >= -{fraction_str(result.tolerance / cfg.gamma)} m, which is invariant "
+                       "relative to D; C itself is NOT shown invariant")
         if xcheck is not None:
             click.echo(f"  cross-check ({xcheck['solver']}): agrees; Z3 proved {xcheck['proven']}, found "
                        f"p < 0 on {xcheck['counterexample']}, no opinion on {xcheck['unknown']} piece(s) "
