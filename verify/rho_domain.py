@@ -46,6 +46,8 @@ __all__ = ["RhoOnDomain", "analyse_rho_on_domain", "positive_on"]
 MAX_BOXES = 4000
 MAX_DEPTH = 24
 GRID = 24  # rational grid along a boundary for witness search
+#: plausible range of a critical distance [m]: |rho| <= RHO_MAX at every point of D checked
+RHO_MAX = Fraction(10 ** 6)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -306,6 +308,25 @@ def analyse_rho_on_domain(rho, domain) -> RhoOnDomain:
     if not active:
         raise FormulaError(
             "no branch of rho is active on the domain D (every branch's region provably misses D)")
+    # 1b. plausible size: a critical distance beyond 1000 km is a typo (and overflows floats)
+    (vlo, vhi), (wlo, whi) = box
+    for pv in _grid(vlo, vhi, 4):
+        for pw in _grid(wlo, whi, 4):
+            if not _in_set(dcons, pv, pw):
+                continue
+            for i in active:
+                br = brs[i]
+                if not _in_set(list(br.region), pv, pw):
+                    continue
+                try:
+                    enc = enclose(br.expr, {V: Interval.point(pv), V1: Interval.point(pw)})
+                except (Undefined, TypeError):
+                    continue
+                if max(abs(enc.lo), abs(enc.hi)) > RHO_MAX:
+                    raise FormulaError(
+                        f"rho = {float(enc.hi):.4g} m at {_show_pt(pv, pw)} (branch '{br.meaning}'): outside the "
+                        f"plausible range |rho| <= {fraction_str(RHO_MAX)} m of a critical distance; check the "
+                        "formula's constants and units (rho is in metres, speeds in m/s)")
     # 2. defined: sqrt arguments >= 0 on the branch's region within D
     for i in active:
         br = brs[i]

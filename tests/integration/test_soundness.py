@@ -268,3 +268,10 @@ def test_claim_states_relative_invariance_and_which_bounds_are_assumed(touching_
     assert kinds["v <= 32 m/s"] == "kept by the controller"  # v_max = 32: u_CCC <= 0 for v >= 32
     assert kinds["|v - v1| <= 2 m/s"] == "assumed"
     assert kinds["a1 in [-3, 2] m/s^2"] == "traffic assumption"
+
+
+def test_implausibly_large_rho_is_refused_not_an_overflow(tmp_path, capsys):
+    text = with_rho(TOUCHING, '[rho]\nmodel = "expression"\nformula = "1e308*v + 1e308"\nparams = {}\n')
+    code, out, err = run(["certify", str(write(tmp_path, "huge", text)), "--out", str(tmp_path / "o")], capsys)
+    assert code == 2
+    assert "plausible range" in err and "Traceback" not in err

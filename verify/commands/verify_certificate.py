@@ -20,8 +20,15 @@ def command(file: str, as_json: bool) -> int:
     from ..certificate import load_certificate
     from ..checker import verify_certificate
 
+    from controllers.errors import CertificateError
+
     data = load_certificate(file)
     kind = data.get("kind") if isinstance(data, dict) else None
+    if kind not in ("certification", "region"):
+        # another result file of the tool (stress.json, sweep summary, ...): not a certificate
+        what = f"a {kind!r} result" if isinstance(kind, str) else "a JSON document without a 'kind'"
+        raise CertificateError(f"{file}: not a certificate ({what}); verify-certificate re-checks the "
+                               "certificate.json of certify and the region.json of region")
     if kind == "region":
         from ..region_certificate import verify_region_certificate  # written with the gain regions
 
