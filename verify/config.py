@@ -391,7 +391,9 @@ def load_config(path: str | Path) -> Config:
     Parameters
     ----------
     path : str or Path
-        The TOML file.
+        The TOML file, or the bare name of a shipped preset or example (``"track"``,
+        ``"highway"``, ``"touching_zero"``; ``cbfcert presets`` lists them) when no file of
+        that name exists.
 
     Returns
     -------
@@ -402,7 +404,9 @@ def load_config(path: str | Path) -> Config:
     ConfigError
         If the file cannot be read or breaks the schema (the message names the file).
     """
-    p = Path(path)
+    from .shipped import resolve_parameter_file, shipped_files
+
+    p = resolve_parameter_file(path)
     label = str(path)
     try:
         raw = p.read_bytes()
@@ -410,8 +414,10 @@ def load_config(path: str | Path) -> Config:
         raise ConfigError(f"{label}: is a directory, not a parameter file; pass a .toml file") from None
     except OSError as err:
         reason = err.strerror or str(err)
+        names = ", ".join(f.name for f in shipped_files())
         raise ConfigError(
-            f"{label}: cannot read the parameter file ({reason}); check the path"
+            f"{label}: cannot read the parameter file ({reason}); check the path, or give the "
+            f"name of a shipped preset or example ({names}; see cbfcert presets)"
         ) from None
     try:
         text = raw.decode("utf-8")

@@ -82,10 +82,10 @@ def command(name: str, config: str | None, runs: int, seed: int, dt: float | Non
     """Reproduce the paper's on-track (track) or highway (highway) experiment in simulation:
     PCC alone, ACC/CCC and the safety filter behind a CV, energy table and figures."""
     from ..experiments import experiment_document, get_experiment, plot_energy, plot_traces, run_experiment
-    from .pcc import _resolve_config
+    from ..config import load_config
 
     spec = get_experiment(name)
-    cfg = _resolve_config(config if config is not None else spec.preset)
+    cfg = load_config(config if config is not None else spec.preset)
     result = run_experiment(spec, cfg, runs=runs, seed=seed, dt=dt)
 
     out = Path(out_dir) if out_dir is not None else Path("out") / spec.name / "experiment"

@@ -34,16 +34,6 @@ def _resolve_route(route: str):
     return load_route(route), str(route)
 
 
-def _resolve_config(config: str):
-    from controllers.presets import preset_names, preset_path
-
-    from ..config import load_config
-
-    if not Path(config).exists() and config in preset_names():
-        return load_config(preset_path(config))
-    return load_config(config)
-
-
 def _num(x: float | None) -> float | None:
     return None if x is None or not math.isfinite(x) else float(x)
 
@@ -117,7 +107,9 @@ def command(route: str, config: str, t_max: float | None, t_max_factor: float | 
                           f"(e.g. {DEFAULT_T_MAX_FACTOR}: 5 % slower than the least time)")
 
     rt, route_source = _resolve_route(route)
-    cfg = _resolve_config(config)
+    from ..config import load_config
+
+    cfg = load_config(config)
     pcc = cfg.pcc
     u_dr_max = pcc.u_dr_max if pcc is not None else cfg.limits.u_up
     u_br_max = pcc.u_br_max if pcc is not None else cfg.limits.u_low
