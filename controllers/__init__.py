@@ -1,7 +1,7 @@
 """``controllers``: the truck, its control laws, saturation, the safety filter and presets.
 
-The bottom layer of cbfcert (numpy and sympy only). Paper labels refer to
-``shared/reference`` (the LaTeX source); MATH.md sections 1-2 are normative.
+The bottom layer of cbfcert (numpy and sympy only). Paper labels are the LaTeX
+labels of the paper's source; the models are documented in docs/models.md.
 
 * parameters: :class:`CCCParams` (:class:`CCCVariant`), :class:`InputLimits`,
   :class:`VehicleParams`;

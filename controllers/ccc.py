@@ -16,7 +16,7 @@ __all__ = ["CCCVariant", "CCCParams"]
 
 
 class CCCVariant(enum.Enum):
-    """Which CCC law (MATH.md section 2)."""
+    """Which CCC law (docs/models.md#the-ccc-law)."""
 
     TAPERED = "tapered"  #: eq:safecontroller with A(h), B(h) of eq:A(s,h1), eq:B(s,h1)
     PLAIN = "plain"  #: A = alpha, B = beta everywhere, V floored at 0

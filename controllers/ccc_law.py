@@ -17,7 +17,7 @@ Three forms, which the tests check agree:
 The jump at ``h = h_CC`` (tapered only): ``A`` jumps from ``alpha`` to ``alpha_cc``. The
 pointwise law uses the paper's convention ``A(h_CC) = alpha``; the pieces of BOTH sides
 include the boundary ``h = h_CC`` (closed regions), so a verifier that proves every piece
-on its closed region checks both laws there, as MATH.md section 4 requires.
+on its closed region checks both laws there, as docs/verification.md#the-pieces requires.
 """
 
 from __future__ import annotations
@@ -203,7 +203,7 @@ def ccc_law_pieces(params: CCCParams) -> list[LawPiece]:
     ``h = h_CC``; the ``[h_go, h_CC]`` pieces give ``alpha (v_max - v)`` (the pointwise
     convention ``A(h_CC) = alpha``) and the ``[h_CC, inf)`` piece gives
     ``alpha_cc (v_max - v)``. A verifier proving each piece on its closed region therefore
-    checks both laws at ``h = h_CC`` (MATH.md section 4).
+    checks both laws at ``h = h_CC`` (docs/verification.md#the-pieces).
 
     Parameters
     ----------

@@ -4,7 +4,7 @@
 
 * ``A(h) = alpha`` for ``h <= h_CC`` and ``alpha_cc`` for ``h > h_CC``. This is a JUMP:
   at ``h = h_CC`` exactly the paper's convention is ``A = alpha``; a verifier has to check
-  both values there (MATH.md section 2, and :func:`controllers.ccc_law.ccc_law_pieces`).
+  both values there (docs/models.md#gains, and :func:`controllers.ccc_law.ccc_law_pieces`).
 * ``B(h) = beta`` for ``h <= h_go``, ``beta (h_CC - h)/delta`` for ``h_go < h < h_CC``,
   ``0`` for ``h >= h_CC`` (continuous).
 

@@ -1,6 +1,6 @@
 """The optimal-in-energy speed profile of ``eq:PCCoptimization`` by sequential convexification.
 
-Transcription (spatial domain, MATH.md section 6). With kinetic energy per unit mass
+Transcription (spatial domain, docs/pcc.md#how-it-is-solved). With kinetic energy per unit mass
 ``E = v^2/2`` [m^2/s^2 = J/kg], ``dE/ds = v dv/ds`` turns ``eq:PCCoptimization_vehicle`` into
 the *linear* ODE
 

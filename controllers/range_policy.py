@@ -5,7 +5,7 @@ Two evaluations that must agree (the tests check they do):
 * numpy (float64, vectorised, broadcasting) for simulation and sampling;
 * exact (:class:`~fractions.Fraction`) for the proof path.
 
-Conventions (MATH.md section 2):
+Conventions (docs/models.md#range-policy):
 
 * ``tapered`` and ``plain``: ``V = 0`` for ``h <= h_st``, ``kappa (h - h_st)`` for
   ``h_st < h < h_go``, ``v_max`` for ``h >= h_go``; ``V`` is continuous, so the boundary

@@ -1,7 +1,7 @@
 """Input saturation ``eq:adeslimits``: ``-u_low <= u <= min(u_up, P/(m_eff v))``.
 
-``sat(u)`` clips the commanded acceleration to this interval. Conventions (MATH.md
-sections 1 and 4):
+``sat(u)`` clips the commanded acceleration to this interval. Conventions (docs/models.md#input-limits,
+docs/verification.md#the-face-v-0):
 
 * at ``v <= 0`` the power term is absent: the upper bound is ``u_up``;
 * a limit that is ``None`` (TOML ``inf``) is no bound;
@@ -99,7 +99,7 @@ def saturate(u: np.ndarray, v: np.ndarray, limits: InputLimits) -> np.ndarray:
 def effective_input(u: np.ndarray, v: np.ndarray, limits: InputLimits) -> np.ndarray:
     """The acceleration the truck really gets [m/s^2]: ``sat(u)``, and ``max(sat(u), 0)`` at ``v == 0``.
 
-    A stopped truck does not reverse (MATH.md section 4), so braking at standstill has no
+    A stopped truck does not reverse (docs/verification.md#the-face-v-0), so braking at standstill has no
     effect on ``vdot``.
 
     Parameters

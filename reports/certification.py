@@ -216,7 +216,7 @@ def _claim_section(doc: Mapping[str, Any], setup: Setup) -> M.Section:
     a1 = dom["a1"]
     s = M.SectionBuilder("Claim")
     s.add(M.para(cl["words"]))
-    s.add(M.para("In mathematics (eq:app_CBF, MATH.md section 4), with b = h - rho(v, v1):"))
+    s.add(M.para("In mathematics (eq:app_CBF, docs/verification.md#the-margin), with b = h - rho(v, v1):"))
     s.add(M.MathBlock(
         text=(f"{cl['condition']}\nfor all (h, v, v1) in C ∩ D and a1 in [{a1[0]}, {a1[1]}] m/s^2, "
               f"gamma = {g} 1/s"),

@@ -1,4 +1,4 @@
-"""Critical-distance models ``rho(v, v1)`` (MATH.md section 3): registry and public API.
+"""Critical-distance models ``rho(v, v1)`` (docs/rho-models.md): registry and public API.
 
 Every model is a frozen keyword-only dataclass registered by name (``time-headway``,
 ``braking``, ``quadratic-braking``, ``rss``, ``sampled-braking``, ``ttc``,

@@ -1,4 +1,4 @@
-"""Smooth braking distance: ``rho = d0 + tau v + v^2/(2 a_e) - v1^2/(2 a_l)`` (MATH.md section 3)."""
+"""Smooth braking distance: ``rho = d0 + tau v + v^2/(2 a_e) - v1^2/(2 a_l)`` (docs/rho-models.md#quadratic-braking)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""RSS safe longitudinal distance (Shalev-Shwartz, Shammah & Shashua 2017), MATH.md section 3.
+"""RSS safe longitudinal distance (Shalev-Shwartz, Shammah & Shashua 2017), docs/rho-models.md#rss.
 
 ``rho = d0 + max(0, v r + a_acc r^2/2 + (v + r a_acc)^2/(2 b_min) - v1^2/(2 b_max))``:
 during the response time ``r`` the truck may still accelerate at ``a_acc``, then brakes

@@ -1,4 +1,4 @@
-"""Sampled-data ACC safe distance (Loos, Platzer & Nistor, FM 2011), MATH.md section 3.
+"""Sampled-data ACC safe distance (Loos, Platzer & Nistor, FM 2011), docs/rho-models.md#sampled-braking.
 
 ``rho = d0 + v^2/(2b) - v1^2/(2B) + (A/b + 1)(A eps^2/2 + eps v)``: the truck may
 accelerate at ``A`` for one sampling period ``eps`` before braking at ``b`` (at least),

@@ -1,4 +1,4 @@
-"""Constant time headway: ``rho = d0 + T v`` (MATH.md section 3)."""
+"""Constant time headway: ``rho = d0 + T v`` (docs/rho-models.md#time-headway)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Time-to-collision critical distance ``rho = d0 + T max(0, v - v1)`` (MATH.md section 3)."""
+"""Time-to-collision critical distance ``rho = d0 + T max(0, v - v1)`` (docs/rho-models.md#ttc)."""
 
 from __future__ import annotations
 

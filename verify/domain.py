@@ -1,4 +1,4 @@
-"""The verification domain ``D`` (MATH.md section 4): ranges of ``v``, ``v1``, ``a1``.
+"""The verification domain ``D`` (docs/verification.md#the-domain-d): ranges of ``v``, ``v1``, ``a1``.
 
 TOML section ``[domain]``::
 

@@ -1,4 +1,4 @@
-"""Certified convex regions of CCC gains (MATH.md section 5).
+"""Certified convex regions of CCC gains (docs/regions.md#convexity).
 
 For a fixed state ``x = (h, v, v1)`` and lead acceleration ``a1`` the CCC command is affine
 in the gains, ``u_CCC = l0(x) + l(x)·theta`` with ``theta`` two of ``(alpha, beta,
@@ -109,7 +109,7 @@ CONVEXITY_WORDS = (
     "For a fixed state x = (h, v, v1) and lead acceleration a1, u_CCC is affine in the gains "
     "(eq:safecontroller) and the CBF margin m = (v1 - v) - rho_v sat(u_CCC) - rho_v1 a1 + gamma b "
     "(eq:app_CBF) has sat monotone and rho_v > 0 (Assumption 1); so the gains with m(x) >= 0 form a "
-    "half-plane, the whole plane, or nothing (MATH.md section 5; with gamma as an axis and no upper "
+    "half-plane, the whole plane, or nothing (docs/regions.md#convexity; with gamma as an axis and no upper "
     "input limit: an intersection of two half-planes). The safe set C ∩ D does not depend on the "
     "gains, so the set of gains satisfying the CBF condition on all of C ∩ D is an intersection of "
     "convex sets, hence convex. Each vertex of the inner polygon has an engine certificate (exact, "
@@ -1456,7 +1456,7 @@ def compute_region(config, axes: Sequence[str] | str = ("alpha", "beta"), box: B
 
 
 # ---------------------------------------------------------------------------------------
-# the closed-form region of Molnar, Orosz & Ames (MATH.md section 5)
+# the closed-form region of Molnar, Orosz & Ames (docs/regions.md#the-closed-form-chart)
 # ---------------------------------------------------------------------------------------
 
 
@@ -1470,7 +1470,7 @@ def _molnar_params(config):
 
 
 def molnar_closed_form_region(config, box: Box) -> list[Point]:
-    """MATH.md section 5's exact region in ``(alpha, beta)`` ∩ ``box`` (exact polygon, ccw):
+    """The exact region of docs/regions.md#the-closed-form-chart in ``(alpha, beta)`` ∩ ``box`` (exact polygon, ccw):
     ``alpha >= (1/T - beta) vmax / (kappa (h_st - d_sf) + (1 - kappa T) vmax)`` and
     ``alpha >= (beta - 1/T) vmax / (kappa (h_st - d_sf))`` (valid for ``kappa T <= 1``, some
     ``gamma``)."""

@@ -28,7 +28,7 @@ vehicle (CV or nCV), ``b = h - rho(v, v1)`` (``eq:safetytask``) and ``w`` is the
 energy per unit effective mass (``eq:energy`` with ``eq:drivetorque_from_accel``).
 
 Which samples are *checked* against the CBF claim. ``C ∩ D`` is forward invariant while
-the state stays in ``D`` (MATH.md section 4), so a sample is checked when, since the start
+the state stays in ``D`` (docs/verification.md#the-margin), so a sample is checked when, since the start
 or since the last change of the closest vehicle (a cut-in or cut-out makes ``h`` jump), the
 state started in ``C`` (``b >= 0``) and has stayed in ``D`` (speeds in their ranges, the
 closing bound, ``h >= 0`` and the closest vehicle's commanded ``a1`` in its range). A
@@ -357,7 +357,7 @@ def _floats(config) -> dict[str, float]:
 
 
 def _in_domain(f: dict[str, float], h, v, v1, a1, *, skip_v1: bool = False, skip_a1: bool = False) -> np.ndarray:
-    """Membership of the samples in ``D`` (MATH.md section 4).
+    """Membership of the samples in ``D`` (docs/verification.md#the-domain-d).
 
     ``skip_v1`` / ``skip_a1``: the caller knows every vehicle's speed / commanded
     acceleration is inside its range by construction (speed caps, drawn segments).

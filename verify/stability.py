@@ -1,4 +1,4 @@
-"""Plant and head-to-tail string stability of the linearised CCC with delay (MATH.md section 5).
+"""Plant and head-to-tail string stability of the linearised CCC with delay (docs/regions.md#stability-and-string-stability-charts).
 
 Linearising ``eq:safecontroller`` about an equilibrium where ``V'(h) = kappa`` and the
 taper is inactive, with a feedback delay ``sigma`` [s], gives the head-to-tail transfer
@@ -125,7 +125,7 @@ def _grid_size(w_max: float, sigma: float) -> int:
 
 
 def transfer_function(s: Any, alpha: float, beta: float, kappa: float, sigma: float) -> Any:
-    """Head-to-tail transfer function ``T(s)`` (MATH.md section 5), vectorised over ``s``.
+    """Head-to-tail transfer function ``T(s)`` (docs/regions.md#stability-and-string-stability-charts), vectorised over ``s``.
 
     Parameters
     ----------
@@ -208,7 +208,7 @@ def _refine_minima(
 def min_string_margin(
     alpha: float, beta: float, kappa: float, sigma: float
 ) -> tuple[float, float]:
-    """``min_{w >= 0} G(w)`` and its argument (MATH.md section 5).
+    """``min_{w >= 0} G(w)`` and its argument (docs/regions.md#stability-and-string-stability-charts).
 
     The minimum is searched on ``[0, W]`` with ``W`` from the bound
     ``G(w) >= w^2 - 2|alpha + beta| w + alpha^2 + 2 alpha beta - 2|alpha kappa|``: beyond

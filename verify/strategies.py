@@ -1,6 +1,6 @@
 """Hypothesis strategies for closed-loop scenarios, shared by the property tests and ``cbfcert stress``.
 
-Everything is drawn inside a configuration's verification domain ``D`` (MATH.md section 4)
+Everything is drawn inside a configuration's verification domain ``D`` (docs/verification.md#the-domain-d)
 so that a run that violates ``b >= 0`` inside ``D`` contradicts the CBF claim:
 
 * :func:`lead_profiles` -- the CV's acceleration within ``[a1_min, a1_max]`` and speed held

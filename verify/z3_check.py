@@ -332,7 +332,7 @@ def _law_z3(z3, ccc, h, v, v1, A):
     if ccc.variant is CCCVariant.TAPERED:
         h_go, h_cc, delta, alpha_cc = q(ccc.h_go), q(ccc.h_cc), q(ccc.delta), q(ccc.alpha_cc)
         Bh = z3.If(h <= h_go, beta, z3.If(h <= h_cc, beta * (h_cc - h) / delta, z3.RealVal(0)))
-        # the jump of A at h_CC: both laws are checked there (MATH.md section 4)
+        # the jump of A at h_CC: both laws are checked there (docs/verification.md#the-pieces)
         cons += [z3.Implies(h < h_cc, A == alpha), z3.Implies(h > h_cc, A == alpha_cc),
                  z3.Or(A == alpha, A == alpha_cc)]
     else:
@@ -378,7 +378,7 @@ def decide_config_z3(config, timeout_s: float = 30) -> tuple[str, float]:
     ``u v <= P/m_eff``), ``u_eff = max(sat(u), 0)`` at ``v = 0``. ``rho`` is the
     disjunction of its branches, each on the closure of its region with its own
     derivatives: the value is that of the if-then-else of the branches (they agree where
-    regions meet) and at a kink both one-sided conditions are checked, as MATH.md requires.
+    regions meet) and at a kink both one-sided conditions are checked, as docs/verification.md#the-pieces requires.
     The query "margin < 0" is ``sat`` -> ``falsified``, ``unsat`` -> ``certified``.
 
     Returns

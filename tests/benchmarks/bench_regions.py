@@ -1,4 +1,4 @@
-"""Benchmarks of certified gain regions (MATH.md section 5).
+"""Benchmarks of certified gain regions (docs/regions.md).
 
 Run from the repository root::
 
@@ -9,7 +9,7 @@ Each benchmark prints one JSON line: areas, ratios, vertex counts, engine calls,
 
 * ``molnar``: Molnar, Orosz & Ames's setting (molnar law, no saturation, h_st 5, kappa 0.6,
   v_max 15, rho = 1 + T v, v, v1 in [0, 15], gamma 5), alpha, beta in [0, 1.2]: inner area /
-  closed-form area (MATH.md section 5), vertices outside the closed form; for T = 5/3
+  closed-form area (docs/regions.md#the-closed-form-chart), vertices outside the closed form; for T = 5/3
   (kappa T = 1) and T = 1 (kappa T = 0.6, where the exact region exceeds the sufficient chart
   alpha >= |1/T - beta| vmax/(kappa (h_st - d_sf))).
 * ``gamma``: the fixed-gamma regions for gamma = 1/2, 1, 2, 5 (monotone in gamma since b >= 0).
@@ -146,7 +146,7 @@ def main(argv: list[str]) -> None:
         "name": "regions", "rows": rows,
         "notes": ("cbfcert region (verify.regions.compute_region): inner polygon of engine-certified "
                   "vertices, outer polygon of exact cuts; tightness = area(inner)/area(outer). molnar: "
-                  "against the closed-form region of MATH.md section 5 (area ratio); gamma: fixed-gamma "
+                  "against the closed-form region of docs/regions.md#the-closed-form-chart (area ratio); gamma: fixed-gamma "
                   "regions are nested; touching_zero and curved: saturated tapered CCC. One run each "
                   "(each run is dozens of engine calls)."),
     }, indent=1))

@@ -51,7 +51,7 @@ gamma = {_q(gamma)}
 
 
 def molnar_boundary(kappa, T, hst, dsf, vmax, beta) -> F:
-    """MATH.md section 5: the least alpha for which some gamma certifies."""
+    """docs/regions.md#the-closed-form-chart: the least alpha for which some gamma certifies."""
     if beta <= 1 / T:
         return (1 / T - beta) * vmax / (kappa * (hst - dsf) + (1 - kappa * T) * vmax)
     return (beta - 1 / T) * vmax / (kappa * (hst - dsf))

@@ -46,7 +46,7 @@ def molnar_region(T: str = '"5/3"', gamma: str = "5"):
 
 @pytest.mark.parametrize("T", ['"5/3"', "1"], ids=["kappaT=1", "kappaT=0.6"])
 def test_molnar_closed_form_region(T):
-    """MATH.md section 5: the inner polygon covers >= 98 % of the closed-form region and no
+    """docs/regions.md#the-closed-form-chart: the inner polygon covers >= 98 % of the closed-form region and no
     vertex lies outside it; every vertex is engine-certified; inner lies in outer."""
     r = molnar_region(T)
     assert r.status is RegionStatus.NONEMPTY

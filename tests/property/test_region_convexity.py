@@ -1,4 +1,4 @@
-"""Convexity of the certified gain region (MATH.md section 5), as a property.
+"""Convexity of the certified gain region (docs/regions.md#convexity), as a property.
 
 Random convex combinations of engine-certified gains are certified by the engine too; and
 random gains beyond a cut fail exactly at the cut's state.

@@ -1,4 +1,4 @@
-"""Property tests of the critical-distance models (MATH.md section 3).
+"""Property tests of the critical-distance models (docs/rho-models.md).
 
 * The He-Orosz ``b_hat`` has its defining property: it is the least initial headway
   ``h0`` with ``h(t) >= tau v(t)`` for all ``t >= 0`` when the truck brakes at ``a_e``

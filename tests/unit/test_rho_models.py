@@ -1,4 +1,4 @@
-"""Conformance tests of every registered critical-distance model (MATH.md section 3).
+"""Conformance tests of every registered critical-distance model (docs/rho-models.md).
 
 Every model in the registry runs through the same checks at representative parameters:
 numpy == sympy (``expression()``) == exact branches (``exact()``), numpy partials are the
@@ -423,7 +423,7 @@ def test_describe_models_lists_every_model():
 
 # ---- braking specifics -----------------------------------------------------------------
 def _b_hat_math(v, v1, tau, a_e, a_l):
-    """b_hat written literally as in MATH.md section 3 (with sqrt), floats."""
+    """b_hat written literally as in docs/rho-models.md#the-braking-distance-of-he-and-orosz (with sqrt), floats."""
     w = max(v - a_e * tau, 0.0)
     if a_e <= a_l:
         if v1 >= math.sqrt(a_l / a_e) * w:

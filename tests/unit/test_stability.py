@@ -1,4 +1,4 @@
-"""Plant and head-to-tail string stability of the delayed linearised CCC (MATH.md section 5)."""
+"""Plant and head-to-tail string stability of the delayed linearised CCC (docs/regions.md#stability-and-string-stability-charts)."""
 
 from __future__ import annotations
 

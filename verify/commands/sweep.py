@@ -5,7 +5,7 @@ with ``--axes``, the certified region over two gains (its inner area). Results s
 ``DIR/sweep.jsonl`` (one JSON line per point, durable per line, ``--resume`` continues an
 interrupted sweep), a progress bar goes to stderr, and ``DIR/sweep.png``/``.svg`` is the
 heat map (verdicts, or inner areas). In ``(h_st, kappa)`` the certified set is not convex
-(MATH.md section 5), hence a sweep rather than a region.
+(docs/regions.md#sweeps-over-non-convex-parameters), hence a sweep rather than a region.
 
 Exit codes: 0 the sweep finished, 2 bad input, 1 a task failed.
 """
