@@ -4,8 +4,9 @@ Every module ``verify/commands/<name>.py`` that defines a module-level ``command
 (a :class:`click.Command`) is added automatically, so commands are added without
 editing this file.
 
-Exit codes everywhere: 0 success (proven/certified), 1 a property fails
-(refuted/falsified/violated), 2 bad input or usage, 3 undecided (unknown/inconclusive).
+Exit codes everywhere (docs/exit-codes.md): 0 success (proven/certified), 1 a property fails
+(refuted/falsified/violated), 2 bad input or usage, 3 undecided (unknown/inconclusive),
+130 interrupted (Ctrl-C).
 A :class:`~controllers.errors.CbfcertError` becomes a one-paragraph message on stderr and
 exit code 2, never a traceback; any other exception is a bug and shows one.
 """
@@ -20,12 +21,13 @@ import click
 
 from controllers.errors import CbfcertError
 
-__all__ = ["cli", "main", "EXIT_OK", "EXIT_FAIL", "EXIT_BAD_INPUT", "EXIT_UNDECIDED"]
+__all__ = ["cli", "main", "EXIT_OK", "EXIT_FAIL", "EXIT_BAD_INPUT", "EXIT_UNDECIDED", "EXIT_INTERRUPTED"]
 
 EXIT_OK = 0
 EXIT_FAIL = 1
 EXIT_BAD_INPUT = 2
 EXIT_UNDECIDED = 3
+EXIT_INTERRUPTED = 130  # 128 + SIGINT, what a shell reports for Ctrl-C
 
 
 def _version() -> str:
@@ -65,7 +67,13 @@ def main(argv: list[str] | None = None) -> None:
     except CbfcertError as err:
         click.echo(f"error: {err}", err=True)
         sys.exit(EXIT_BAD_INPUT)
-    except click.exceptions.Abort:
+    except KeyboardInterrupt:
+        click.echo("interrupted", err=True)
+        sys.exit(EXIT_INTERRUPTED)
+    except click.exceptions.Abort as err:
+        if isinstance(err.__cause__, KeyboardInterrupt):  # click wraps Ctrl-C in Abort
+            click.echo("interrupted", err=True)
+            sys.exit(EXIT_INTERRUPTED)
         click.echo("aborted", err=True)
         sys.exit(EXIT_BAD_INPUT)
     except click.ClickException as err:  # usage errors: exit 2 like click does

@@ -19,6 +19,11 @@ from controllers.exact import fraction_str, parse_fraction
 __all__ = ["command"]
 
 
+def _three(holds: bool | None) -> str:
+    """A preliminary check in words: holds (proven), fails (exact witness), undecided (neither)."""
+    return {True: "holds", False: "fails"}.get(holds, "undecided")  # type: ignore[arg-type]
+
+
 @click.command("certify")
 @click.argument("config", metavar="CONFIG")
 @click.option("--out", "out_dir", default=None, metavar="DIR",
@@ -101,8 +106,8 @@ def command(config: str, out_dir: str | None, as_json: bool, tolerance: str | No
         a1 = result.assumption1
         if a1 is not None:
             click.echo(f"  Assumption 1: {a1.verdict.value}")
-        click.echo(f"  rho valid CBF under limits: {result.cbf_valid.holds}; collision-free set: "
-                   f"{result.collision_free.holds}")
+        click.echo(f"  rho valid CBF under limits: {_three(result.cbf_valid.holds)}; collision-free set: "
+                   f"{_three(result.collision_free.holds)}")
         if cx is not None:
             click.echo(f"  counterexample: h = {fraction_str(cx.h)} m, v = {fraction_str(cx.v)} m/s, "
                        f"v1 = {fraction_str(cx.v1)} m/s, a1 = {fraction_str(cx.a1)} m/s^2: "
