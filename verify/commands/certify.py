@@ -39,7 +39,8 @@ def _three(holds: bool | None) -> str:
                    "a disagreement is an error naming the piece.")
 def command(config: str, out_dir: str | None, as_json: bool, tolerance: str | None,
             time_budget: float, pdf: bool, cross_check: str | None = None) -> int:
-    """Certify the CBF condition for the saturated CCC of CONFIG (a TOML parameter file)."""
+    """Certify the CBF condition for the saturated CCC of CONFIG (a TOML parameter file, or a
+    shipped name: cbfcert presets)."""
     from reports import render_report
 
     from ..certificate import certificate_from_result, write_certificate

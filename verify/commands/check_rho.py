@@ -33,7 +33,8 @@ def _range(r: tuple) -> str:
 @click.option("--json", "as_json", is_flag=True,
               help="Print one JSON object {\"assumption1\": {...}} instead of text.")
 def command(config: str, as_json: bool) -> int:
-    """Check Assumption 1: d rho/dv > 0 on the domain of CONFIG (a TOML parameter file).
+    """Check Assumption 1: d rho/dv > 0 on the domain of CONFIG (a TOML parameter file, or a
+    shipped name: cbfcert presets).
 
     Exit code 0 proven, 1 refuted (with an exact counterexample), 3 unknown, 2 bad input.
     """

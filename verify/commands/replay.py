@@ -17,7 +17,7 @@ __all__ = ["command"]
 @click.command("replay")
 @click.argument("scenario", metavar="SCENARIO")
 @click.option("--config", "config_path", default=None, metavar="CONFIG",
-              help="Use this parameter file instead of the one embedded in SCENARIO.")
+              help="Use this parameter file (or preset name) instead of the one embedded in SCENARIO.")
 @click.option("--out", "out_dir", default=None, metavar="DIR", help="Also plot the run to DIR/<name>.png.")
 @click.option("--json", "as_json", is_flag=True, help="Print the run's summary as one JSON object.")
 def command(scenario: str, config_path: str | None, out_dir: str | None, as_json: bool) -> int:

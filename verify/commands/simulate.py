@@ -17,7 +17,7 @@ __all__ = ["command"]
 @click.command("simulate")
 @click.argument("scenario", metavar="SCENARIO")
 @click.option("--config", "config_path", default=None, metavar="CONFIG",
-              help="Parameter file (TOML). Required unless SCENARIO embeds one.")
+              help="Parameter file (TOML) or preset name. Required unless SCENARIO embeds one.")
 @click.option("--out", "out_dir", default=None, metavar="DIR",
               help="Output directory for <name>.png, <name>.npz (trace) and <name>.summary.json "
                    "(default: out/<config name>/simulate).")
