@@ -65,6 +65,7 @@ def test_the_cli_reference_lists_every_command(site: Path) -> None:
     from verify.cli import cli
 
     html = (site / "cli" / "index.html").read_text()
+    assert "Sentinel" not in html  # click's internal UNSET default must not leak into the page
     for name, cmd in cli.commands.items():
         assert f'id="cbfcert-{name}"' in html, name
         for param in cmd.params:
