@@ -1,4 +1,6 @@
-"""He & Orosz braking critical distance ``rho = d0 + b_hat(v, v1)`` (docs/rho-models.md#the-braking-distance-of-he-and-orosz).
+"""He & Orosz braking critical distance ``rho = d0 + b_hat(v, v1)``.
+
+Documented in docs/rho-models.md#the-braking-distance-of-he-and-orosz.
 
 ``b_hat(v, v1)`` is the least initial headway ``h0`` such that ``h(t) >= tau v(t)`` for
 all ``t >= 0`` when the truck brakes at ``a_e`` and the lead vehicle at ``a_l``, both

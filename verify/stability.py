@@ -1,4 +1,6 @@
-"""Plant and head-to-tail string stability of the linearised CCC with delay (docs/regions.md#stability-and-string-stability-charts).
+"""Plant and head-to-tail string stability of the linearised CCC with delay.
+
+Documented in docs/regions.md#stability-and-string-stability-charts.
 
 Linearising ``eq:safecontroller`` about an equilibrium where ``V'(h) = kappa`` and the
 taper is inactive, with a feedback delay ``sigma`` [s], gives the head-to-tail transfer
@@ -125,7 +127,8 @@ def _grid_size(w_max: float, sigma: float) -> int:
 
 
 def transfer_function(s: Any, alpha: float, beta: float, kappa: float, sigma: float) -> Any:
-    """Head-to-tail transfer function ``T(s)`` (docs/regions.md#stability-and-string-stability-charts), vectorised over ``s``.
+    """Head-to-tail transfer function ``T(s)``, vectorised over ``s``
+    (docs/regions.md#stability-and-string-stability-charts).
 
     Parameters
     ----------

@@ -146,7 +146,8 @@ def main(argv: list[str]) -> None:
         "name": "regions", "rows": rows,
         "notes": ("cbfcert region (verify.regions.compute_region): inner polygon of engine-certified "
                   "vertices, outer polygon of exact cuts; tightness = area(inner)/area(outer). molnar: "
-                  "against the closed-form region of docs/regions.md#the-closed-form-chart (area ratio); gamma: fixed-gamma "
+                  "against the closed-form region of docs/regions.md#the-closed-form-chart "
+                  "(area ratio); gamma: fixed-gamma "
                   "regions are nested; touching_zero and curved: saturated tapered CCC. One run each "
                   "(each run is dozens of engine calls)."),
     }, indent=1))

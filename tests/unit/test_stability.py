@@ -1,4 +1,7 @@
-"""Plant and head-to-tail string stability of the delayed linearised CCC (docs/regions.md#stability-and-string-stability-charts)."""
+"""Plant and head-to-tail string stability of the delayed linearised CCC.
+
+See docs/regions.md#stability-and-string-stability-charts.
+"""
 
 from __future__ import annotations
 
