@@ -92,8 +92,9 @@ def command(config: str, out_dir: str | None, as_json: bool, tolerance: str | No
             "counterexample": None if cx is None else {
                 "h": fraction_str(cx.h), "v": fraction_str(cx.v), "v1": fraction_str(cx.v1),
                 "a1": fraction_str(cx.a1), "margin": fraction_str(cx.margin)},
-            "cbf_valid_under_limits": result.cbf_valid.holds is True,
-            "collision_free_set": result.collision_free.holds is True,
+            # three-valued like the certificate: true holds, false fails, null undecided
+            "cbf_valid_under_limits": result.cbf_valid.holds,
+            "collision_free_set": result.collision_free.holds,
             "pieces": len(result.piece_set.pieces),
             "seconds": round(result.seconds, 4),
             "certificate": str(cert_path),

@@ -1,0 +1,38 @@
+"""``cbfcert certify`` reports the preliminary checks three-valued: holds / fails / undecided."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from verify import cli
+from verify.commands.certify import _three
+
+
+def test_three_valued_words() -> None:
+    assert [_three(True), _three(False), _three(None)] == ["holds", "fails", "undecided"]
+
+
+def test_json_keeps_undecided_distinct_from_false(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                                  monkeypatch: pytest.MonkeyPatch) -> None:
+    from verify import engine
+
+    real = engine.certify
+
+    def undecided(*args, **kwargs):  # the same run, with the collision check left undecided
+        res = real(*args, **kwargs)
+        res.collision_free.holds = None
+        return res
+
+    monkeypatch.setattr(engine, "certify", undecided)
+    with pytest.raises(SystemExit) as ei:
+        cli.main(["certify", "touching_zero", "--out", str(tmp_path / "a"), "--json"])
+    assert ei.value.code == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["cbf_valid_under_limits"] is True and doc["collision_free_set"] is None
+    with pytest.raises(SystemExit):
+        cli.main(["certify", "touching_zero", "--out", str(tmp_path / "b")])
+    out = capsys.readouterr().out
+    assert "rho valid CBF under limits: holds; collision-free set: undecided" in out
