@@ -33,3 +33,6 @@ from .stability import max_gain as max_gain
 from .stability import plant_stable as plant_stable
 from .stability import string_stable as string_stable
 from .sweep import run_sweep as run_sweep
+from .shipped import ShippedFile as ShippedFile
+from .shipped import resolve_parameter_file as resolve_parameter_file
+from .shipped import shipped_files as shipped_files

@@ -18,6 +18,7 @@ import os
 import pathlib
 from dataclasses import dataclass
 
+from controllers.errors import ConfigError
 from controllers.presets import preset_names, preset_path
 
 __all__ = ["ShippedKind", "ShippedFile", "shipped_files", "resolve_parameter_file", "examples_dir"]
@@ -55,9 +56,9 @@ class ShippedFile:
 
     def __post_init__(self) -> None:
         if not isinstance(self.kind, ShippedKind):
-            raise TypeError(f"ShippedFile.kind = {self.kind!r}: must be a ShippedKind")
+            raise ConfigError(f"ShippedFile.kind = {self.kind!r}: must be a ShippedKind")
         if not self.name:
-            raise ValueError("ShippedFile.name: must not be empty")
+            raise ConfigError("ShippedFile.name = '': must not be empty")
 
 
 def examples_dir() -> pathlib.Path | None:
