@@ -28,6 +28,7 @@ repository root, ``COLUMNS=100`` and unbuffered output.
 from __future__ import annotations
 
 import argparse
+import difflib
 import os
 import re
 import shlex
@@ -129,29 +130,45 @@ def output_matches(expected: list[str], actual: list[str]) -> bool:
     return re.fullmatch("".join(parts), text) is not None
 
 
+def _similar(expected: str, actual: str) -> bool:
+    """A changed line: the same line with other numbers or spacing (difflib ratio >= 0.6)."""
+    text = expected.replace(ELLIPSIS, "")
+    return bool(text.strip()) and difflib.SequenceMatcher(None, text, actual).ratio() >= 0.6
+
+
 def refresh(expected: list[str], actual: list[str]) -> list[str]:
     """New expected lines for ``actual``, keeping ``...`` where it still fits.
 
-    Expected lines that match an output line are aligned with it (longest common
-    subsequence under :func:`line_matches`) and kept as written, markers included. The
-    output lines between two aligned pairs are written out verbatim, except that where the
-    expected text had a ``...`` line in that gap, one ``...`` line covers the output lines
-    that do not stand in for the gap's changed literal lines before or after it.
+    The expected lines are aligned with the output lines (a weighted longest common
+    subsequence): an expected line that still matches an output line (:func:`line_matches`)
+    is kept as written, markers included; an expected line that is merely similar to one
+    (a changed line) is replaced by that output line. Output lines between two aligned
+    pairs are written out verbatim, except that where the expected text had a ``...`` line
+    in that gap, one ``...`` line covers them.
     """
     n, m = len(expected), len(actual)
     lit = [e.strip() != ELLIPSIS for e in expected]
-    # L[i][j]: longest alignment of expected[i:] and actual[j:]
+
+    def weight(i: int, j: int) -> int:
+        if not lit[i]:
+            return 0
+        if line_matches(expected[i], actual[j]):
+            return 3
+        return 1 if _similar(expected[i], actual[j]) else 0
+
+    W = [[weight(i, j) for j in range(m)] for i in range(n)]
+    # L[i][j]: best alignment weight of expected[i:] and actual[j:]
     L = [[0] * (m + 1) for _ in range(n + 1)]
     for i in range(n - 1, -1, -1):
         for j in range(m - 1, -1, -1):
             best = max(L[i + 1][j], L[i][j + 1])
-            if lit[i] and line_matches(expected[i], actual[j]):
-                best = max(best, L[i + 1][j + 1] + 1)
+            if W[i][j]:
+                best = max(best, L[i + 1][j + 1] + W[i][j])
             L[i][j] = best
     pairs = []
     i = j = 0
     while i < n and j < m:
-        if lit[i] and line_matches(expected[i], actual[j]) and L[i][j] == L[i + 1][j + 1] + 1:
+        if W[i][j] and L[i][j] == L[i + 1][j + 1] + W[i][j]:
             pairs.append((i, j))
             i += 1
             j += 1
@@ -164,21 +181,12 @@ def refresh(expected: list[str], actual: list[str]) -> list[str]:
     for i, j in [*pairs, (n, m)]:
         gap_e = expected[pi + 1: i]
         gap_a = actual[pj + 1: j]
-        marks = [k for k, e in enumerate(gap_e) if e.strip() == ELLIPSIS]
-        if marks:
-            # literal lines before the first / after the last ``...`` of the gap changed:
-            # write out as many output lines there; ``...`` covers the rest
-            n_pre, n_post = marks[0], len(gap_e) - 1 - marks[-1]
-            if n_pre + n_post <= len(gap_a):
-                out.extend(gap_a[:n_pre])
-                out.append(ELLIPSIS)
-                out.extend(gap_a[len(gap_a) - n_post:])
-            else:
-                out.extend(gap_a)
+        if any(e.strip() == ELLIPSIS for e in gap_e):
+            out.append(ELLIPSIS)
         else:
             out.extend(gap_a)
         if i < n:
-            out.append(expected[i])
+            out.append(expected[i] if W[i][j] == 3 else actual[j])
         pi, pj = i, j
     if not output_matches(out, actual):  # pragma: no cover - by construction
         return list(actual)

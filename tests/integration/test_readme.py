@@ -85,6 +85,10 @@ def test_refresh_keeps_markers_that_still_match() -> None:
     assert rb.refresh(old, new_out) == ["head (... s)", "...", "tail 2"]
     assert rb.refresh(["a ... b"], ["c"]) == ["c"]  # no longer matches: written out
     assert rb.refresh([], ["x"]) == ["x"]
+    # changed lines between elisions are rewritten in place, the elisions stay
+    old = ["alpha  one", "...", "beta   one", "...", "gamma  one"]
+    new_out = ["alpha     one", "x", "beta      one", "y", "z", "gamma     one"]
+    assert rb.refresh(old, new_out) == ["alpha     one", "...", "beta      one", "...", "gamma     one"]
 
 
 def test_parse_commands_and_exit_codes(tmp_path: Path) -> None:
