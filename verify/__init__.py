@@ -41,6 +41,9 @@ _API = {
     "plant_stable": "stability",
     "string_stable": "stability",
     "run_sweep": "sweep",
+    "ShippedFile": "shipped",
+    "resolve_parameter_file": "shipped",
+    "shipped_files": "shipped",
 }
 
 __all__ = sorted(_API)

@@ -19,6 +19,11 @@ from controllers.exact import fraction_str, parse_fraction
 __all__ = ["command"]
 
 
+def _three(holds: bool | None) -> str:
+    """A preliminary check in words: holds (proven), fails (exact witness), undecided (neither)."""
+    return {True: "holds", False: "fails"}.get(holds, "undecided")  # type: ignore[arg-type]
+
+
 @click.command("certify")
 @click.argument("config", metavar="CONFIG")
 @click.option("--out", "out_dir", default=None, metavar="DIR",
@@ -34,7 +39,8 @@ __all__ = ["command"]
                    "a disagreement is an error naming the piece.")
 def command(config: str, out_dir: str | None, as_json: bool, tolerance: str | None,
             time_budget: float, pdf: bool, cross_check: str | None = None) -> int:
-    """Certify the CBF condition for the saturated CCC of CONFIG (a TOML parameter file)."""
+    """Certify the CBF condition for the saturated CCC of CONFIG (a TOML parameter file, or a
+    shipped name: cbfcert presets)."""
     from reports import render_report
 
     from ..certificate import certificate_from_result, write_certificate
@@ -86,7 +92,7 @@ def command(config: str, out_dir: str | None, as_json: bool, tolerance: str | No
             "counterexample": None if cx is None else {
                 "h": fraction_str(cx.h), "v": fraction_str(cx.v), "v1": fraction_str(cx.v1),
                 "a1": fraction_str(cx.a1), "margin": fraction_str(cx.margin), "exact": cx.exact},
-            # three-valued: true, false, or null (undecided), never a guess
+            # three-valued like the certificate: true holds, false fails, null undecided
             "cbf_valid_under_limits": result.cbf_valid.holds,
             "collision_free_set": result.collision_free.holds,
             "pieces": len(result.piece_set.pieces),
@@ -102,9 +108,8 @@ def command(config: str, out_dir: str | None, as_json: bool, tolerance: str | No
         a1 = result.assumption1
         if a1 is not None:
             click.echo(f"  Assumption 1: {a1.verdict.value}")
-        words = {True: "holds", False: "FAILS", None: "undecided"}
-        click.echo(f"  rho valid CBF under limits: {words[result.cbf_valid.holds]}; collision-free set: "
-                   f"{words[result.collision_free.holds]}")
+        click.echo(f"  rho valid CBF under limits: {_three(result.cbf_valid.holds)}; collision-free set: "
+                   f"{_three(result.collision_free.holds)}")
         if cx is not None:
             margin = (f"margin = {fraction_str(cx.margin)} (≈ {float(cx.margin):.4g}) < 0" if cx.exact else
                       f"margin <= {fraction_str(cx.margin)} (≈ {float(cx.margin):.4g}) < 0 (rigorous bound: "
