@@ -1,4 +1,4 @@
-"""Whitelist parser for user formulas of the ``expression`` critical distance (MATH.md section 3).
+"""Whitelist parser for user formulas of the ``expression`` critical distance (docs/rho-models.md#user-formulas).
 
 The text is parsed by :func:`ast.parse` (mode ``"eval"``) and translated node by node
 into sympy objects built directly (``sympy.Add``, ``Mul``, ``Pow``, ``Rational``,

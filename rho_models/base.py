@@ -1,4 +1,4 @@
-"""Base class and registry of critical-distance models ``rho(v, v1)`` (MATH.md section 3).
+"""Base class and registry of critical-distance models ``rho(v, v1)`` (docs/rho-models.md).
 
 A model is a frozen, keyword-only dataclass whose fields are its parameters (exact
 ``Fraction`` values), registered by name::

@@ -1,4 +1,4 @@
-"""User-defined critical distance ``rho`` from a whitelisted formula (MATH.md section 3).
+"""User-defined critical distance ``rho`` from a whitelisted formula (docs/rho-models.md#user-formulas).
 
 The formula comes from files written by other people, so it is parsed by the whitelist
 parser :func:`rho_models._parser.parse_formula` (never ``eval``/``sympify``) into a sympy

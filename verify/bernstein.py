@@ -1,6 +1,6 @@
 """Exact Bernstein branch-and-bound: prove ``p >= 0`` on a box intersected with ``{g_i >= 0}``.
 
-Method (the LP program of the engine, MATH.md section 4; Garloff 1986, Nataraj & Arounassalame
+Method (the LP program of the engine, docs/proof-methods.md#bernstein-branch-and-bound-with-exact-integer-re-check; Garloff 1986, Nataraj & Arounassalame
 2007 for Bernstein range enclosure; the multipliers are the S-procedure / a degree-0
 Handelman certificate). On the unit cube the Bernstein coefficients of a polynomial bound
 it: all coefficients ``>= 0`` imply ``p >= 0`` there, and a coefficient at a vertex *equals*

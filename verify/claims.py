@@ -5,7 +5,7 @@ invariant set, the words of the preliminary checks, the integration claim for th
 filter, the verdict itself) is a pure function of the embedded configuration and of the
 evidence (proofs, witnesses, counterexample). The certificate writer and
 ``verify-certificate`` call the same functions, so a reviewer's re-check re-derives each of
-these fields and any edit of one of them is a difference (docs/certificates.md).
+these fields and any edit of one of them is a difference (docs/certificate.md).
 
 Nothing here runs a solver or samples; it is part of the trusted base (docs/trusted-base.md).
 """

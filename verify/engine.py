@@ -1,6 +1,6 @@
 """The certification engine: configuration -> pieces -> proofs or counterexample -> verdict.
 
-Verdict rules (MATH.md section 4): ``certified`` only when every piece is proven by a
+Verdict rules (docs/verdicts.md): ``certified`` only when every piece is proven by a
 certificate that passed the exact re-check; ``certified-with-tolerance`` when some piece
 needed ``m >= -eps``; ``falsified`` only with a counterexample whose margin is negative
 in exact rational arithmetic; otherwise ``inconclusive``.

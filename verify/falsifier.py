@@ -1,7 +1,7 @@
 """Sampling falsifier of the CBF condition, with exact confirmation of every counterexample.
 
-The margin ``m = (v1 - v) - rho_v u_eff - rho_v1 a1 + gamma b`` (eq:app_CBF, MATH.md
-section 4) is evaluated in vectorised numpy over ``C ∩ D`` with ``h = rho + b``: a dense
+The margin ``m = (v1 - v) - rho_v u_eff - rho_v1 a1 + gamma b`` (eq:app_CBF,
+docs/verification.md#the-margin) is evaluated in vectorised numpy over ``C ∩ D`` with ``h = rho + b``: a dense
 grid, uniform random states, states on the breakpoints ``h in {h_st, h_go, h_CC}`` (both
 sides of the jump), both ends of ``a1``, then local refinement around the worst states. A
 float result is only a candidate: :func:`exact_margin` re-evaluates it in rational

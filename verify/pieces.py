@@ -1,4 +1,4 @@
-"""From a configuration to a finite list of polynomial pieces (MATH.md section 4).
+"""From a configuration to a finite list of polynomial pieces (docs/verification.md#the-pieces).
 
 The claim: ``m(x, a1) = (v1 - v) - rho_v u_eff - rho_v1 a1 + gamma b >= 0`` on ``C ∩ D`` for
 admissible ``a1``. With the substitution ``h = rho(v, v1) + b`` (``b >= 0``) the safe set
@@ -36,7 +36,7 @@ Tail (unbounded ``h``): beyond ``h_law`` (``h_CC`` tapered, ``h_go`` plain/molna
 not depend on ``h`` and ``gamma b`` grows with ``h``; so every state with
 ``b > b_max = h_law - min_D rho`` has ``h > h_law`` and a margin at least that of the state
 ``(max(h_law, rho), v, v1)``, which has ``b <= b_max`` and is covered. The certificate thus
-covers every ``h >= 0``. ``H* = max(h_law, max_D rho)`` is reported as in MATH.md.
+covers every ``h >= 0``. ``H* = max(h_law, max_D rho)`` is reported as in docs/verification.md#the-tail-argument.
 """
 
 from __future__ import annotations

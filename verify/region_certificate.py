@@ -177,7 +177,7 @@ def verify_region_certificate(data: dict, *, recheck_vertices: bool = True) -> V
         axes = parse_axes(data["axes"])
         box = region_box(axes, {a: tuple(parse_fraction(x, a) for x in data["box"][a]) for a in axes})
         check_convexity(base, axes)
-        rep.add("convexity", True, "the axes and input limits satisfy the convexity argument (MATH.md section 5)")
+        rep.add("convexity", True, "the axes and input limits satisfy the convexity argument (docs/regions.md#convexity)")
     except (CbfcertError, KeyError, TypeError) as err:
         rep.add("setup", False, f"configuration, axes or box unusable: {err}")
         return rep

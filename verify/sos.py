@@ -10,7 +10,7 @@ with monomial vectors ``z_j``, rational symmetric positive semidefinite Gram mat
 ``Q_j`` and an exact constant ``slack >= 0``. Every ``s_j`` is then a sum of squares, so
 the right-hand side is ``>= 0`` on ``K`` and ``p >= -slack`` there. ``slack = 0`` is an exact
 certificate (verdict ``certified``); ``0 < slack <= tolerance`` proves ``p >= -tolerance``
-(verdict ``certified-with-tolerance``, MATH.md section 4).
+(verdict ``certified-with-tolerance``, docs/verdicts.md#certified-with-tolerance).
 
 How a certificate is found (:func:`sos_certify`), following Peyrl & Parrilo 2008
 ("Computing sum of squares decompositions with rational coefficients", Theor. Comput.

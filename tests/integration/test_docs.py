@@ -27,11 +27,7 @@ pytest.importorskip("mkdocs_click", reason="the docs extra (mkdocs-click) is not
 # Files owned by the project lead that still cite the old maths notes; the replacements are
 # listed in the issue-13 report. Remove an entry once its file is updated (the test then
 # checks that file too).
-PENDING_LEAD = {
-    "rho_models/expression.py", "rho_models/_parser.py", "rho_models/base.py",
-    "verify/pieces.py", "verify/engine.py", "verify/falsifier.py", "verify/bernstein.py",
-    "verify/sos.py", "verify/region_certificate.py",
-}
+PENDING_LEAD: set[str] = set()
 
 
 @pytest.fixture(scope="module")
