@@ -18,6 +18,11 @@ from ._validate import canonical_digest as canonical_digest
 from ._validate import load_result as load_result
 from ._validate import validate_document as validate_document
 from .certification import certification_model as certification_model
+from .documents import BUILDERS as BUILDERS
+from .documents._common import file_digest as file_digest
+from .documents.case import case_verdict as case_verdict
+from .layout import LayoutProblem as LayoutProblem
+from .layout import layout_problems as layout_problems
 from .certification import explain_counterexample as explain_counterexample
 from .generic import generic_model as generic_model
 from .markdown import certification_markdown as certification_markdown
@@ -34,5 +39,6 @@ __all__ = [
     "load_result", "validate_document", "canonical_digest",
     "certification_model", "generic_model", "explain_counterexample",
     "certification_markdown", "markdown_from_model", "pdf_from_model",
-    "Report", "model", "Setup", "setup_from_parameters",
+    "Report", "model", "Setup", "setup_from_parameters", "BUILDERS", "file_digest",
+    "case_verdict", "LayoutProblem", "layout_problems",
 ]

@@ -42,7 +42,7 @@ PARAM_INFO: dict[str, tuple[str, str, str, str]] = {
     "delta": ("δ", "delta", "m", "taper length h_CC - h_go"),
     "h_go": ("h_go", 'h_"go"', "m", "h_st + v̄/κ: the range policy is v̄ beyond it (derived)"),
     "h_cc": ("h_CC", 'h_"CC"', "m", "h_go + δ: cruise control beyond it (derived)"),
-    # domain D (MATH.md section 4)
+    # domain D
     "v": ("v", "v", "m/s", "truck speed range"),
     "v1": ("v1", "v_1", "m/s", "lead-vehicle speed range"),
     "a1": ("a1", "a_1", "m/s²", "lead-vehicle acceleration range (disturbance)"),
@@ -53,7 +53,7 @@ PARAM_INFO: dict[str, tuple[str, str, str, str]] = {
     "v_min": ("v_min", 'v_"min"', "m/s", "lower speed limit of the PCC"),
     "u_dr_max": ("u_dr,max", 'u_("dr",max)', "m/s²", "greatest scaled drive torque"),
     "u_br_max": ("u_br,max", 'u_("br",max)', "m/s²", "greatest scaled brake torque"),
-    # critical-distance parameters (MATH.md section 3)
+    # critical-distance parameters
     "model": ("-", '"-"', "-", "critical-distance model"),
     "d0": ("d_0", "d_0", "m", "standstill gap"),
     "T": ("T", "T", "s", "time headway"),

@@ -24,7 +24,15 @@ from controllers.errors import CertificateError
 __all__ = ["KINDS", "canonical_digest", "load_result", "validate_document"]
 
 #: Document kinds :func:`reports.render_report` accepts.
-KINDS = ("certification", "region", "sweep", "stress", "experiment")
+KINDS = ("certification", "region", "sweep", "chart", "stress", "simulation", "pcc", "experiment",
+         "case")
+
+#: Files without a ``kind`` key that cbfcert commands write, told apart by their keys.
+_SIGNATURES = (
+    ("chart", ("plant_boundary", "string_boundary", "point")),
+    ("pcc", ("route", "feasible", "status")),
+    ("simulation", ("min_b", "violated", "active_share")),
+)
 
 VERDICTS = ("certified", "certified-with-tolerance", "falsified", "inconclusive")
 
@@ -48,6 +56,8 @@ def load_result(path: str | Path) -> dict[str, Any]:
         The file cannot be read, is not JSON, or fails :func:`validate_document`.
     """
     path = Path(path)
+    if path.suffix == ".jsonl":
+        return _load_sweep(path)
     try:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
@@ -60,6 +70,51 @@ def load_result(path: str | Path) -> dict[str, Any]:
     except json.JSONDecodeError as err:
         raise CertificateError(f"{path}: not valid JSON (line {err.lineno}, column {err.colno}: "
                                f"{err.msg}); the file is truncated or was edited by hand") from None
+    if isinstance(doc, dict) and "kind" not in doc:
+        doc = _with_kind(doc, path)
+    try:
+        validate_document(doc)
+    except CertificateError as err:
+        raise err.with_context(str(path)) from None
+    return doc
+
+
+def _with_kind(doc: dict[str, Any], path: Path) -> dict[str, Any]:
+    """Name the kind of a result file that does not state it (chart.json, pcc.json,
+    *.summary.json), from the keys its command writes."""
+    for kind, keys in _SIGNATURES:
+        if all(k in doc for k in keys):
+            out = {**doc, "kind": kind, "source_file": path.name}
+            if isinstance(out.get("config"), str):  # these files name their configuration only
+                out["config"] = {"name": out["config"]}
+            return out
+    raise CertificateError(
+        f"{path}: not a cbfcert result file (no 'kind' key, and not the keys of chart.json, "
+        "pcc.json or *.summary.json); pass a file a cbfcert command wrote: certificate.json, "
+        "region.json, sweep.jsonl, chart.json, stress.json, pcc.json, experiment.json, "
+        "<name>.summary.json or case.json")
+
+
+def _load_sweep(path: Path) -> dict[str, Any]:
+    """A sweep's JSON-lines file as one document ``{"kind": "sweep", "records": [...]}``."""
+    try:
+        lines = path.read_text(encoding="utf-8").splitlines()
+    except FileNotFoundError:
+        raise CertificateError(f"{path}: no such result file") from None
+    except (OSError, UnicodeDecodeError) as err:
+        raise CertificateError(f"{path}: cannot read the result file ({err})") from None
+    records = []
+    for i, line in enumerate(lines, 1):
+        if not line.strip():
+            continue
+        try:
+            rec = json.loads(line)
+        except json.JSONDecodeError as err:
+            raise CertificateError(f"{path}: line {i} is not valid JSON ({err.msg}); the sweep was "
+                                   "interrupted mid-line or the file was edited; rerun the sweep "
+                                   "with --resume") from None
+        records.append(rec)
+    doc = {"kind": "sweep", "source_file": path.name, "records": records}
     try:
         validate_document(doc)
     except CertificateError as err:
@@ -159,6 +214,7 @@ def validate_document(doc: Any) -> None:
         _validate_certification(c)
     else:
         _validate_generic(c)
+        _KIND_CHECKS.get(kind, lambda c: None)(c)
 
 
 def _validate_certification(c: _Checker) -> None:
@@ -247,7 +303,7 @@ def _validate_certification(c: _Checker) -> None:
     prem = c.get("integration.premises", list)
     for i in range(len(prem)):
         c.get(f"integration.premises.{i}.name", str)
-        c.get(f"integration.premises.{i}.holds", bool)
+        c.get(f"integration.premises.{i}.holds", bool, nullable=True)
         c.get(f"integration.premises.{i}.statement", str, optional=True)
     der = c.get("integration.derivation", list)
     for i in range(len(der)):
@@ -301,3 +357,90 @@ def _validate_generic(c: _Checker) -> None:
                                    "(or an object with 'path' and 'caption')")
         if isinstance(f, Mapping) and not isinstance(f.get("caption", ""), str):
             raise CertificateError(f"figures[{i}].caption: must be a string")
+
+
+def _records(c: _Checker, path: str, keys: tuple[tuple[str, Any], ...]) -> list:
+    items = c.get(path, list)
+    for i, it in enumerate(items):
+        if not isinstance(it, Mapping):
+            raise CertificateError(f"{path}[{i}] = {_short(it)}: must be an object")
+        for k, t in keys:
+            if k not in it:
+                raise CertificateError(f"missing key '{path}[{i}].{k}': the result file is incomplete")
+            if not isinstance(it[k], t) or (isinstance(it[k], bool) and bool not in
+                                            (t if isinstance(t, tuple) else (t,))):
+                raise CertificateError(f"{path}[{i}].{k} = {_short(it[k])}: wrong type "
+                                       f"{_type_name(it[k])}")
+    return items
+
+
+def _check_region(c: _Checker) -> None:
+    axes = c.get("axes", list)
+    if len(axes) != 2 or not all(isinstance(a, str) for a in axes):
+        raise CertificateError(f"axes = {_short(axes)}: must be two gain names")
+    c.get("status", str)
+    c.get("box", dict)
+    for a in axes:
+        c.rational_range(f"box.{a}")
+    for part in ("inner", "outer"):
+        for i, v in enumerate(c.get(f"{part}.vertices", list)):
+            for a in axes:
+                if not isinstance(v, Mapping) or not isinstance(v.get(a), str) or \
+                        not _RATIONAL.match(v[a]):
+                    raise CertificateError(f"{part}.vertices[{i}].{a}: must be an exact rational")
+    c.get("tightness", (int, float), nullable=True)
+    c.get("cuts", list, optional=True)
+
+
+def _check_sweep(c: _Checker) -> None:
+    recs = _records(c, "records", (("point", dict),))
+    for i, r in enumerate(recs):
+        if not isinstance(r.get("result"), Mapping) and "error" not in r:
+            raise CertificateError(f"records[{i}] = {_short(r)}: a sweep point needs a 'result' "
+                                   "object (or an 'error')")
+    if not recs:
+        raise CertificateError("records: the sweep holds no points yet; run cbfcert sweep first")
+
+
+def _check_chart(c: _Checker) -> None:
+    for k in ("alpha", "beta"):
+        c.get(f"point.{k}", (int, float))
+    c.get("safety_region", dict)
+    c.get("plant_boundary", list)
+    c.get("string_boundary", list)
+
+
+def _check_stress(c: _Checker) -> None:
+    c.get("verdict", str)
+    c.get("violated", bool)
+    c.get("options", dict)
+    c.get("scenarios", int, optional=True)
+
+
+def _check_simulation(c: _Checker) -> None:
+    c.get("min_b", (int, float))
+    c.get("violated", bool)
+    c.get("active_share", dict)
+
+
+def _check_pcc(c: _Checker) -> None:
+    c.get("route", dict)
+    c.get("status", str)
+    c.get("feasible", bool)
+    c.get("energy", (int, float), nullable=True)
+    c.get("travel_time", (int, float), nullable=True)
+
+
+def _check_experiment(c: _Checker) -> None:
+    _records(c, "rows", (("controller", str),))
+    c.get("ordering_ok", bool, optional=True)
+
+
+def _check_case(c: _Checker) -> None:
+    _records(c, "entries", (("name", str), ("verdict", str)))
+    c.get("evidence", list)
+
+
+_KIND_CHECKS = {"region": _check_region, "sweep": _check_sweep, "chart": _check_chart,
+                "stress": _check_stress, "simulation": _check_simulation, "pcc": _check_pcc,
+                "experiment": _check_experiment, "case": _check_case}

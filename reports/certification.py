@@ -23,7 +23,7 @@ from ._symbols import (num, param_info, plain_expr, typst_expr, typst_number,
 from .model import Span, bold, code, math
 
 __all__ = ["certification_model", "explain_counterexample", "VERDICT_LABELS",
-           "CERT_FIGURES"]
+           "CERT_FIGURES", "humanize", "plain_value"]
 
 VERDICT_LABELS = {"certified": "CERTIFIED", "certified-with-tolerance": "CERTIFIED WITH TOLERANCE",
                   "falsified": "FALSIFIED", "inconclusive": "INCONCLUSIVE"}
@@ -216,17 +216,17 @@ def _claim_section(doc: Mapping[str, Any], setup: Setup) -> M.Section:
     a1 = dom["a1"]
     s = M.SectionBuilder("Claim")
     s.add(M.para(cl["words"]))
-    s.add(M.para("In mathematics (eq:app_CBF, MATH.md section 4), with b = h - rho(v, v1):"))
+    s.add(M.para("In mathematics (the paper's eq:app_CBF), with b = h - rho(v, v1):"))
     s.add(M.MathBlock(
         text=(f"{cl['condition']}\nfor all (h, v, v1) in C ∩ D and a1 in [{a1[0]}, {a1[1]}] m/s^2, "
               f"gamma = {g} 1/s"),
         typst=("m(h, v, v_1, a_1) = (v_1 - v) - rho_v (v, v_1) u_\"eff\" - rho_(v_1) (v, v_1) a_1 "
-               "+ gamma (h - rho(v, v_1)) >= 0 quad forall (h, v, v_1) in C inter D, "
+               "+ gamma (h - rho(v, v_1)) >= 0 \\ forall (h, v, v_1) in C inter D, "
                f"a_1 in [{typst_number(a1[0])}, {typst_number(a1[1])}], quad gamma = {typst_number(g)}")))
     s.add(M.MathBlock(
         text=cl.get("set", "C ∩ D = {(h, v, v1): h >= rho(v, v1), h >= 0, (v, v1) in D}") + "\n"
         + _domain_text(dom),
-        typst=("C inter D = {(h, v, v_1) : h >= rho(v, v_1), h >= 0, (v, v_1) in D}, quad "
+        typst=("C inter D = {(h, v, v_1) : h >= rho(v, v_1), h >= 0, (v, v_1) in D}, \\ "
                + _domain_typst(dom))))
     s.add(M.MathBlock(
         text="u_eff = " + cl.get("u_eff", "sat(u_CCC(h, v, v1))"),
@@ -255,7 +255,52 @@ def _claim_section(doc: Mapping[str, Any], setup: Setup) -> M.Section:
     if len(brs) > len(shown):
         s.add(M.para(f"({len(brs) - len(shown)} further branches not shown.)"))
     s.add(M.para("As one expression: ", code(cl["rho"])))
+    extra = [(k, v) for k, v in cl.items() if k not in _CLAIM_KEYS]
+    if extra:
+        s.add(M.Heading(text="Further statements of the claim", level=2))
+        s.add(M.bullets([[bold(humanize(k) + ": ")] + plain_value(v) for k, v in extra]))
     return s.build()
+
+
+#: Claim fields the section above typesets; any other field is listed in words.
+_CLAIM_KEYS = {"words", "condition", "rho", "gamma", "u_eff", "set"}
+
+
+def humanize(key: str) -> str:
+    """A field name as words: ``traffic_assumptions`` -> ``Traffic assumptions``."""
+    text = str(key).replace("_", " ").replace(".", " ").strip()
+    return text[:1].upper() + text[1:] if text else "-"
+
+
+def plain_value(x: Any) -> list[M.Inline]:
+    """Any JSON value as readable text (no JSON syntax): lists joined, objects as 'k: v'."""
+    if x is None:
+        return ["none"]
+    if isinstance(x, bool):
+        return ["yes" if x else "no"]
+    if isinstance(x, (int, float)):
+        return [f"{x:.6g}" if isinstance(x, float) else str(x)]
+    if isinstance(x, str):
+        return [num(x) if _is_rational(x) else x]
+    if isinstance(x, Mapping):
+        out: list[M.Inline] = []
+        for i, (k, v) in enumerate(x.items()):
+            out += (["; "] if i else []) + [f"{humanize(k)}: "] + plain_value(v)
+        return out or ["none"]
+    if isinstance(x, (list, tuple)):
+        out = []
+        for i, v in enumerate(x):
+            out += ([", "] if i else []) + plain_value(v)
+        return out or ["none"]
+    return [str(x)]
+
+
+def _is_rational(x: str) -> bool:
+    try:
+        Fraction(x)
+    except (ValueError, ZeroDivisionError):
+        return False
+    return True
 
 
 def _assumptions_section(doc: Mapping[str, Any]) -> M.Section:
@@ -438,7 +483,7 @@ def _integration_section(doc: Mapping[str, Any]) -> M.Section:
     s.add(M.para(integ["claim"], " ", bold("Established." if integ["established"] else
                                           "Not established.")))
     s.add(M.bullets([["premise ", code(pr["name"]), ": ",
-                      bold("holds" if pr["holds"] else "does not hold"),
+                      bold({True: "holds", False: "does not hold"}.get(pr["holds"], "undecided")),
                       f" — {pr.get('statement', '')}"] for pr in integ["premises"]]))
     s.add(M.para("Derivation:"))
     s.add(M.bullets(integ["derivation"]))

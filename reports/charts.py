@@ -264,6 +264,7 @@ def heatmap(
     colors: Mapping[str, str] | None = None,
     value_label: str | None = None,
     annotate: bool = False,
+    labels: Mapping[str, str] | None = None,
 ) -> Axes | tuple[Path, Path]:
     """A 2-D grid of sweep results: verdict categories or numbers (e.g. region areas).
 
@@ -286,7 +287,13 @@ def heatmap(
     value_label : str, optional
         Colour-bar label for numeric values.
     annotate : bool
-        Write each cell's value in it.
+        Write each cell's value in it (black or white, whichever reads on the cell colour).
+    labels : mapping, optional
+        Display names of the categories (legend and cell labels).
+
+    A bare parameter name as ``x_name`` / ``y_name`` (``alpha``) gets its symbol and unit
+    (``α [1/s] (alpha)``). A grid with one row and no ``y_name`` (a 1-D sweep) is drawn
+    as a line plot over ``x`` instead of a one-row heat map.
     """
     from fractions import Fraction
 
@@ -300,10 +307,16 @@ def heatmap(
         raise ValueError(
             f"values: must have shape (len(y_values), len(x_values)) = ({len(ys)}, {len(xs)})"
         )
+    x_name, y_name = _axis_label(x_name), _axis_label(y_name)
+    names = dict(labels or {})
+    if len(ys) == 1 and not y_name:
+        return _line(ax_or_path, xs, grid[0], x_name=x_name, title=title, categories=categories,
+                     colors=colors, value_label=value_label, names=names)
     ax, fig = _target(ax_or_path, (6.4, 5.0))
     flat = [v for row in grid for v in row if v is not None]
     categorical = any(isinstance(v, str) for v in flat)
     xe, ye = _edges(xs), _edges(ys)
+    cell_rgb: dict[tuple[int, int], tuple[float, float, float]] = {}
     if categorical:
         present = [str(v) for v in flat]
         if categories is not None:
@@ -324,8 +337,14 @@ def heatmap(
         cmap = ListedColormap(cols)
         norm = BoundaryNorm(np.arange(-0.5, len(cols) + 0.5), len(cols))
         ax.pcolormesh(xe, ye, data, cmap=cmap, norm=norm, edgecolors="white", linewidth=0.5)
-        ax.legend(handles=[Patch(facecolor=c, label=n) for c, n in zip(cols, seen)],
+        ax.legend(handles=[Patch(facecolor=c, label=names.get(n, n)) for c, n in zip(cols, seen)],
                   loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small")
+        from matplotlib.colors import to_rgb
+
+        for iy, row in enumerate(grid):
+            for ix, v in enumerate(row):
+                if v is not None:
+                    cell_rgb[(iy, ix)] = to_rgb(cols[index[str(v)]])
     else:
         data = np.ma.masked_invalid(
             np.array([[np.nan if v is None else float(v) for v in row] for row in grid], dtype=float)
@@ -334,17 +353,76 @@ def heatmap(
         cbar = ax.figure.colorbar(mesh, ax=ax)
         if value_label:
             cbar.set_label(value_label)
+        for iy, row in enumerate(grid):
+            for ix, v in enumerate(row):
+                if v is not None and math.isfinite(float(v)):
+                    cell_rgb[(iy, ix)] = tuple(mesh.cmap(mesh.norm(float(v)))[:3])
     if annotate:
         for iy, row in enumerate(grid):
             for ix, v in enumerate(row):
                 if v is None:
                     continue
-                text = v if isinstance(v, str) else (f"{v:.3g}" if math.isfinite(float(v)) else str(v))
-                ax.text(xs[ix], ys[iy], text, ha="center", va="center", fontsize="x-small")
+                text = names.get(v, v) if isinstance(v, str) else (
+                    f"{v:.3g}" if math.isfinite(float(v)) else str(v))
+                r, g, b = cell_rgb.get((iy, ix), (1.0, 1.0, 1.0))
+                dark = 0.2126 * r + 0.7152 * g + 0.0722 * b < 0.5
+                ax.text(xs[ix], ys[iy], str(text).replace(" ", "\n") if len(str(text)) > 10 else text,
+                        ha="center", va="center", fontsize=8,
+                        color="white" if dark else "black")
     ax.set_xlim(xe[0], xe[-1])
     ax.set_ylim(ye[0], ye[-1])
     ax.set_xlabel(x_name)
     ax.set_ylabel(y_name)
+    if title:
+        ax.set_title(title)
+    if fig is not None:
+        return save_figure(fig, ax_or_path)  # type: ignore[arg-type]
+    return ax
+
+
+def _axis_label(name: str) -> str:
+    """``alpha`` -> ``α [1/s]  (alpha)``: a bare parameter name gets its symbol and unit."""
+    if not name or "[" in name or " " in name:
+        return name
+    from ._symbols import param_info, unit_text
+
+    sym, _, unit, _ = param_info(name)
+    if sym in ("-", "") or sym == name and not unit:
+        return name
+    unit = unit_text(unit)
+    return f"{sym} [{unit}]  ({name})" if unit and unit != "-" else f"{sym}  ({name})"
+
+
+def _line(ax_or_path: Axes | str | Path, xs: np.ndarray, values: Sequence[Any], *, x_name: str,
+          title: str | None, categories: Sequence[str] | None, colors: Mapping[str, str] | None,
+          value_label: str | None, names: Mapping[str, str]) -> Axes | tuple[Path, Path]:
+    """A 1-D sweep: categories as levels joined by a line, or numbers as a line plot."""
+    ax, fig = _target(ax_or_path, (6.4, 3.2))
+    order = np.argsort(xs)
+    xs = np.asarray(xs)[order]
+    vals = [values[i] for i in order]
+    if any(isinstance(v, str) for v in vals):
+        seen = [str(c) for c in categories] if categories is not None else \
+            [c for c in VERDICT_COLORS if c in {str(v) for v in vals if v is not None}]
+        for v in vals:
+            if v is not None and str(v) not in seen:
+                seen.append(str(v))
+        palette = dict(VERDICT_COLORS)
+        palette.update(colors or {})
+        ys = [np.nan if v is None else seen.index(str(v)) for v in vals]
+        ax.plot(xs, ys, "-", color="0.6", lw=1.0, drawstyle="steps-mid", zorder=1)
+        for x, y, v in zip(xs, ys, vals):
+            if v is not None:
+                ax.plot([x], [y], "o", ms=7, color=palette.get(str(v), "#555555"), zorder=2)
+        ax.set_yticks(range(len(seen)), [names.get(c, c) for c in seen])
+        ax.set_ylim(-0.6, len(seen) - 0.4)
+    else:
+        ys = [np.nan if v is None else float(v) for v in vals]
+        ax.plot(xs, ys, "-o", color="#1f77b4", ms=4, lw=1.4)
+        if value_label:
+            ax.set_ylabel(value_label)
+    ax.set_xlabel(x_name)
+    ax.grid(True, linewidth=0.4, alpha=0.5)
     if title:
         ax.set_title(title)
     if fig is not None:

@@ -13,7 +13,7 @@ with the controllers' own numpy laws:
 ``m = (v1 - v) - rho_v u_eff - rho_v1 a1 + gamma b``, ``u_eff =
 effective_input(ccc_command(h, v, v1))``, ``h = rho + b``, minimised over both ends of the
 ``a1`` range (``m`` is affine in ``a1``; at ``v1 = 0`` only ``a1 >= 0``, at ``v1 = v1_max``
-only ``a1 <= 0``, MATH.md section 4). These pictures illustrate; the proof is the
+only ``a1 <= 0``). These pictures illustrate; the proof is the
 certificate's exact pieces.
 
 For fixed ``(v, v1)`` the margin is piecewise linear in ``b``: the law is affine in ``h``

@@ -21,7 +21,8 @@ from typing import Any, Union
 __all__ = [
     "Span", "Inline", "spans", "plain_text",
     "Heading", "Paragraph", "BulletList", "Table", "MathBlock", "CodeBlock", "Figure",
-    "VerdictBox", "PageBreak", "Block", "Section", "TitleBlock", "Report",
+    "VerdictBox", "PageBreak", "Block", "Section", "TitleBlock", "Report", "TONES",
+    "VERDICT_TONES", "tone_of",
 ]
 
 _STYLES = ("", "bold", "italic", "code", "math")
@@ -207,17 +208,56 @@ class Figure:
                 "width": self.width}
 
 
+#: Colour of a verdict box: green (established), red (refuted / violated), amber (undecided,
+#: with tolerance, or mixed).
+TONES = ("good", "bad", "undecided")
+
+#: The tone of each verdict word the tools write (unknown words are amber).
+VERDICT_TONES = {
+    "certified": "good", "ok": "good", "proven": "good", "non-empty": "good",
+    "no violation found": "good", "optimal": "good", "holds": "good",
+    "falsified": "bad", "violated": "bad", "refuted": "bad", "empty": "bad",
+    "infeasible": "bad", "fails": "bad",
+    "certified-with-tolerance": "undecided", "inconclusive": "undecided",
+    "undecided": "undecided", "unknown": "undecided", "mixed": "undecided",
+}
+
+
+def tone_of(verdict: str) -> str:
+    """The box colour of a verdict word (amber when the word is not known)."""
+    return VERDICT_TONES.get(str(verdict).strip().lower(), "undecided")
+
+
 @dataclass(frozen=True, kw_only=True)
 class VerdictBox:
-    """The verdict, in a coloured box. ``verdict`` picks the colour."""
+    """The verdict, in a coloured box.
+
+    Attributes
+    ----------
+    verdict : str
+        The verdict word of the result (``certified``, ``violated``, ...).
+    label : str
+        What the box says in large type (``CERTIFIED``).
+    lines : tuple of spans
+        The answer in words under the label.
+    tone : str
+        ``good`` (green), ``bad`` (red) or ``undecided`` (amber); default from ``verdict``.
+    """
 
     verdict: str
     label: str
     lines: tuple[tuple[Span, ...], ...] = ()
+    tone: str = ""
+
+    def __post_init__(self) -> None:
+        if not self.tone:
+            object.__setattr__(self, "tone", tone_of(self.verdict))
+        if self.tone not in TONES:
+            raise ValueError(f"VerdictBox tone = {self.tone!r}: must be one of {TONES}")
 
     def to_json(self) -> dict[str, Any]:
         return {"type": "verdict", "verdict": self.verdict, "label": self.label,
-                "lines": [[s.to_json() for s in ln] for ln in self.lines]}
+                "tone": self.tone, "lines": [[s.to_json() for s in ln] for ln in self.lines]}
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -56,7 +56,9 @@ def pdf_from_model(report: Report, work_dir: Path, *, name: str = "report.pdf") 
     Raises
     ------
     RuntimeError
-        Typst failed (a bug in the template or the model builder, not a user error).
+        Typst failed or warned (a bug in the template or the model builder, not a user
+        error): a warning (unknown font, a label that does not resolve, ...) is an error,
+        so a report never ships with silently degraded typesetting.
     """
     import typst
 
@@ -71,11 +73,16 @@ def pdf_from_model(report: Report, work_dir: Path, *, name: str = "report.pdf") 
     if ts is not None:
         kwargs["timestamp"] = ts  # reproducible: the result's date, not the render time
     try:
-        typst.compile(str(tpl_file), output=str(out), root=str(work_dir), font_paths=[],
-                      ignore_system_fonts=True, sys_inputs={"model": model_file.name}, **kwargs)
+        _, warnings = typst.compile_with_warnings(
+            str(tpl_file), output=str(out), root=str(work_dir), font_paths=[],
+            ignore_system_fonts=True, sys_inputs={"model": model_file.name}, **kwargs)
     except typst.TypstError as err:
         raise RuntimeError(f"typst could not typeset the report: {err}") from err
     finally:
         model_file.unlink(missing_ok=True)
         tpl_file.unlink(missing_ok=True)
+    if warnings:
+        out.unlink(missing_ok=True)
+        raise RuntimeError("typst warned while typesetting the report (treated as an error): "
+                           + "; ".join(str(w) for w in warnings))
     return out

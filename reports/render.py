@@ -112,10 +112,14 @@ def _generic_figures(doc: Mapping[str, Any], work: Path,
 
 
 def build_model(doc: Mapping[str, Any], work_dir: Path | None = None, *,
-                base_dir: Path | None = None, figures: bool = True) -> Report:
+                base_dir: Path | None = None, figures: bool = True,
+                config_path: Path | None = None) -> Report:
     """Validate ``doc`` and build its :class:`Report`, drawing figures into ``work_dir``.
 
     With ``figures=False`` (or no ``work_dir``) no figure is drawn or copied.
+    ``config_path`` names the configuration of a result file that does not record its
+    hash (sweep.jsonl, pcc.json, *.summary.json): the report states its SHA-256 as given
+    at report time.
     """
     validate_document(doc)
     versions = _render_versions()
@@ -123,6 +127,16 @@ def build_model(doc: Mapping[str, Any], work_dir: Path | None = None, *,
     if doc["kind"] == "certification":
         figs, setup = (_certification_figures(doc, work_dir) if draw else ({}, None))
         return certification_model(doc, figures=figs, render_versions=versions, setup=setup)
+    from .documents import BUILDERS, Context
+
+    builder = BUILDERS.get(doc["kind"])
+    if builder is not None:
+        import matplotlib
+
+        matplotlib.use("Agg", force=False)
+        ctx = Context(work=work_dir if draw else None, base_dir=base_dir, versions=versions,
+                      config_path=None if config_path is None else Path(config_path))
+        return builder(doc, ctx)
     figs_g = _generic_figures(doc, work_dir, base_dir) if draw else []
     return generic_model(doc, figures=figs_g, render_versions=versions)
 
@@ -135,7 +149,8 @@ def _nearest_existing(p: Path) -> Path:
 
 
 def render_report(doc: dict, out_dir: Path, formats: Iterable[str] | str = FORMATS, *,
-                  base_dir: Path | None = None) -> dict[str, Path]:
+                  base_dir: Path | None = None, config_path: Path | None = None,
+                  md_name: str = MD_NAME, pdf_name: str = PDF_NAME) -> dict[str, Path]:
     """Render a result document into ``out_dir``: ``report.md``, ``report.pdf``, figures.
 
     Parameters
@@ -149,6 +164,10 @@ def render_report(doc: dict, out_dir: Path, formats: Iterable[str] | str = FORMA
         ``"md"`` and/or ``"pdf"`` (or ``"md,pdf"``). Figures (PNG + SVG) are written for both.
     base_dir : Path, optional
         Directory that relative paths under ``doc["figures"]`` are relative to.
+    config_path : Path, optional
+        The configuration of a result file that does not record its hash.
+    md_name, pdf_name : str
+        File names of the Markdown and the PDF.
 
     Returns
     -------
@@ -171,16 +190,16 @@ def render_report(doc: dict, out_dir: Path, formats: Iterable[str] | str = FORMA
     anchor = _nearest_existing(out_dir.parent if not out_dir.exists() else out_dir)
     work = Path(tempfile.mkdtemp(prefix=".cbfcert-report-", dir=anchor))
     try:
-        report = build_model(doc, work, base_dir=base_dir)
+        report = build_model(doc, work, base_dir=base_dir, config_path=config_path)
         produced: dict[str, str] = {}
         if "md" in fmts:
-            (work / MD_NAME).write_text(markdown_from_model(report), encoding="utf-8")
-            produced["md"] = MD_NAME
+            (work / md_name).write_text(markdown_from_model(report), encoding="utf-8")
+            produced["md"] = md_name
         if "pdf" in fmts:
             from .pdf import pdf_from_model
 
-            pdf_from_model(report, work, name=PDF_NAME)
-            produced["pdf"] = PDF_NAME
+            pdf_from_model(report, work, name=pdf_name)
+            produced["pdf"] = pdf_name
         for n in report.figures:
             produced[f"figure:{n}"] = n
         # every file is complete: move into place

@@ -7,11 +7,11 @@
 
 #let model = json(sys.inputs.at("model", default: "model.json"))
 
-#let verdict-colors = (
-  "certified": rgb("#1a7f37"),
-  "certified-with-tolerance": rgb("#5a8f00"),
-  "falsified": rgb("#b42318"),
-  "inconclusive": rgb("#7a5b00"),
+// Box colour by tone: green established, red refuted/violated, amber undecided.
+#let tone-colors = (
+  "good": rgb("#1a7f37"),
+  "bad": rgb("#b42318"),
+  "undecided": rgb("#a15c00"),
 )
 #let accent = rgb("#1f4e79")
 
@@ -34,11 +34,12 @@
 #set text(font: "Libertinus Serif", size: 10pt, lang: "en")
 #set par(justify: true, leading: 0.58em)
 #set heading(numbering: "1.1")
-#show heading.where(level: 1): it => block(above: 1.4em, below: 0.8em)[
+// sticky: a heading never ends a page without the first block after it
+#show heading.where(level: 1): it => block(above: 1.4em, below: 0.8em, sticky: true)[
   #set text(size: 13pt, fill: accent)
   #it
 ]
-#show heading.where(level: 2): it => block(above: 1.1em, below: 0.6em)[
+#show heading.where(level: 2): it => block(above: 1.1em, below: 0.6em, sticky: true)[
   #set text(size: 11pt, fill: accent)
   #it
 ]
@@ -80,7 +81,7 @@
 }
 
 #let render-verdict(v) = {
-  let c = verdict-colors.at(v.verdict, default: luma(60))
+  let c = tone-colors.at(v.at("tone", default: "undecided"), default: rgb("#a15c00"))
   block(width: 100%, fill: c.lighten(88%), stroke: 1.2pt + c, radius: 4pt, inset: 10pt,
         breakable: false)[
     #text(size: 17pt, weight: "bold", fill: c)[Verdict: #v.label]
@@ -120,6 +121,7 @@
 
 // ---- title block --------------------------------------------------------------------
 #block(width: 100%, below: 1em)[
+  #set par(justify: false)
   #text(size: 19pt, weight: "bold", fill: accent, model.head.title)
   #if model.head.subtitle != "" [
     #v(-0.3em)

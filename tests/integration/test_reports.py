@@ -223,35 +223,34 @@ def test_failure_while_rendering_leaves_nothing(rendered: dict, tmp_path: Path,
 # ---- other document kinds ---------------------------------------------------------------
 
 
-def test_generic_document_with_figures(rendered: dict, tmp_path: Path) -> None:
+def test_result_document_with_figures(rendered: dict, tmp_path: Path) -> None:
     src = rendered["falsified"]["dir"]
-    res_dir = tmp_path / "sweep"
+    res_dir = tmp_path / "stress"
     res_dir.mkdir()
     (res_dir / "chart.png").write_bytes((src / "fig_cbf_margin.png").read_bytes())
     (res_dir / "chart.svg").write_bytes((src / "fig_cbf_margin.svg").read_bytes())
-    doc = {"kind": "sweep", "title": "Sweep of alpha", "verdict": "falsified",
-           "summary": "2 of 3 points falsified", "created_utc": "2026-01-02T03:04:05+00:00",
+    doc = {"kind": "stress", "title": "Stress of highway", "verdict": "violated", "violated": True,
+           "min_b": -0.5, "options": {"dt": 0.05, "trials": 3}, "scenarios": 3, "trials": 3,
+           "scenario_in_words": ["VIOLATION: smallest checked b = -7/2 m"],
+           "created_utc": "2026-01-02T03:04:05+00:00",
            "config": {"name": "highway", "sha256": "a" * 64},
            "tool": {"cbfcert": "0.1.0", "python": "3.11"},
-           "points": [{"alpha": "1/5", "verdict": "falsified", "margin": "-32"},
-                      {"alpha": "2/5", "verdict": "falsified", "margin": "-7/2"},
-                      {"alpha": "3/5", "verdict": "certified", "margin": None}],
            "figures": [{"path": "chart.png", "caption": "margin map of the first point"}]}
     doc["digest"] = reports.canonical_digest(doc)
-    (res_dir / "sweep.json").write_text(json.dumps(doc))
-    res = cbfcert("report", str(res_dir / "sweep.json"), "--out", str(tmp_path / "rep"))
+    (res_dir / "stress.json").write_text(json.dumps(doc))
+    res = cbfcert("report", str(res_dir / "stress.json"), "--out", str(tmp_path / "rep"))
     assert res.returncode == 0, res.stderr
     pdf = pypdf.PdfReader(str(tmp_path / "rep" / "report.pdf"))
     text = _squash("\n".join(p.extract_text() for p in pdf.pages))
     md = (tmp_path / "rep" / "report.md").read_text()
-    for fact in ("Verdict: FALSIFIED", "2 of 3 points falsified", "a" * 64, "-7/2"):
+    for fact in ("Verdict: VIOLATED", "margin map of the first point", "a" * 64, "-7/2"):
         assert _squash(fact) in text and fact in md
     assert sum(len(p.images) for p in pdf.pages) == 1
-    assert (tmp_path / "rep" / "fig_1_chart.svg").exists()
+    assert (tmp_path / "rep" / "fig_scenario_1.svg").exists()
     # a figure that is not there is an error, before anything is written
     doc["figures"] = ["missing.png"]
     doc["digest"] = reports.canonical_digest(doc)
-    (res_dir / "sweep.json").write_text(json.dumps(doc))
-    res = cbfcert("report", str(res_dir / "sweep.json"), "--out", str(tmp_path / "rep2"))
+    (res_dir / "stress.json").write_text(json.dumps(doc))
+    res = cbfcert("report", str(res_dir / "stress.json"), "--out", str(tmp_path / "rep2"))
     assert res.returncode == 2 and "no such PNG" in res.stderr
     assert not (tmp_path / "rep2").exists()

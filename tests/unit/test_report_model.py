@@ -192,12 +192,12 @@ def test_counterexample_explained_with_a_data_driven_suggestion(falsified: dict)
 
 
 def test_generic_model_tables_everything() -> None:
+    # the fallback of a later kind without a designed document (sweeps have their own)
     doc = {"kind": "sweep", "title": "Sweep of kappa", "verdict": "certified",
            "summary": "3 of 3 points certified", "n_points": 3, "best_gamma": "1/2",
            "grid": {"kappa": [0.4, 0.6, 0.8], "gamma": {"lo": "1/4", "hi": "1"}},
            "points": [{"kappa": "2/5", "verdict": "certified", "seconds": 0.5},
                       {"kappa": "3/5", "verdict": "certified", "seconds": 0.7}]}
-    reports.validate_document(doc)
     md = reports.markdown_from_model(reports.generic_model(doc))
     assert "# Sweep of kappa" in md and "**Verdict: CERTIFIED**" in md
     assert "3 of 3 points certified" in md

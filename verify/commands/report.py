@@ -1,4 +1,8 @@
-"""``cbfcert report RESULT.json``: render a result file as Markdown and PDF with figures.
+"""``cbfcert report RESULT``: render any result file a cbfcert command wrote as Markdown and PDF.
+
+Accepted: certificate.json (certify), region.json (region), sweep.jsonl (sweep), chart.json
+(chart), stress.json (stress), <name>.summary.json (simulate), pcc.json (pcc),
+experiment.json (experiment) and case.json (case).
 
 Exit codes: 0 written, 2 malformed/tampered result or bad option (nothing is written).
 """
@@ -13,23 +17,34 @@ __all__ = ["command"]
 
 
 @click.command("report")
-@click.argument("result", metavar="RESULT.json")
+@click.argument("result", metavar="RESULT")
 @click.option("--format", "formats", default="md,pdf", show_default=True, metavar="md,pdf",
               help="Comma-separated output formats: md, pdf.")
 @click.option("--out", "out_dir", default=None, metavar="DIR",
-              help="Output directory (default: the directory of RESULT.json).")
-def command(result: str, formats: str, out_dir: str | None) -> int:
-    """Render RESULT.json (certificate, region, sweep, stress or experiment result) as a report.
+              help="Output directory (default: the directory of RESULT).")
+@click.option("--config", "config_path", default=None, metavar="CONFIG",
+              help="The configuration of a result file that does not record its hash "
+                   "(sweep.jsonl, pcc.json, *.summary.json): the report states its SHA-256.")
+def command(result: str, formats: str, out_dir: str | None, config_path: str | None) -> int:
+    """Render RESULT (certificate.json, region.json, sweep.jsonl, chart.json, stress.json,
+    *.summary.json, pcc.json, experiment.json or case.json) as a report.
 
     Writes report.md and/or report.pdf and the figures (PNG + SVG) into DIR, atomically.
     """
+    from controllers.errors import ConfigError
     from reports import load_result, parse_formats, render_report
 
     fmts = parse_formats(formats)
     path = Path(result)
+    cfg = None
+    if config_path is not None:
+        cfg = Path(config_path)
+        if not cfg.is_file():
+            raise ConfigError(f"--config {config_path}: no such file; give the TOML the result "
+                              "was computed from")
     doc = load_result(path)
     out = Path(out_dir) if out_dir else path.parent
-    written = render_report(doc, out, formats=fmts, base_dir=path.parent)
+    written = render_report(doc, out, formats=fmts, base_dir=path.parent, config_path=cfg)
     for key in ("md", "pdf"):
         if key in written:
             click.echo(f"{key}: {written[key]}")
