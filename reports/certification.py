@@ -285,7 +285,8 @@ def plain_value(x: Any) -> list[M.Inline]:
     if isinstance(x, Mapping):
         out: list[M.Inline] = []
         for i, (k, v) in enumerate(x.items()):
-            out += (["; "] if i else []) + [f"{humanize(k)}: "] + plain_value(v)
+            name = k if k in _SYMBOL_KEYS else humanize(k)  # paper symbols keep their case
+            out += (["; "] if i else []) + [f"{name}: "] + plain_value(v)
         return out or ["none"]
     if isinstance(x, (list, tuple)):
         out = []
@@ -293,6 +294,10 @@ def plain_value(x: Any) -> list[M.Inline]:
             out += ([", "] if i else []) + plain_value(v)
         return out or ["none"]
     return [str(x)]
+
+
+_SYMBOL_KEYS = {"h", "v", "v1", "a1", "b", "rho", "gamma", "alpha", "beta", "kappa", "delta",
+                "alpha_cc", "h_st", "v_max", "u_low", "u_up", "closing_max"}
 
 
 def _is_rational(x: str) -> bool:

@@ -223,15 +223,20 @@ def layout_problems(pdf: str | Path, *, margin: float = MARGIN_PT,
                 problems.append(LayoutProblem(
                     kind="outside", page=number,
                     words=f"image at x = {x0:.1f}..{x1:.1f} pt leaves the text area"))
-        lines: dict[int, list[TextRun]] = {}
-        for r in runs:
-            lines.setdefault(round(r.y), []).append(r)
-        for y, rs in lines.items():
-            rs.sort(key=lambda r: r.x0)
-            for a, b in zip(rs, rs[1:]):
-                if a.x1 - b.x0 > overlap and abs(a.y - b.y) < 0.6:
+        # overlap: the cores of two glyph runs ([y - 0.15 size, y + 0.55 size], x0..x1)
+        # intersect; runs are swept in order of x0 so only neighbours in x are compared
+        runs_x = sorted(runs, key=lambda r: r.x0)
+        for i, a in enumerate(runs_x):
+            a_lo, a_hi = a.y - 0.15 * a.size, a.y + 0.55 * a.size
+            for b in runs_x[i + 1:]:
+                if b.x0 >= a.x1 - overlap:
+                    break
+                b_lo, b_hi = b.y - 0.15 * b.size, b.y + 0.55 * b.size
+                dy = min(a_hi, b_hi) - max(a_lo, b_lo)
+                if dy > 0.3 * min(a_hi - a_lo, b_hi - b_lo):
                     problems.append(LayoutProblem(
                         kind="overlap", page=number,
-                        words=f"two text runs overlap by {a.x1 - b.x0:.1f} pt at y = {a.y:.1f} pt "
-                              f"(x = {a.x0:.1f}..{a.x1:.1f} and {b.x0:.1f}..{b.x1:.1f})"))
+                        words=f"two text runs overlap by {min(a.x1, b.x1) - b.x0:.1f} pt at "
+                              f"y = {a.y:.1f} pt (x = {a.x0:.1f}..{a.x1:.1f} and "
+                              f"{b.x0:.1f}..{b.x1:.1f})"))
     return problems
