@@ -4,7 +4,7 @@ Usage::
 
     PYTHONPATH=. python tests/benchmarks/bench_report.py [--out tests/benchmarks/results/report.json]
 
-Target: under 3 s per report. Certifies ``examples/touching_zero.toml`` (certified) and
+Target: under 3 s per report, for every document kind. Certifies ``examples/touching_zero.toml`` (certified) and
 ``controllers/presets/highway.toml`` (falsified) once, then renders each report 3 times in
 this process (:func:`reports.render_report`, fresh output directory each time; the first
 run includes matplotlib's and Typst's start-up) and once cold through the CLI
@@ -12,7 +12,11 @@ run includes matplotlib's and Typst's start-up) and once cold through the CLI
 median wall clock and the median CPU time of this process (the machine is shared: wall
 clock grows with the load average recorded in the notes), and as a baseline measured in
 the same process the Markdown-only report (:func:`reports.certification_markdown`: no
-figures, no PDF), with the ratio. Exits 0; a missed target is a value in the rows.
+figures, no PDF), with the ratio. Then the other kinds, each from one small real run
+through the CLI (region, chart, a 3-point sweep, a stress campaign that finds a violation,
+simulate of its scenario, pcc and experiment on the track preset): the same timings of
+:func:`reports.render_report`, baseline the Markdown of the same document without figures.
+Exits 0; a missed target is a value in the rows.
 """
 
 from __future__ import annotations
@@ -57,6 +61,63 @@ def _median_time(fn, runs: int) -> tuple[float, float, list[float]]:
     return statistics.median(wall), statistics.median(cpu), wall
 
 
+def _cli(*args: object, env: dict) -> None:
+    res = subprocess.run([sys.executable, "-m", "verify.cli", *map(str, args)], env=env, cwd=ROOT,
+                         capture_output=True, text=True)
+    if res.returncode not in (0, 1):
+        raise SystemExit(f"cbfcert {' '.join(map(str, args))} failed: {res.stderr[-1000:]}")
+
+
+def _other_kinds(d: Path) -> list[dict]:
+    """Time the report of every other kind, each from one small real run."""
+    import reports
+
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    tz = CASES["touching_zero"]
+    track = ROOT / "controllers" / "presets" / "track.toml"
+    _cli("region", tz, "--out", d / "region", "--time-budget", "20", "--workers", "1",
+         "--tightness", "0.9", env=env)
+    _cli("chart", tz, "--out", d / "chart", "--time-budget", "20", "--workers", "1",
+         "--tightness", "0.9", env=env)
+    _cli("sweep", tz, "--over", "gamma=0.2:1.5:3", "--workers", "1", "--out", d / "sweep", env=env)
+    _cli("stress", tz, "--trials", "20", "--duration", "10", "--lag", "0.5", "--dt-c", "0.2",
+         "--out", d / "stress", env=env)
+    _cli("simulate", d / "stress" / "scenario.json", "--config", tz, "--out", d / "sim", env=env)
+    _cli("pcc", "track", "--config", "track", "--out", d / "pcc", env=env)
+    _cli("experiment", "track", "--runs", "1", "--out", d / "exp", env=env)
+    files = {"region": (d / "region" / "region.json", None), "chart": (d / "chart" / "chart.json", None),
+             "sweep": (d / "sweep" / "sweep.jsonl", tz), "stress": (d / "stress" / "stress.json", None),
+             "simulation": (d / "sim" / "scenario.summary.json", tz),
+             "pcc": (d / "pcc" / "pcc.json", track), "experiment": (d / "exp" / "experiment.json", None)}
+    rows = []
+    for kind, (path, cfg) in files.items():
+        doc = reports.load_result(path)
+
+        def full(i: int) -> None:
+            reports.render_report(doc, d / f"{kind}-run{i}", base_dir=path.parent, config_path=cfg)
+
+        med, cpu, wall = _median_time(full, RUNS)
+        base, _, _ = _median_time(lambda i: reports.markdown_from_model(
+            reports.build_model(doc, base_dir=path.parent, figures=False, config_path=cfg)), RUNS)
+        pdf = d / f"{kind}-run0" / "report.pdf"
+        from pypdf import PdfReader
+
+        pages = len(PdfReader(str(pdf)).pages)
+        problems = len(reports.layout_problems(pdf))
+        rows.append({"benchmark": "report md+pdf+figures", "instance": f"{kind} ({path.name})",
+                     "verdict": reports.build_model(doc, base_dir=path.parent, figures=False,
+                                                    config_path=cfg).verdict.label,
+                     "pages": pages, "layout_problems": problems, "runs": RUNS,
+                     "median_s": round(med, 3), "cpu_median_s": round(cpu, 3),
+                     "runs_s": ", ".join(f"{t:.3f}" for t in wall),
+                     "markdown_only_s": round(base, 4), "ratio_to_markdown": round(med / base, 1),
+                     "target": f"< {TARGET_S:g} s", "meets_target": med < TARGET_S})
+        print(f"{kind:14s}: median {med:.3f} s (CPU {cpu:.3f} s; runs {rows[-1]['runs_s']}), "
+              f"{pages} pages, {problems} layout problems, Markdown only {base:.4f} s, target < "
+              f"{TARGET_S:g} s: {'met' if med < TARGET_S else 'MISSED'}")
+    return rows
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=str(ROOT / "tests" / "benchmarks" / "results" / "report.json"))
@@ -93,9 +154,10 @@ def main() -> int:
             print(f"{name:14s} ({doc['verdict']}): median {med:.3f} s (CPU {cpu:.3f} s; runs "
                   f"{rows[-1]['runs_s']}), Markdown only {base:.4f} s, CLI cold {cold:.3f} s, "
                   f"target < {TARGET_S:g} s: {'met' if med < TARGET_S else 'MISSED'}")
+        rows += _other_kinds(tmp / "kinds")
     load = os.getloadavg()[0]
     out = {"name": "report", "rows": rows, "notes": (
-        f"render_report(certificate, dir) with formats md+pdf: 3 figures (PNG + SVG, matplotlib "
+        f"Every document kind; certificates: render_report(certificate, dir) with formats md+pdf: 3 figures (PNG + SVG, matplotlib "
         f"Agg), Markdown, PDF (Typst, bundled fonts). Median of {RUNS} in-process runs (the first "
         "includes matplotlib/Typst start-up), wall clock and CPU time of the process; baseline: "
         "the Markdown-only report in the same process. cli_cold_s: one `python -m verify.cli "
