@@ -410,7 +410,9 @@ def _preliminary_section(doc: Mapping[str, Any],
     s.add(M.table(["check", "result", "details"], rows, widths=(0.30, 0.11, 0.59), small=True))
     if "cbf_validity" in figures:
         png, svg = figures["cbf_validity"]
-        s.add(M.Figure(png=png, svg=svg, caption=CERT_FIGURES["cbf_validity"], width=0.62))
+        from .figures import VALIDITY_WIDTH
+
+        s.add(M.Figure(png=png, svg=svg, caption=CERT_FIGURES["cbf_validity"], width=VALIDITY_WIDTH))
     elif doc["parameters"]["limits"].get("max_decel") is None:
         s.add(M.para("No braking limit (u_low = ∞): any state satisfies the condition with hard "
                      "enough braking where rho_v > 0, so no validity map is drawn."))

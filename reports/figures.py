@@ -43,9 +43,13 @@ __all__ = ["MarginGrid", "margin_grid", "worst_margin", "controller_figure",
 
 #: Grid points per axis of the (v, v1) maps (a compromise: detail vs the 3 s budget).
 GRID = 141
+#: Text width of the report template [in]: figures are drawn at the size they are printed,
+#: so the type sizes below (ticks 8.5 pt, labels 9 pt) are their sizes on paper.
+TEXT_WIDTH_IN = (595.2756 - 2 * 56.6929) / 72.0
+_TICK, _LABEL, _TITLE = 8.5, 9.0, 9.0
 #: Margins below -TOL [m/s] count as violated in the pictures (float round-off aside).
 TOL = 1e-9
-_DPI = 130
+_DPI = 170
 _CMAP = "RdBu"
 _VIOLATION = "#b2182b"
 
@@ -181,7 +185,7 @@ def _vlines(ax, marks: list[tuple[float, str]]) -> None:
         # neighbours closer than ~8 % of the axis: push this label aside so both stay legible
         close = [y for y in xs if y != x and abs(y - x) < 0.08 * span]
         ha = "center" if not close else ("left" if x > min(close) else "right")
-        ax.text(x, 1.01, label, transform=tr, ha=ha, va="bottom", fontsize=6.5, color="0.3")
+        ax.text(x, 1.01, label, transform=tr, ha=ha, va="bottom", fontsize=8, color="0.3")
 
 
 def controller_figure(setup: Setup, stem: Path) -> tuple[Path, Path]:
@@ -193,9 +197,8 @@ def controller_figure(setup: Setup, stem: Path) -> tuple[Path, Path]:
     h_end = 1.25 * (h_cc if tapered else h_go)
     h = np.linspace(0.0, h_end, 600)
     h = np.union1d(h, [h_st, h_go] + ([h_cc, np.nextafter(h_cc, np.inf)] if tapered else []))
-    fig = Figure(figsize=(10.0, 2.7))
-    fig.subplots_adjust(left=0.055, right=0.99, bottom=0.17, top=0.84, wspace=0.36)
-    axs = fig.subplots(1, 4)
+    fig = Figure(figsize=(TEXT_WIDTH_IN, 0.62 * TEXT_WIDTH_IN), layout="constrained")
+    axs = fig.subplots(2, 2).ravel()
     marks = [(h_st, "h_st"), (h_go, "h_go")] + ([(h_cc, "h_CC")] if tapered else [])
     # (a) range policy
     ax = axs[0]
@@ -232,11 +235,11 @@ def controller_figure(setup: Setup, stem: Path) -> tuple[Path, Path]:
     _vlines(ax, marks)
     for ax in axs:
         ax.grid(True, lw=0.3, alpha=0.6)
-        ax.set_title(ax.get_title(), fontsize=9, pad=11)  # room for the breakpoint names
-        ax.locator_params(nbins=5)
-        ax.tick_params(labelsize=7)
-        ax.xaxis.label.set_fontsize(8)
-        ax.yaxis.label.set_fontsize(8)
+        ax.set_title(ax.get_title(), fontsize=_TITLE, pad=13)  # room for the breakpoint names
+        ax.locator_params(nbins=6)
+        ax.tick_params(labelsize=_TICK)
+        ax.xaxis.label.set_fontsize(_LABEL)
+        ax.yaxis.label.set_fontsize(_LABEL)
     return save_png_svg(fig, stem)
 
 
@@ -262,22 +265,21 @@ def _map(ax, g: MarginGrid, m: np.ndarray, norm: TwoSlopeNorm, title: str):
         bad = np.where(finite, (m < -TOL).astype(float), np.nan)
         ax.contourf(g.v, g.v1, bad, levels=[0.5, 1.5], colors="none", hatches=["////"])
         ax.contour(g.v, g.v1, bad, levels=[0.5], colors=_VIOLATION, linewidths=1.2)
-    ax.set_xlabel("truck speed v [m/s]", fontsize=8)
-    ax.set_ylabel("lead speed v1 [m/s]", fontsize=8)
-    ax.set_title(title, fontsize=9)
-    ax.tick_params(labelsize=7)
+    ax.set_xlabel("truck speed v [m/s]", fontsize=_LABEL)
+    ax.set_ylabel("lead speed v1 [m/s]", fontsize=_LABEL)
+    ax.set_title(title, fontsize=_TITLE)
+    ax.tick_params(labelsize=_TICK)
     ax.locator_params(nbins=6)
     return im
 
 
 def _mark(ax, cx: dict | None, label: str) -> None:
+    """Mark a state with a star; its label goes to the figure legend (never over the map)."""
     if not cx:
         return
     x, y = float(Fraction(str(cx["v"]))), float(Fraction(str(cx["v1"])))
     ax.plot([x], [y], marker="*", ms=13, mfc="yellow", mec="k", mew=0.9, zorder=5,
-            clip_on=False)
-    ax.annotate(label, (x, y), xytext=(-8, 10), textcoords="offset points", ha="right",
-                fontsize=7, bbox={"boxstyle": "round,pad=0.2", "fc": "white", "alpha": 0.85})
+            clip_on=False, linestyle="none", label=label)
 
 
 def _min_text(g: MarginGrid, m: np.ndarray) -> str:
@@ -292,8 +294,7 @@ def _min_text(g: MarginGrid, m: np.ndarray) -> str:
 def cbf_margin_figure(setup: Setup, grid: MarginGrid, stem: Path,
                       counterexample: dict | None = None) -> tuple[Path, Path]:
     """The CBF margin over ``(v, v1)`` at ``b = 0`` and at the worst ``b``."""
-    fig = Figure(figsize=(10.0, 4.1))
-    fig.subplots_adjust(left=0.06, right=0.87, bottom=0.12, top=0.88, wspace=0.06)
+    fig = Figure(figsize=(TEXT_WIDTH_IN, 0.56 * TEXT_WIDTH_IN), layout="constrained")
     axs = fig.subplots(1, 2, sharey=True)
     norm = _norm(grid.boundary, grid.worst)
     _map(axs[0], grid, grid.boundary, norm,
@@ -303,15 +304,21 @@ def cbf_margin_figure(setup: Setup, grid: MarginGrid, stem: Path,
     axs[1].set_ylabel("")
     if counterexample:
         b = Fraction(counterexample.get("b") or 0)
-        lab = (f"counterexample\nb = {float(b):.4g} m, "
+        lab = (f"counterexample: b = {float(b):.4g} m, "
                f"m = {float(Fraction(counterexample['margin'])):.4g} m/s")
         _mark(axs[1], counterexample, lab)
         if b == 0:
-            _mark(axs[0], counterexample, lab)
-    cb = fig.colorbar(im, cax=fig.add_axes((0.885, 0.12, 0.015, 0.76)))
-    cb.set_label("margin min over a1 of m [m/s]  (hatched: m < 0)", fontsize=8)
-    cb.ax.tick_params(labelsize=7)
+            _mark(axs[0], counterexample, "_nolegend_")
+        fig.legend(*axs[1].get_legend_handles_labels(), loc="outside lower center",
+                   frameon=False, fontsize=_TICK)
+    cb = fig.colorbar(im, ax=list(axs), fraction=0.04, pad=0.02)
+    cb.set_label("min over a1 of m [m/s]  (hatched: m < 0)", fontsize=_LABEL)
+    cb.ax.tick_params(labelsize=_TICK)
     return save_png_svg(fig, stem)
+
+
+#: Printed width of the validity map (fraction of the text width).
+VALIDITY_WIDTH = 0.75
 
 
 def cbf_validity_figure(setup: Setup, grid: MarginGrid, stem: Path,
@@ -319,8 +326,8 @@ def cbf_validity_figure(setup: Setup, grid: MarginGrid, stem: Path,
     """Where full braking ``u = -u_low`` violates the condition at ``b = 0`` (``None``: no limit)."""
     if grid.braking is None:
         return None
-    fig = Figure(figsize=(5.6, 4.1))
-    fig.subplots_adjust(left=0.11, right=0.8, bottom=0.12, top=0.88)
+    fig = Figure(figsize=(VALIDITY_WIDTH * TEXT_WIDTH_IN, 0.78 * VALIDITY_WIDTH * TEXT_WIDTH_IN),
+                 layout="constrained")
     ax = fig.subplots()
     m = grid.braking
     im = _map(ax, grid, m, _norm(m),
@@ -328,7 +335,9 @@ def cbf_validity_figure(setup: Setup, grid: MarginGrid, stem: Path,
               f"{_min_text(grid, m)}")
     if witness and "v" in witness and "v1" in witness:
         _mark(ax, witness, "witness")
-    cb = fig.colorbar(im, cax=fig.add_axes((0.83, 0.12, 0.027, 0.76)))
-    cb.set_label("margin with u = -u_low [m/s]  (hatched: not a valid CBF)", fontsize=8)
-    cb.ax.tick_params(labelsize=7)
+        fig.legend(*ax.get_legend_handles_labels(), loc="outside lower center", frameon=False,
+                   fontsize=_TICK)
+    cb = fig.colorbar(im, ax=ax, fraction=0.06, pad=0.02)
+    cb.set_label("margin, u = -u_low [m/s] (hatched: invalid)", fontsize=_LABEL)
+    cb.ax.tick_params(labelsize=_TICK)
     return save_png_svg(fig, stem)
