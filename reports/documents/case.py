@@ -124,6 +124,7 @@ def case_model(doc: Mapping[str, Any], ctx: C.Context) -> M.Report:
         rc = e.get("rechecked")
         rows.append([e["name"], _QUESTIONS.get(e["step"], "-"),
                      [bold(_WORDS.get(e["verdict"], e["verdict"]))],
+                     "with the certificate file" if e["step"] == "assumption1" else
                      "yes" if rc else ("FAILED" if rc is False else "not applicable (simulation)"
                                        if e["step"] in ("stress", "pcc") else "-"),
                      ("reused" if e.get("reused") else f"{float(e['seconds']):.1f} s"
@@ -133,27 +134,40 @@ def case_model(doc: Mapping[str, Any], ctx: C.Context) -> M.Report:
     sections.append(s.build())
     # coverage
     s = M.SectionBuilder("What is covered and what is not")
-    cov: list[M.Inline] = []
+    est: list[M.Inline] = []   # established by an exact, re-checked certificate
+    open_: list[M.Inline] = []  # checked, not established
     if cert is not None:
         d = cert["domain"]
-        cov.append(["CBF certificate (exact): ", cert["claim"]["words"]])
-        cov.append(f"Domain D: v ∈ [{C.dec(d['v'][0])}, {C.dec(d['v'][1])}] m/s, v1 ∈ "
-                   f"[{C.dec(d['v1'][0])}, {C.dec(d['v1'][1])}] m/s, a1 ∈ [{C.dec(d['a1'][0])}, "
-                   f"{C.dec(d['a1'][1])}] m/s²"
-                   + (f", |v − v1| ≤ {C.dec(d['closing_max'])} m/s" if d.get("closing_max") else "")
-                   + ".")
-        for k, v in cert["claim"].items():
-            if k not in ("words", "condition", "rho", "gamma", "u_eff", "set"):
-                cov.append([bold(humanize(k) + ": ")] + plain_value(v))
+        dom = (f"Domain D: v ∈ [{C.dec(d['v'][0])}, {C.dec(d['v'][1])}] m/s, v1 ∈ "
+               f"[{C.dec(d['v1'][0])}, {C.dec(d['v1'][1])}] m/s, a1 ∈ [{C.dec(d['a1'][0])}, "
+               f"{C.dec(d['a1'][1])}] m/s²"
+               + (f", |v − v1| ≤ {C.dec(d['closing_max'])} m/s" if d.get("closing_max") else "")
+               + ".")
+        extra = [[bold(humanize(k) + ": ")] + plain_value(v) for k, v in cert["claim"].items()
+                 if k not in ("words", "condition", "rho", "gamma", "u_eff", "set")]
+        if cert["verdict"] == "certified" and by["certificate"].get("rechecked"):
+            est += [["CBF certificate (exact, re-checked): ", cert["claim"]["words"]], dom] + extra
+        else:
+            open_ += [[bold(f"CBF certificate: {_WORDS.get(cert['verdict'], cert['verdict'])}"),
+                       " — the claim checked, NOT established: ", cert["claim"]["words"]], dom]
     if region is not None:
-        cov.append(["Gain region (exact): ", str((region.get("claim") or {}).get("words", ""))])
+        words = str((region.get("claim") or {}).get("words", ""))
+        if region.get("status") == "non-empty" and by["chart"].get("rechecked"):
+            est.append(["Gain region (exact, re-checked): ", words])
+        else:
+            open_.append([bold(f"Gain region: {_WORDS.get(str(region.get('status')), '?')}"),
+                          " — " + str(region.get("empty_reason") or "no certified gain pair")])
     if stress is not None:
         from .stress import implementation_rows
 
-        cov.append(["Stress campaign (simulation search, not a proof): "]
-                   + ["; ".join(f"{a}: {b}" for a, b in implementation_rows(stress.get("options") or {})[:5])])
-    s.add(M.Heading(text="Covered", level=2))
-    s.add(M.bullets(cov or ["nothing"]))
+        open_.append([bold(f"Stress campaign: {_WORDS.get(stress['verdict'], stress['verdict'])}"),
+                      " (a simulation search, never a proof) with "
+                      + "; ".join(f"{a}: {b}" for a, b in
+                                  implementation_rows(stress.get("options") or {})[:5])])
+    s.add(M.Heading(text="Established", level=2))
+    s.add(M.bullets(est) if est else M.para("Nothing is established by an exact certificate."))
+    s.add(M.Heading(text="Checked, not established", level=2))
+    s.add(M.bullets(open_) if open_ else M.para("-"))
     s.add(M.Heading(text="Not covered", level=2))
     s.add(M.bullets(list(doc.get("not_covered") or [])))
     sections.append(s.build())

@@ -105,6 +105,9 @@ def draw_region(doc: Mapping[str, Any], stem: Path, *, point: tuple[float, float
             ax.plot([point[0]], [point[1]], "*", color="black", ms=12, zorder=6,
                     label=f"configured gains ({C.symbol_text(x)} = {point[0]:g}, "
                           f"{C.symbol_text(y)} = {point[1]:g})")
+        if len(inner) < 3:  # an empty axes needs words, not silence
+            ax.text(0.5, 0.5, "no certified region\n(status: " + str(doc.get("status")) + ")",
+                    transform=ax.transAxes, ha="center", va="center", color="0.35")
         (x0, x1), (y0, y1) = ([float(Fraction(t)) for t in doc["box"][a]] for a in (x, y))
         ax.set_xlim(x0, x1)
         ax.set_ylim(y0, y1)

@@ -91,7 +91,7 @@ def _previous(out: Path, sha: str) -> dict[str, dict]:
 
 
 @click.command("case")
-@click.argument("config", metavar="CONFIG")
+@click.argument("config", metavar="CONFIG")  # a TOML file or a preset name (track, highway)
 @click.option("--out", "out_dir", required=True, metavar="DIR", help="Directory of the safety case.")
 @click.option("--pdf", is_flag=True, help="Also write DIR/case.pdf (typst, offline).")
 @click.option("--route", default=None, metavar="ROUTE",
@@ -121,6 +121,11 @@ def command(config: str, out_dir: str, pdf: bool, route: str | None, time_budget
         raise ConfigError(f"--time-budget = {time_budget}: must be > 0 (s)")
     if trials < 1:
         raise ConfigError(f"--trials = {trials}: must be >= 1")
+    if not Path(config).exists():
+        from controllers.presets import preset_names, preset_path
+
+        if config in preset_names():  # a preset name: its bundled file
+            config = str(preset_path(config))
     cfg = load_config(config)
     sha = cfg.sha256
     out = Path(out_dir)
@@ -167,6 +172,7 @@ def command(config: str, out_dir: str, pdf: bool, route: str | None, time_budget
         "verdict": a1["verdict"] if a1 else "not checked", "reused": cert_e["reused"],
         "rechecked": cert_e.get("rechecked", False), "evidence": ["certificate/certificate.json"],
         "words": (a1 or {}).get("method", "")})
+    click.echo(f"  assumption1: {entries[-2]['verdict']} (from the certificate)")
 
     def run_chart() -> dict[str, Any]:
         d = out / "chart"
