@@ -21,6 +21,9 @@ from .certification import certification_model as certification_model
 from .documents import BUILDERS as BUILDERS
 from .documents._common import file_digest as file_digest
 from .documents.case import case_verdict as case_verdict
+from .documents.chart import draw_chart as draw_chart
+from .documents.pcc import draw_pcc as draw_pcc
+from .documents.region import draw_region as draw_region
 from .layout import LayoutProblem as LayoutProblem
 from .layout import layout_problems as layout_problems
 from .certification import explain_counterexample as explain_counterexample
@@ -40,5 +43,5 @@ __all__ = [
     "certification_model", "generic_model", "explain_counterexample",
     "certification_markdown", "markdown_from_model", "pdf_from_model",
     "Report", "model", "Setup", "setup_from_parameters", "BUILDERS", "file_digest",
-    "case_verdict", "LayoutProblem", "layout_problems",
+    "case_verdict", "LayoutProblem", "layout_problems", "draw_region", "draw_chart", "draw_pcc",
 ]

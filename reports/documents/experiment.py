@@ -44,8 +44,11 @@ def _paper_val(x: Any) -> tuple[float, float | None] | None:
     return None
 
 
-def paper_comparison(rows: list[Mapping[str, Any]]) -> list[list[str]]:
-    """One row per (controller, quantity the paper states): tool, paper, difference."""
+def paper_comparison(rows: list[Mapping[str, Any]], *, columns: bool = True) -> list[list[str]]:
+    """One row per (controller, quantity the paper states): tool, paper, difference.
+
+    ``columns``: the paper's table has "Recorded" and "Live" columns (tab:NPG_results);
+    otherwise it has one value per quantity (tab:Kentucky_results)."""
     out: list[list[str]] = []
     for r in rows:
         paper = r.get("paper") or {}
@@ -56,7 +59,7 @@ def paper_comparison(rows: list[Mapping[str, Any]]) -> list[list[str]]:
                 continue
             name, unit, dg = _QUANT[q]
             tool = r.get(q)
-            src = "live" if key.endswith("_live") else "recorded"
+            src = ("live" if key.endswith("_live") else "recorded") if columns else ""
             p_txt = f"{pv[0]:.{dg}f}" + (f" ± {pv[1]:.{dg}f}" if pv[1] is not None else "")
             if isinstance(tool, Mapping) and tool.get("mean") is not None:
                 diff = float(tool["mean"]) - pv[0]
@@ -66,7 +69,7 @@ def paper_comparison(rows: list[Mapping[str, Any]]) -> list[list[str]]:
             else:
                 d_txt = "-"
             out.append([str(r.get("label") or r["controller"]), f"{name} [{unit}]",
-                        _pm(tool, dg), f"{p_txt} ({src})", d_txt])
+                        _pm(tool, dg), p_txt + (f" ({src})" if src else ""), d_txt])
     return out
 
 
@@ -122,19 +125,21 @@ def experiment_model(doc: Mapping[str, Any], ctx: C.Context) -> M.Report:
                    "least b [m]", "ideal run: w / saving / finish"], trs, align="lrrrrr",
                   widths=(0.15, 0.15, 0.15, 0.15, 0.14, 0.26), small=True))
     sections.append(s.build())
-    comp = paper_comparison(rows)
+    has_live = any(k.endswith("_live") for r in rows for k in (r.get("paper") or {}))
+    comp = paper_comparison(rows, columns=has_live)
     if comp:
         s = M.SectionBuilder("Beside the paper")
-        s.add(M.para("The paper's values (tab:NPG_results has a \"Recorded\" and a \"Live\" "
-                     "column; tab:Kentucky_results one value) against this run's mean; "
-                     "difference = tool − paper (relative difference in parentheses)."))
+        s.add(M.para(("The paper's values (tab:NPG_results: its \"Recorded\" and \"Live\" columns)"
+                      if has_live else "The paper's values (tab:Kentucky_results)")
+                     + " against this run's mean; difference = tool − paper (relative difference "
+                     "in parentheses)."))
         s.add(M.table(["controller", "quantity", "this tool", "paper", "difference"], comp,
                       align="llrrr", widths=(0.17, 0.22, 0.2, 0.2, 0.21), small=True))
         s.add(M.Heading(text="Why the numbers differ", level=2))
         why: list[M.Inline] = []
         if route.get("synthetic"):
             why.append(f"The route is the bundled synthetic route ({route.get('name')}, "
-                       f"{C.dec(route.get('length'))} m), not the measured profile of the paper's "
+                       f"{C.dec(route.get('length'), 6)} m), not the measured profile of the paper's "
                        "road: its grades and speed limits, and so the energy, differ.")
         why += [
             "The truck is the simulation model (eq:vehiclemodel2 with the parameters of the "
