@@ -113,9 +113,8 @@ def _page_runs(page: Any, number: int) -> tuple[list[TextRun], list[tuple[float,
     tlm = list(tm)
     font: _Font | None = None
     size = 0.0
-    char_sp = word_sp = 0.0
+    char_sp = 0.0  # Tw (word spacing) does not apply to the two-byte fonts Typst writes
     scale = 1.0
-    rise = 0.0
 
     def show(items: list[Any]) -> None:
         nonlocal tm
@@ -154,12 +153,8 @@ def _page_runs(page: Any, number: int) -> tuple[list[TextRun], list[tuple[float,
             size = float(operands[1])
         elif op == b"Tc":
             char_sp = float(operands[0])
-        elif op == b"Tw":
-            word_sp = float(operands[0])
         elif op == b"Tz":
             scale = float(operands[0]) / 100.0
-        elif op == b"Ts":
-            rise = float(operands[0])
         elif op == b"Tm":
             tm = [float(x) for x in operands]
             tlm = list(tm)
@@ -175,7 +170,6 @@ def _page_runs(page: Any, number: int) -> tuple[list[TextRun], list[tuple[float,
             corners = [_mul([1, 0, 0, 1, x, y], ctm)[4:6] for x, y in ((0, 0), (1, 0), (0, 1), (1, 1))]
             xs, ys = [c[0] for c in corners], [c[1] for c in corners]
             images.append((min(xs), min(ys), max(xs), max(ys)))
-    del word_sp, rise
     return runs, images
 
 

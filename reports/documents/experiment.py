@@ -81,7 +81,6 @@ def experiment_model(doc: Mapping[str, Any], ctx: C.Context) -> M.Report:
     st = doc.get("settings") or {}
     route = doc.get("route") or {}
     lines: list[M.Inline] = []
-    sav = {r["controller"]: r.get("saving") for r in rows}
     for r in rows:
         if r["controller"] == "CCC":
             continue
@@ -98,7 +97,6 @@ def experiment_model(doc: Mapping[str, Any], ctx: C.Context) -> M.Report:
                  f"step {C.dec(st.get('dt'))} s, on the "
                  + ("synthetic " if route.get("synthetic") else "")
                  + f"{route.get('name', '?')} route ({C.dec(float(route.get('length') or 0) / 1000)} km).")
-    del sav
     box = M.VerdictBox(
         verdict="ok" if ok else ("fails" if ok is False else "undecided"),
         label=("PAPER'S ORDERING REPRODUCED" if ok else "ORDERING NOT REPRODUCED" if ok is False
