@@ -144,7 +144,12 @@ def command(config: str, out_dir: str, pdf: bool, route: str | None, time_budget
         if name in reuse:
             e = dict(reuse[name])
             e["reused"] = True
-            click.echo(f"  {name}: reused ({e['verdict']})")
+            certs = {"certificate": "certificate/certificate.json", "chart": "chart/region.json"}
+            if name in certs:  # a reused certificate is re-checked all the same (no solver: fast)
+                rc, _ = _run(c_verify.command, [str(out / certs[name])])
+                e["rechecked"] = rc == 0
+            click.echo(f"  {name}: reused ({e['verdict']}"
+                       + (", re-checked" if e.get("rechecked") else "") + ")")
         else:
             t0 = time.perf_counter()
             e = run()
