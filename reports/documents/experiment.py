@@ -12,13 +12,15 @@ figures and every run.
 from __future__ import annotations
 
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any
 
 from .. import model as M
 from ..model import bold
 from . import _common as C
+from ._plot import print_figure, save, style
 
-__all__ = ["experiment_model", "paper_comparison"]
+__all__ = ["experiment_model", "paper_comparison", "draw_savings"]
 
 _QUANT = {"energy": ("energy w", "J/kg", 0), "saving": ("saving vs CCC", "%", 1),
           "finish_time": ("finish time", "s", 1), "min_h": ("least headway h", "m", 2),
@@ -71,6 +73,62 @@ def paper_comparison(rows: list[Mapping[str, Any]], *, columns: bool = True) -> 
             out.append([str(r.get("label") or r["controller"]), f"{name} [{unit}]",
                         _pm(tool, dg), p_txt + (f" ({src})" if src else ""), d_txt])
     return out
+
+
+def draw_savings(doc: Mapping[str, Any], stem: Path) -> tuple[Path, Path]:
+    """Left: energy w of every run per controller. Right: saving against CCC, this tool's
+    mean ± std beside the paper's values (Recorded / Live or the single value)."""
+    import numpy as np
+
+    rows = list(doc["rows"])
+    runs = doc.get("runs") or []
+    with style():
+        fig, (a0, a1) = print_figure(1.0, 0.42, cols=2)
+        labels = [str(r.get("label") or r["controller"]) for r in rows]
+        for i, r in enumerate(rows):
+            ws = [float(x["energy"]) for x in runs if x.get("controller") == r["controller"]
+                  and x.get("energy") is not None]
+            if ws:
+                a0.plot([i] * len(ws), ws, "o", ms=4, alpha=0.7, color=f"C{i}")
+            e = r.get("energy")
+            if isinstance(e, Mapping) and e.get("mean") is not None:
+                a0.errorbar([i + 0.18], [float(e["mean"])], yerr=[float(e.get("std") or 0)],
+                            fmt="s", color="black", ms=4, capsize=3)
+        a0.set_xticks(range(len(rows)), labels)
+        a0.set_ylabel("energy w [J/kg]")
+        a0.set_xlim(-0.5, len(rows) - 0.5)
+        a0.grid(True, axis="y", lw=0.4, alpha=0.5)
+        a0.set_title("every run (dots), mean ± std (square)")
+        sav = [r for r in rows if isinstance(r.get("saving"), Mapping)
+               and r["saving"].get("mean") is not None]
+        keys = []
+        for r in sav:
+            for k in (r.get("paper") or {}):
+                if k.startswith("saving") and k not in keys:
+                    keys.append(k)
+        width = 0.8 / (1 + len(keys))
+        x = np.arange(len(sav))
+        series = [("this tool", [(float(r["saving"]["mean"]), float(r["saving"].get("std") or 0))
+                                 for r in sav])]
+        for k in keys:
+            name = "paper, live" if k.endswith("_live") else ("paper, recorded" if any(
+                kk.endswith("_live") for kk in keys) else "paper")
+            vals = []
+            for r in sav:
+                pv = _paper_val((r.get("paper") or {}).get(k))
+                vals.append((pv[0], pv[1] or 0.0) if pv else (np.nan, 0.0))
+            series.append((name, vals))
+        for j, (name, vals) in enumerate(series):
+            a1.bar(x + (j - (len(series) - 1) / 2) * width, [v for v, _ in vals], width,
+                   yerr=[sd for _, sd in vals], capsize=2, label=name,
+                   color=["#1f77b4", "#ff7f0e", "#ffbb78"][j % 3])
+        a1.set_xticks(x, [str(r.get("label") or r["controller"]) for r in sav])
+        a1.set_ylabel("saving against CCC [%]")
+        a1.grid(True, axis="y", lw=0.4, alpha=0.5)
+        a1.set_title("saving: this tool beside the paper")
+        fig.legend(*a1.get_legend_handles_labels(), loc="outside lower center", ncols=3,
+                   frameon=False)
+        return save(fig, stem)
 
 
 def experiment_model(doc: Mapping[str, Any], ctx: C.Context) -> M.Report:
@@ -159,6 +217,11 @@ def experiment_model(doc: Mapping[str, Any], ctx: C.Context) -> M.Report:
         s.add(M.bullets(why))
         sections.append(s.build())
     s = M.SectionBuilder("Figures")
+    fig = C.draw_figure(ctx, "savings", lambda p: draw_savings(doc, p), width=1.0, caption=(
+        "Left: the energy w of every run and the mean ± std per controller. Right: the saving "
+        "against CCC of this tool beside the paper's values (error bars: std)."))
+    if fig is not None:
+        s.add(fig)
     caps = {"traces": "Speeds, headway and inputs of the ideal runs over time (fig:NPG_INT / "
                       "fig:Kentucky_INT in the paper).",
             "energy": "Energy of every run per controller (mean ± std bars)."}
@@ -166,6 +229,8 @@ def experiment_model(doc: Mapping[str, Any], ctx: C.Context) -> M.Report:
         path = f.get("path") if isinstance(f, Mapping) else f
         src = C.resolve(ctx, path)
         stem = src.stem if src else f"figure{i}"
+        if stem == "energy":  # redrawn above at print size, beside the paper's values
+            continue
         cap = (f.get("caption") if isinstance(f, Mapping) else None) or caps.get(stem, stem)
         fig = C.copy_figure(ctx, src, f"{i + 1}_{stem}", cap) if src else None
         if fig is not None:
