@@ -308,7 +308,7 @@ def _validate_certification(c: _Checker) -> None:
     der = c.get("integration.derivation", list)
     for i in range(len(der)):
         c.get(f"integration.derivation.{i}", str)
-    c.get("integration.established", bool)
+    c.get("integration.established", bool, nullable=True)
     timings = c.get("timings", dict)
     for k in timings:
         c.get(f"timings.{k}", (int, float))

@@ -376,7 +376,7 @@ def _parameter_section(doc: Mapping[str, Any], setup: Setup,
 
 
 def _check_row(title: str, c: Mapping[str, Any]) -> list[M.Inline]:
-    mark = {True: "yes", False: "NO", None: "undecided"}[c["holds"]]
+    mark = {True: "yes", False: "NO"}.get(c["holds"], "undecided")
     extra = c["words"]
     if c.get("witness"):
         extra += ". Witness: " + ", ".join(f"{k} = {num(v)}" for k, v in c["witness"].items())
@@ -406,6 +406,10 @@ def _preliminary_section(doc: Mapping[str, Any],
     rows.append(_check_row("rho is a valid CBF under the input limits (u = -u_low satisfies the "
                            "condition on C ∩ D)", pre["cbf_valid_under_limits"]))
     rows.append(_check_row("C ∩ D excludes collision (rho >= 0 on D)", pre["collision_free_set"]))
+    for key, c in pre.items():  # checks a later certificate adds: shown in words
+        if key not in ("assumption1", "cbf_valid_under_limits", "collision_free_set") and \
+                isinstance(c, Mapping) and "holds" in c and isinstance(c.get("words", ""), str):
+            rows.append(_check_row(humanize(key), {"words": c.get("words", ""), **c}))
     s = M.SectionBuilder("Preliminary checks")
     s.add(M.table(["check", "result", "details"], rows, widths=(0.30, 0.11, 0.59), small=True))
     if "cbf_validity" in figures:
@@ -487,8 +491,8 @@ def _pieces_section(doc: Mapping[str, Any]) -> M.Section:
 def _integration_section(doc: Mapping[str, Any]) -> M.Section:
     integ = doc["integration"]
     s = M.SectionBuilder("Integration claim (min safety filter)")
-    s.add(M.para(integ["claim"], " ", bold("Established." if integ["established"] else
-                                          "Not established.")))
+    s.add(M.para(integ["claim"], " ", bold({True: "Established.", False: "Not established."}.get(
+        integ["established"], "Undecided."))))
     s.add(M.bullets([["premise ", code(pr["name"]), ": ",
                       bold({True: "holds", False: "does not hold"}.get(pr["holds"], "undecided")),
                       f" — {pr.get('statement', '')}"] for pr in integ["premises"]]))
@@ -589,7 +593,8 @@ def _verdict_box(doc: Mapping[str, Any]) -> M.VerdictBox:
         f"Assumption 1: {a1['verdict'] if a1 else 'not checked'} · rho valid CBF under limits: "
         f"{mark[pre['cbf_valid_under_limits']['holds']]} · C ∩ D excludes collision: "
         f"{mark[pre['collision_free_set']['holds']]} · min safety filter claim: "
-        f"{'established' if doc['integration']['established'] else 'not established'}"))
+        + {True: "established", False: "not established"}.get(doc["integration"]["established"],
+                                                               "undecided")))
     return M.VerdictBox(verdict=v, label=VERDICT_LABELS[v], lines=tuple(lines))
 
 
