@@ -23,7 +23,7 @@ from ._symbols import (num, param_info, plain_expr, typst_expr, typst_number,
 from .model import Span, bold, code, math
 
 __all__ = ["certification_model", "explain_counterexample", "VERDICT_LABELS",
-           "CERT_FIGURES"]
+           "CERT_FIGURES", "humanize", "plain_value"]
 
 VERDICT_LABELS = {"certified": "CERTIFIED", "certified-with-tolerance": "CERTIFIED WITH TOLERANCE",
                   "falsified": "FALSIFIED", "inconclusive": "INCONCLUSIVE"}
@@ -221,12 +221,12 @@ def _claim_section(doc: Mapping[str, Any], setup: Setup) -> M.Section:
         text=(f"{cl['condition']}\nfor all (h, v, v1) in C ∩ D and a1 in [{a1[0]}, {a1[1]}] m/s^2, "
               f"gamma = {g} 1/s"),
         typst=("m(h, v, v_1, a_1) = (v_1 - v) - rho_v (v, v_1) u_\"eff\" - rho_(v_1) (v, v_1) a_1 "
-               "+ gamma (h - rho(v, v_1)) >= 0 quad forall (h, v, v_1) in C inter D, "
+               "+ gamma (h - rho(v, v_1)) >= 0 \\ forall (h, v, v_1) in C inter D, "
                f"a_1 in [{typst_number(a1[0])}, {typst_number(a1[1])}], quad gamma = {typst_number(g)}")))
     s.add(M.MathBlock(
         text=cl.get("set", "C ∩ D = {(h, v, v1): h >= rho(v, v1), h >= 0, (v, v1) in D}") + "\n"
         + _domain_text(dom),
-        typst=("C inter D = {(h, v, v_1) : h >= rho(v, v_1), h >= 0, (v, v_1) in D}, quad "
+        typst=("C inter D = {(h, v, v_1) : h >= rho(v, v_1), h >= 0, (v, v_1) in D}, \\ "
                + _domain_typst(dom))))
     s.add(M.MathBlock(
         text="u_eff = " + cl.get("u_eff", "sat(u_CCC(h, v, v1))"),
@@ -255,7 +255,57 @@ def _claim_section(doc: Mapping[str, Any], setup: Setup) -> M.Section:
     if len(brs) > len(shown):
         s.add(M.para(f"({len(brs) - len(shown)} further branches not shown.)"))
     s.add(M.para("As one expression: ", code(cl["rho"])))
+    extra = [(k, v) for k, v in cl.items() if k not in _CLAIM_KEYS]
+    if extra:
+        s.add(M.Heading(text="Further statements of the claim", level=2))
+        s.add(M.bullets([[bold(humanize(k) + ": ")] + plain_value(v) for k, v in extra]))
     return s.build()
+
+
+#: Claim fields the section above typesets; any other field is listed in words.
+_CLAIM_KEYS = {"words", "condition", "rho", "gamma", "u_eff", "set"}
+
+
+def humanize(key: str) -> str:
+    """A field name as words: ``traffic_assumptions`` -> ``Traffic assumptions``."""
+    text = str(key).replace("_", " ").replace(".", " ").strip()
+    return text[:1].upper() + text[1:] if text else "-"
+
+
+def plain_value(x: Any) -> list[M.Inline]:
+    """Any JSON value as readable text (no JSON syntax): lists joined, objects as 'k: v'."""
+    if x is None:
+        return ["none"]
+    if isinstance(x, bool):
+        return ["yes" if x else "no"]
+    if isinstance(x, (int, float)):
+        return [f"{x:.6g}" if isinstance(x, float) else str(x)]
+    if isinstance(x, str):
+        return [num(x) if _is_rational(x) else x]
+    if isinstance(x, Mapping):
+        out: list[M.Inline] = []
+        for i, (k, v) in enumerate(x.items()):
+            name = k if k in _SYMBOL_KEYS else humanize(k)  # paper symbols keep their case
+            out += (["; "] if i else []) + [f"{name}: "] + plain_value(v)
+        return out or ["none"]
+    if isinstance(x, (list, tuple)):
+        out = []
+        for i, v in enumerate(x):
+            out += ([", "] if i else []) + plain_value(v)
+        return out or ["none"]
+    return [str(x)]
+
+
+_SYMBOL_KEYS = {"h", "v", "v1", "a1", "b", "rho", "gamma", "alpha", "beta", "kappa", "delta",
+                "alpha_cc", "h_st", "v_max", "u_low", "u_up", "closing_max"}
+
+
+def _is_rational(x: str) -> bool:
+    try:
+        Fraction(x)
+    except (ValueError, ZeroDivisionError):
+        return False
+    return True
 
 
 def _assumptions_section(doc: Mapping[str, Any]) -> M.Section:
@@ -326,7 +376,7 @@ def _parameter_section(doc: Mapping[str, Any], setup: Setup,
 
 
 def _check_row(title: str, c: Mapping[str, Any]) -> list[M.Inline]:
-    mark = {True: "yes", False: "NO", None: "undecided"}[c["holds"]]
+    mark = {True: "yes", False: "NO"}.get(c["holds"], "undecided")
     extra = c["words"]
     if c.get("witness"):
         extra += ". Witness: " + ", ".join(f"{k} = {num(v)}" for k, v in c["witness"].items())
@@ -356,11 +406,17 @@ def _preliminary_section(doc: Mapping[str, Any],
     rows.append(_check_row("rho is a valid CBF under the input limits (u = -u_low satisfies the "
                            "condition on C ∩ D)", pre["cbf_valid_under_limits"]))
     rows.append(_check_row("C ∩ D excludes collision (rho >= 0 on D)", pre["collision_free_set"]))
+    for key, c in pre.items():  # checks a later certificate adds: shown in words
+        if key not in ("assumption1", "cbf_valid_under_limits", "collision_free_set") and \
+                isinstance(c, Mapping) and "holds" in c and isinstance(c.get("words", ""), str):
+            rows.append(_check_row(humanize(key), {"words": c.get("words", ""), **c}))
     s = M.SectionBuilder("Preliminary checks")
     s.add(M.table(["check", "result", "details"], rows, widths=(0.30, 0.11, 0.59), small=True))
     if "cbf_validity" in figures:
         png, svg = figures["cbf_validity"]
-        s.add(M.Figure(png=png, svg=svg, caption=CERT_FIGURES["cbf_validity"], width=0.62))
+        from .figures import VALIDITY_WIDTH
+
+        s.add(M.Figure(png=png, svg=svg, caption=CERT_FIGURES["cbf_validity"], width=VALIDITY_WIDTH))
     elif doc["parameters"]["limits"].get("max_decel") is None:
         s.add(M.para("No braking limit (u_low = ∞): any state satisfies the condition with hard "
                      "enough braking where rho_v > 0, so no validity map is drawn."))
@@ -435,10 +491,10 @@ def _pieces_section(doc: Mapping[str, Any]) -> M.Section:
 def _integration_section(doc: Mapping[str, Any]) -> M.Section:
     integ = doc["integration"]
     s = M.SectionBuilder("Integration claim (min safety filter)")
-    s.add(M.para(integ["claim"], " ", bold("Established." if integ["established"] else
-                                          "Not established.")))
+    s.add(M.para(integ["claim"], " ", bold({True: "Established.", False: "Not established."}.get(
+        integ["established"], "Undecided."))))
     s.add(M.bullets([["premise ", code(pr["name"]), ": ",
-                      bold("holds" if pr["holds"] else "does not hold"),
+                      bold({True: "holds", False: "does not hold"}.get(pr["holds"], "undecided")),
                       f" — {pr.get('statement', '')}"] for pr in integ["premises"]]))
     s.add(M.para("Derivation:"))
     s.add(M.bullets(integ["derivation"]))
@@ -537,7 +593,8 @@ def _verdict_box(doc: Mapping[str, Any]) -> M.VerdictBox:
         f"Assumption 1: {a1['verdict'] if a1 else 'not checked'} · rho valid CBF under limits: "
         f"{mark[pre['cbf_valid_under_limits']['holds']]} · C ∩ D excludes collision: "
         f"{mark[pre['collision_free_set']['holds']]} · min safety filter claim: "
-        f"{'established' if doc['integration']['established'] else 'not established'}"))
+        + {True: "established", False: "not established"}.get(doc["integration"]["established"],
+                                                               "undecided")))
     return M.VerdictBox(verdict=v, label=VERDICT_LABELS[v], lines=tuple(lines))
 
 
