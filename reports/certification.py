@@ -547,14 +547,16 @@ def _appendix_section(doc: Mapping[str, Any]) -> M.Section:
         ["preliminary-check pieces", str(n_pre)],
         ["H* (tail bound)", f"{num(d['H_star'])} m"],
         ["h_law (law constant beyond)", f"{num(d['h_law'])} m"],
-        ["b_max (pieces cover b in [0, b_max])", f"{num(d['b_max'])} m"],
+        [f"b range of the pieces (b in [{d.get('b_lo', '0')}, b_max])", f"{num(d.get('b_lo', '0'))} to "
+         f"{num(d['b_max'])} m"],
     ]
     if d.get("rho_bounds"):
         rows.append(["rho on D", f"[{num(d['rho_bounds'][0])}, {num(d['rho_bounds'][1])}] m"])
     if doc.get("coverage"):
         rows.append(["coverage", doc["coverage"]])
     for n in doc.get("notes") or []:
-        rows.append(["note", n])
+        # notes are informational (not re-checked by verify-certificate): labelled as such
+        rows.append(["run note (informational, not evidence)", n])
     s = M.SectionBuilder("Appendix: certificate summary")
     s.add(M.table(["item", "value"], rows, widths=(0.3, 0.7), small=True))
     s.add(M.para("The configuration as certified (verbatim; its SHA-256 is in the title block):"))
