@@ -17,57 +17,87 @@ labels of the paper's source; the models are documented in docs/models.md.
 * presets: :func:`preset_path`, :func:`preset_names`.
 """
 
-from . import symbols as symbols
-from .ccc import CCCParams as CCCParams
-from .ccc import CCCVariant as CCCVariant
-from .ccc_law import LawPiece as LawPiece
-from .ccc_law import acc_command as acc_command
-from .ccc_law import acc_command_exact as acc_command_exact
-from .ccc_law import ccc_command as ccc_command
-from .ccc_law import ccc_command_exact as ccc_command_exact
-from .ccc_law import ccc_law_pieces as ccc_law_pieces
-from .errors import CbfcertError as CbfcertError
-from .errors import CertificateError as CertificateError
-from .errors import ConfigError as ConfigError
-from .errors import FormulaError as FormulaError
-from .errors import RouteError as RouteError
-from .errors import ScenarioError as ScenarioError
-from .errors import SolverError as SolverError
-from .errors import UnknownNameError as UnknownNameError
-from .exact import fraction_str as fraction_str
-from .exact import is_number as is_number
-from .exact import parse_fraction as parse_fraction
-from .exact import to_fraction as to_fraction
-from .gains import gain_A as gain_A
-from .gains import gain_A_exact as gain_A_exact
-from .gains import gain_B as gain_B
-from .gains import gain_B_exact as gain_B_exact
-from .limits import InputLimits as InputLimits
-from .pcc_law import PiecewiseLinearProfile as PiecewiseLinearProfile
-from .pcc_law import pcc_command as pcc_command
-from .pcc_law import pcc_command_exact as pcc_command_exact
-from .presets import preset_names as preset_names
-from .presets import preset_path as preset_path
+# The names are imported lazily (PEP 562): ``import controllers.errors`` (which every command
+# needs for its error messages) must not pay for sympy and numpy; `cbfcert --help` starts fast.
+from __future__ import annotations
+
+import importlib
+
+# Two functions share their module's name; bound eagerly (numpy only) so that the package
+# attribute is the function, whatever is imported later (as with the former eager imports).
 from .range_policy import range_policy as range_policy
-from .range_policy import range_policy_exact as range_policy_exact
-from .range_policy import speed_policy as speed_policy
-from .range_policy import speed_policy_exact as speed_policy_exact
-from .safety_filter import ActiveController as ActiveController
 from .safety_filter import safety_filter as safety_filter
-from .safety_filter import safety_filter_exact as safety_filter_exact
-from .saturation import effective_input as effective_input
-from .saturation import effective_input_exact as effective_input_exact
-from .saturation import lower_limit as lower_limit
-from .saturation import saturate as saturate
-from .saturation import saturate_exact as saturate_exact
-from .saturation import upper_limit as upper_limit
-from .saturation import upper_limit_exact as upper_limit_exact
-from .truck import drive_input as drive_input
-from .truck import energy as energy
-from .truck import f1 as f1
-from .truck import f2 as f2
-from .truck import truck_acceleration as truck_acceleration
-from .vehicle import VehicleParams as VehicleParams
+
+_API = {
+    "symbols": ".symbols",
+    "CCCParams": "ccc",
+    "CCCVariant": "ccc",
+    "LawPiece": "ccc_law",
+    "acc_command": "ccc_law",
+    "acc_command_exact": "ccc_law",
+    "ccc_command": "ccc_law",
+    "ccc_command_exact": "ccc_law",
+    "ccc_law_pieces": "ccc_law",
+    "CbfcertError": "errors",
+    "CertificateError": "errors",
+    "ConfigError": "errors",
+    "FormulaError": "errors",
+    "RouteError": "errors",
+    "ScenarioError": "errors",
+    "SolverError": "errors",
+    "UnknownNameError": "errors",
+    "fraction_str": "exact",
+    "is_number": "exact",
+    "parse_fraction": "exact",
+    "to_fraction": "exact",
+    "gain_A": "gains",
+    "gain_A_exact": "gains",
+    "gain_B": "gains",
+    "gain_B_exact": "gains",
+    "InputLimits": "limits",
+    "PiecewiseLinearProfile": "pcc_law",
+    "pcc_command": "pcc_law",
+    "pcc_command_exact": "pcc_law",
+    "preset_names": "presets",
+    "preset_path": "presets",
+    "range_policy": "range_policy",
+    "range_policy_exact": "range_policy",
+    "speed_policy": "range_policy",
+    "speed_policy_exact": "range_policy",
+    "ActiveController": "safety_filter",
+    "safety_filter": "safety_filter",
+    "safety_filter_exact": "safety_filter",
+    "effective_input": "saturation",
+    "effective_input_exact": "saturation",
+    "lower_limit": "saturation",
+    "saturate": "saturation",
+    "saturate_exact": "saturation",
+    "upper_limit": "saturation",
+    "upper_limit_exact": "saturation",
+    "drive_input": "truck",
+    "energy": "truck",
+    "f1": "truck",
+    "f2": "truck",
+    "truck_acceleration": "truck",
+    "VehicleParams": "vehicle",
+}
+
+
+def __getattr__(name: str):
+    mod = _API.get(name)
+    if mod is None:
+        raise AttributeError(f"module 'controllers' has no attribute {name!r}")
+    if mod.startswith("."):
+        value = importlib.import_module(mod, __name__)
+    else:
+        value = getattr(importlib.import_module(f".{mod}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_API))
+
 
 __all__ = [
     "symbols",

@@ -264,6 +264,8 @@ def _rederive_check(rep, config, name, pcs, stored, a1res, recheck_witness, rech
     info = _informational(stored, ("failing_region", "reason"))
     if name == "cbf_valid_under_limits" and config.limits.u_low is None:
         holds = {"proven": True, "refuted": False}.get(a1res.verdict.value)
+        rep.add(name, True, f"no braking limit: {'holds' if holds else 'fails' if holds is False else 'undecided'} "
+                "as Assumption 1 (re-decided exactly)")
         return check_entry(holds=holds, words=check_words(name, holds, config), witness=None, pieces=[], info=info)
     ids = [p.get("id") if isinstance(p, dict) else None for p in spieces]
     ok_prefix = ids == [pc.id for pc in pcs[:len(spieces)]]

@@ -112,10 +112,10 @@ def test_check_rho_refuted_expression_json_exact(tmp_path: Path) -> None:
 
 
 def test_check_rho_unknown_exit_3(tmp_path: Path) -> None:
-    # rho_v = (v^2 - 2)^2 > 0 except at the irrational v = sqrt(2): no rational point refutes it
+    # rho_v = (v^2 - 2)^2/1000 > 0 except at the irrational v = sqrt(2): no rational point refutes it
     # and no interval bound proves it, so the honest answer is "unknown" (a sqrt rho such as
     # d0 + 3 sqrt(v + 2) is now PROVEN by exact interval bounds)
-    rho = 'model = "expression"\nformula = "d0 + v**5/5 - 4*v**3/3 + 4*v"\n\n[rho.params]\nd0 = 2.0\n'
+    rho = 'model = "expression"\nformula = "d0 + (v**5/5 - 4*v**3/3 + 4*v)/1000"\n\n[rho.params]\nd0 = 2.0\n'
     res = cbfcert("check-rho", "--json", str(write_config(tmp_path, rho)))
     assert res.returncode == 3, res.stdout + res.stderr
     assert one_json(res.stdout)["assumption1"]["verdict"] == "unknown"

@@ -11,17 +11,11 @@ import click
 
 from controllers.exact import fraction_str
 
-from ..assumption1 import Assumption1Verdict, check_assumption1
-from ..config import load_config
-
 __all__ = ["command"]
 
-# the exit codes of verify.cli (not imported: verify.cli imports this module)
-_EXIT = {
-    Assumption1Verdict.PROVEN: 0,
-    Assumption1Verdict.REFUTED: 1,
-    Assumption1Verdict.UNKNOWN: 3,
-}
+# the exit codes of verify.cli (not imported: verify.cli imports this module); by verdict value
+# so that `cbfcert --help` does not import the exact machinery (sympy)
+_EXIT = {"proven": 0, "refuted": 1, "unknown": 3}
 
 
 def _range(r: tuple) -> str:
@@ -38,11 +32,14 @@ def command(config: str, as_json: bool) -> int:
 
     Exit code 0 proven, 1 refuted (with an exact counterexample), 3 unknown, 2 bad input.
     """
+    from ..assumption1 import check_assumption1
+    from ..config import load_config
+
     cfg = load_config(config)
     result = check_assumption1(cfg.rho, cfg.domain)
     if as_json:
         click.echo(json.dumps({"assumption1": result.to_dict()}))
-        return _EXIT[result.verdict]
+        return _EXIT[result.verdict.value]
     dom = cfg.domain
     where = f"v in {_range(dom.v)}, v1 in {_range(dom.v1)}"
     if dom.closing_max is not None:
@@ -57,4 +54,4 @@ def command(config: str, as_json: bool) -> int:
                    f"d rho/dv = {fraction_str(val)} <= 0 (exact)")
         click.echo(f"  region: {result.failing_region}")
     click.echo(f"  method: {result.method}")
-    return _EXIT[result.verdict]
+    return _EXIT[result.verdict.value]
