@@ -341,8 +341,8 @@ def with_settings(config, settings: Sequence[tuple[str, str]]):
 def default_range(config, axis: Axis) -> tuple[Fraction, Fraction]:
     """The search range when none is given.
 
-    Domain ends: between the range's other end (exclusive of an empty range) and the
-    current value; ``domain.closing_max``: ``(0, largest |v - v1| of the domain]``;
+    Domain ends ``v``/``v1``: from the current end to 1 % of the range short of the other
+    end (the range must stay non-empty); ``domain.closing_max``: ``(0, largest |v - v1| of the domain]``;
     ``domain.a1.lo``/``hi``: between 0 and the current end; everything else
     ``[x/4, 4x]`` around the current value ``x > 0`` (``[0, 1]`` when ``x = 0``).
     """
@@ -353,7 +353,8 @@ def default_range(config, axis: Axis) -> tuple[Fraction, Fraction]:
         lo, hi = getattr(dom, name)
         if name == "a1":
             return (lo, Fraction(0)) if end == "lo" else (Fraction(0), hi)
-        return (lo, hi)
+        gap = (hi - lo) / 100  # the range must stay non-empty
+        return (lo, hi - gap) if end == "lo" else (lo + gap, hi)
     if key == "domain.closing_max":
         widest = max(dom.v[1] - dom.v1[0], dom.v1[1] - dom.v[0])
         return (widest / 1000, widest)
