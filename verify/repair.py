@@ -43,7 +43,7 @@ from typing import Any, Callable, Sequence
 from controllers.errors import ConfigError
 from controllers.exact import fraction_str, to_fraction
 
-from .envelope import (AxisStructure, Evaluator, PointLog, PointResult, axis_value, parse_axis,
+from .envelope import (AxisStructure, Evaluator, PointLog, PointResult, axis_value, default_range, parse_axis,
                        relative_width, short_decimal_between, value_text, with_value)
 
 __all__ = ["RepairResult", "repair", "repair_json", "NORM_WORDS", "LOG_NAME"]
@@ -154,7 +154,16 @@ def repair(config, keys: Sequence[str], *, box: dict | None = None, max_change: 
     for k in box:
         if k not in keys:
             raise ConfigError(f"--domain {k}=...: {k} is not a --vary parameter ({', '.join(keys)})")
-    bx = {k: tuple(box.get(k) or (x0[k] - max_change * s[k], x0[k] + max_change * s[k])) for k in keys}
+    bx: dict[str, tuple[Fraction, Fraction]] = {}
+    for k in keys:
+        if k in box:
+            bx[k] = tuple(box[k])
+            continue
+        lo, hi = x0[k] - max_change * s[k], x0[k] + max_change * s[k]
+        if k.startswith("domain."):  # keep the domain valid (non-empty ranges, closing bound > 0)
+            vlo, vhi = default_range(config, axes[k])
+            lo, hi = max(lo, min(vlo, x0[k])), min(hi, max(vhi, x0[k]))
+        bx[k] = (lo, hi)
     log = PointLog(Path(out_dir) / LOG_NAME, {"config_sha256": config.sha256, "axes": keys, "mode": "repair"},
                    resume=resume, overwrite=overwrite)
     ev = Evaluator(config, Path(out_dir), log, time_budget=time_budget, command=command,
