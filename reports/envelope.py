@@ -125,8 +125,10 @@ def envelope_figure(doc: Mapping[str, Any], stem: Path) -> tuple[Path, Path] | N
                 ax.scatter([_f(p[keys[0]])], [y], c=_COLOURS.get(p["verdict"], "#888888"), s=10, zorder=2)
         stair = [(_f(r["certified"][keys[0]]), _f(r[keys[1]])) for r in rows if r.get("certified")]
         if stair:
-            ax.plot([p[0] for p in stair], [p[1] for p in stair], color=_COLOURS["certified"], lw=1.5,
-                    marker="o", zorder=3, label="certified end of each row")
+            proven = bool(doc.get("staircase_certified"))  # a line only where the polygon is proven
+            ax.plot([p[0] for p in stair], [p[1] for p in stair], color=_COLOURS["certified"],
+                    lw=1.5 if proven else 0, marker="o", zorder=3,
+                    label="certified staircase vertices" if proven else "certified end of each row")
         fals = [(_f(r["falsified"][keys[0]]), _f(r[keys[1]])) for r in rows if r.get("falsified")]
         if fals:
             ax.scatter([p[0] for p in fals], [p[1] for p in fals], c=_COLOURS["falsified"], marker="x", s=30,

@@ -3,7 +3,7 @@
 An *axis* is a ``section.key`` of a numeric parameter of the parameter file
 (``domain.closing_max``, ``domain.v.hi``, ``domain.a1.lo``, ``rho.tau``, ``rho.T``,
 ``ccc.h_st``, ``ccc.kappa``, ``cbf.gamma``, ``limits.max_decel``, ...). Along one axis,
-everything else fixed, :func:`envelope` finds the extreme certified value in the chosen
+everything else fixed, :func:`certified_envelope` finds the extreme certified value in the chosen
 direction, bracketed to a relative width by
 
 * a **certified** value, with its certificate file (written by
@@ -76,7 +76,7 @@ __all__ = [
     "Bracket",
     "EnvelopeRow",
     "EnvelopeResult",
-    "envelope",
+    "certified_envelope",
     "value_text",
     "LOG_NAME",
 ]
@@ -865,7 +865,7 @@ class EnvelopeRow:
 
 @dataclass(kw_only=True)
 class EnvelopeResult:
-    """The answer of :func:`envelope`.
+    """The answer of :func:`certified_envelope`.
 
     Attributes
     ----------
@@ -907,7 +907,7 @@ class EnvelopeResult:
         return pick(cands, key=lambda b: b.certified.values[key])
 
 
-def envelope(config, keys: Sequence[str], *, direction: str | None = None,
+def certified_envelope(config, keys: Sequence[str], *, direction: str | None = None,
              ranges: dict | None = None, rel_width: Fraction = Fraction(1, 1000), samples: int = 9,
              grid: Sequence[Fraction] | None = None, time_budget: float = 30.0, out_dir: Path,
              resume: bool = False, overwrite: bool = False, command: str = "",

@@ -1,6 +1,6 @@
 """Minimal repairs: the certified parameter set nearest to the given one.
 
-``repair(config, ["ccc.alpha", "cbf.gamma"])`` searches, among configurations that differ
+``nearest_repair(config, ["ccc.alpha", "cbf.gamma"])`` searches, among configurations that differ
 from ``config`` only in the listed parameters (``section.key`` as in
 :mod:`verify.envelope`), for a **certified** one nearest to ``config`` in the norm
 
@@ -46,7 +46,7 @@ from controllers.exact import fraction_str, to_fraction
 from .envelope import (AxisStructure, Evaluator, PointLog, PointResult, axis_value, default_range, parse_axis,
                        relative_width, short_decimal_between, value_text, with_value)
 
-__all__ = ["RepairResult", "repair", "repair_json", "NORM_WORDS", "LOG_NAME"]
+__all__ = ["RepairResult", "nearest_repair", "repair_json", "NORM_WORDS", "LOG_NAME"]
 
 LOG_NAME = "repair.jsonl"
 
@@ -57,7 +57,7 @@ NORM_WORDS = ("d(x, x0) = max over the varied parameters of |x_i - x0_i| / s_i w
 
 @dataclass(kw_only=True)
 class RepairResult:
-    """The answer of :func:`repair`.
+    """The answer of :func:`nearest_repair`.
 
     Attributes
     ----------
@@ -104,7 +104,7 @@ def _distance(x: dict[str, Fraction], x0: dict[str, Fraction], s: dict[str, Frac
     return max(abs(x[k] - x0[k]) / s[k] for k in x0)
 
 
-def repair(config, keys: Sequence[str], *, box: dict | None = None, max_change: Fraction = Fraction(1),
+def nearest_repair(config, keys: Sequence[str], *, box: dict | None = None, max_change: Fraction = Fraction(1),
            steps: int = 8, rel_width: Fraction = Fraction(1, 100), time_budget: float = 30.0,
            out_dir: Path, resume: bool = False, overwrite: bool = False, command: str = "",
            max_seconds: float | None = None, progress: Callable[[str], None] | None = None) -> RepairResult:

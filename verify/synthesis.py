@@ -3,7 +3,7 @@
 "What distance does this controller really keep?" For a family such as ``time-headway``
 (``rho = d0 + T v``) or ``braking`` (He & Orosz), :func:`tightest_rho` switches the
 configuration's critical distance to that family (the other parameters as given) and
-runs :func:`verify.envelope.envelope` down along one parameter (``T``, ``tau`` or
+runs :func:`verify.envelope.certified_envelope` down along one parameter (``T``, ``tau`` or
 ``d0``): the least certified value found, with its certificate, and the falsified value
 next to it with its exact counterexample. The ``rho`` parameters are not known to be
 monotone (changing ``rho`` moves the safe set while the controller stays put), so the
@@ -21,7 +21,7 @@ from typing import Any, Mapping
 
 from controllers.errors import ConfigError
 
-from .envelope import EnvelopeResult, envelope
+from .envelope import EnvelopeResult, certified_envelope
 
 __all__ = ["rho_family_config", "tightest_rho"]
 
@@ -59,7 +59,7 @@ def tightest_rho(config, family: str, parameter: str, *, params: Mapping[str, An
         Search range (default :func:`verify.envelope.default_range`).
     out_dir : Path
     **kw
-        Passed to :func:`verify.envelope.envelope` (``rel_width``, ``samples``,
+        Passed to :func:`verify.envelope.certified_envelope` (``rel_width``, ``samples``,
         ``time_budget``, ``resume``, ...).
     """
     cfg = rho_family_config(config, family, params)
@@ -67,5 +67,5 @@ def tightest_rho(config, family: str, parameter: str, *, params: Mapping[str, An
     if parameter not in cfg.rho.parameter_values():
         raise ConfigError(f"{family}: no parameter {parameter!r} (parameters: "
                           f"{', '.join(cfg.rho.parameter_values())})")
-    return envelope(cfg, [key], direction="down", ranges=None if range_ is None else {key: range_},
+    return certified_envelope(cfg, [key], direction="down", ranges=None if range_ is None else {key: range_},
                     out_dir=out_dir, **kw)

@@ -276,3 +276,27 @@ def test_axis_structures_are_stated_only_where_proven():
     assert parse_axis(cfg, "ccc.beta").structure is AxisStructure.INTERVAL
     for key in ("ccc.h_st", "ccc.kappa", "rho.T", "rho.d0"):
         assert parse_axis(cfg, key).structure is AxisStructure.UNKNOWN
+
+
+def test_tightest_time_headway_of_a_controller(tmp_path):
+    """Synthesis: switch a braking rho to the time-headway family and tighten T (molnar law).
+
+    With the molnar law, no limits and beta = 1/T0 the closed form gives the least certified
+    alpha for each T; here alpha is fixed and T searched down: the certified end must satisfy
+    the closed-form condition and the falsified end must violate it.
+    """
+    from verify.synthesis import tightest_rho
+
+    beta, kappa, hst, d0, vmax, alpha = F(3, 10), F(6, 10), F(5), F(1), F(15), F(2)
+    cfg = parse_config(molnar_text(alpha=alpha, beta=beta).replace('model = "time-headway"\nd0 = 1\nT = "3/2"',
+                                                                   'model = "braking"\nd0 = 1\ntau = 1\na_e = 3\na_l = 3'))
+    res = tightest_rho(cfg, "time-headway", "T", params={"d0": 1, "T": F(3, 2)}, range_=(F(1, 5), F(5, 3)),
+                       out_dir=tmp_path / "s", time_budget=20, rel_width=F(1, 100), samples=5)
+    br = res.rows[0].bracket
+    assert res.exit_code == 0 and br.certified is not None and br.falsified is not None
+
+    def closed_form_ok(T: F) -> bool:  # kappa T <= 1 on this range, beta <= 1/T
+        return alpha >= (1 / T - beta) * vmax / (kappa * (hst - d0) + (1 - kappa * T) * vmax)
+
+    T_c, T_f = br.certified.values["rho.T"], br.falsified.values["rho.T"]
+    assert T_f < T_c and closed_form_ok(T_c) and not closed_form_ok(T_f)

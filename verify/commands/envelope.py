@@ -87,7 +87,7 @@ def command(config: str, overs: tuple[str, ...], direction: str | None, ranges: 
 
     from ..certificate import canonical_digest, document_header
     from ..config import load_config
-    from ..envelope import envelope, envelope_json, parse_range_text, parse_setting, with_settings
+    from ..envelope import certified_envelope, envelope_json, parse_range_text, parse_setting, with_settings
 
     cfg = load_config(config)
     cfg = with_settings(cfg, [parse_setting(s) for s in sets])
@@ -112,7 +112,7 @@ def command(config: str, overs: tuple[str, ...], direction: str | None, ranges: 
     out = Path(out_dir) if out_dir else Path("out") / f"{cfg.name}-envelope"
     command_line = "cbfcert " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv else ""
     progress = None if as_json else (lambda msg: click.echo(f"  {msg}", err=True))
-    res = envelope(cfg, keys, direction=direction, ranges=rng, rel_width=parse_fraction(rel_width, "--rel-width"),
+    res = certified_envelope(cfg, keys, direction=direction, ranges=rng, rel_width=parse_fraction(rel_width, "--rel-width"),
                    samples=samples, grid=grid, time_budget=time_budget, out_dir=out, resume=resume,
                    overwrite=overwrite, command=command_line, max_seconds=max_seconds, progress=progress)
     body = envelope_json(res)

@@ -51,7 +51,7 @@ def command(config: str, vary: str, domains: tuple[str, ...], max_change: str, s
     from ..certificate import canonical_digest, document_header
     from ..config import load_config
     from ..envelope import parse_range_text, parse_setting, with_settings
-    from ..repair import repair, repair_json
+    from ..repair import nearest_repair, repair_json
 
     cfg = load_config(config)
     cfg = with_settings(cfg, [parse_setting(s) for s in sets])
@@ -65,7 +65,7 @@ def command(config: str, vary: str, domains: tuple[str, ...], max_change: str, s
     out = Path(out_dir) if out_dir else Path("out") / f"{cfg.name}-repair"
     command_line = "cbfcert " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv else ""
     progress = None if as_json else (lambda msg: click.echo(f"  {msg}", err=True))
-    res = repair(cfg, keys, box=box, max_change=parse_fraction(max_change, "--max-change"), steps=steps,
+    res = nearest_repair(cfg, keys, box=box, max_change=parse_fraction(max_change, "--max-change"), steps=steps,
                  rel_width=parse_fraction(rel_width, "--rel-width"), time_budget=time_budget, out_dir=out,
                  resume=resume, overwrite=overwrite, command=command_line, max_seconds=max_seconds,
                  progress=progress)
