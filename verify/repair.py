@@ -46,7 +46,7 @@ from controllers.exact import fraction_str, to_fraction
 from .envelope import (AxisStructure, Evaluator, PointLog, PointResult, axis_value, default_range, parse_axis,
                        relative_width, short_decimal_between, value_text, with_value)
 
-__all__ = ["RepairResult", "nearest_repair", "repair_json", "NORM_WORDS", "LOG_NAME"]
+__all__ = ["RepairResult", "nearest_repair", "nearest_in_polygon", "repair_json", "NORM_WORDS", "LOG_NAME"]
 
 LOG_NAME = "repair.jsonl"
 
@@ -197,6 +197,10 @@ def nearest_repair(config, keys: Sequence[str], *, box: dict | None = None, max_
     if start.certified:
         return finish(start, Fraction(0), None, True, 0, "the given parameters are already certified")
 
+    gains = [_REGION_AXES.get(k) for k in keys]
+    if len(keys) == 2 and all(gains) and not _region_refused(config, tuple(gains)):
+        return _region_repair(config, keys, tuple(gains), x0, s, bx, ev, at, finish, time_budget, max_seconds)
+
     monotone = all(a.structure is AxisStructure.MONOTONE for a in axes.values())
     if monotone:
         sign = {k: (-1 if axes[k].persists == "down" else 1) for k in keys}
@@ -284,9 +288,10 @@ def nearest_repair(config, keys: Sequence[str], *, box: dict | None = None, max_
                           "(proven: the certified values of a single gain form an interval not containing "
                           "the given value)")
             else:
-                reason = (f"nearest certified configuration found on {len(dirs)} rays at {steps} distance levels "
-                          f"(no ray had a certified candidate below d = {value_text(prev)}); not proven nearest: "
-                          "the verdict is not known to be monotone in these parameters")
+                reason = (f"nearest certified configuration found on {len(dirs)} rays: the first of {steps} distance "
+                          f"levels with a certified candidate was d = {value_text(lev)}, refined by bisection along "
+                          f"its ray to d = {value_text(best_d)}; an upper bound on the nearest distance, not proven "
+                          "nearest: the verdict is not known to be monotone in these parameters")
             return finish(best, _distance(best.values, x0, s), dist_f, single_interval, 0, reason)
         prev = lev
     n_f = sum(1 for _, p in cands if p.falsified)
@@ -325,3 +330,103 @@ def repair_json(res: RepairResult) -> dict[str, Any]:
                         "parameters": {k: value_text(v) for k, v in p.values.items()}} for d, p in res.candidates],
         "notes": list(res.notes),
     }
+
+
+# ---------------------------------------------------------------------------------------
+# two convex gains: through the region machinery
+# ---------------------------------------------------------------------------------------
+_REGION_AXES = {"ccc.alpha": "alpha", "ccc.beta": "beta", "ccc.alpha_cc": "alpha_cc", "cbf.gamma": "gamma"}
+
+
+def _region_refused(config, gains: tuple[str, str]) -> bool:
+    from .regions import check_convexity
+
+    try:
+        check_convexity(config, gains)
+    except ConfigError:
+        return True
+    return False
+
+
+def nearest_in_polygon(points: Sequence[tuple[Fraction, Fraction]], x0: Sequence[Fraction],
+                       s: Sequence[Fraction]) -> tuple[Fraction, tuple[Fraction, Fraction]] | None:
+    """Exact nearest point of a closed convex polygon to ``x0`` in ``max_i |x_i - x0_i| / s_i``.
+
+    The smallest box ``x0 ± t s`` meeting the polygon touches it at a polygon vertex or with
+    a box corner on a polygon edge, so those candidates suffice. Returns ``(t, point)``, or
+    ``None`` for an empty polygon.
+    """
+    from .regions import point_in_polygon
+
+    pts = [(Fraction(a), Fraction(b)) for a, b in points]
+    if not pts:
+        return None
+    x0 = (Fraction(x0[0]), Fraction(x0[1]))
+    if len(pts) >= 3 and point_in_polygon(pts, x0):
+        return Fraction(0), x0
+    best: tuple[Fraction, tuple[Fraction, Fraction]] | None = None
+    for p in pts:
+        t = max(abs(p[0] - x0[0]) / s[0], abs(p[1] - x0[1]) / s[1])
+        if best is None or t < best[0]:
+            best = (t, p)
+    n = len(pts)
+    for i in range(n if n > 2 else n - 1):
+        p, q = pts[i], pts[(i + 1) % n]
+        dx, dy = q[0] - p[0], q[1] - p[1]
+        for sx, sy in ((1, 1), (1, -1), (-1, 1), (-1, -1)):
+            # x0 + t (sx s0, sy s1) = p + lam (q - p)
+            a11, a12, b1 = sx * s[0], -dx, p[0] - x0[0]
+            a21, a22, b2 = sy * s[1], -dy, p[1] - x0[1]
+            det = a11 * a22 - a12 * a21
+            if det == 0:
+                continue
+            t = (b1 * a22 - a12 * b2) / det
+            lam = (a11 * b2 - a21 * b1) / det
+            if t >= 0 and 0 <= lam <= 1 and (best is None or t < best[0]):
+                best = (t, (p[0] + lam * dx, p[1] + lam * dy))
+    return best
+
+
+def _region_repair(config, keys, gains, x0, s, bx, ev, at, finish, time_budget, max_seconds):
+    """Two gains: the certified inner polygon and the proven outer polygon of the region give
+    the nearest distance between ``d(outer)`` (a proven lower bound) and ``d(inner)``."""
+    from .regions import RegionStatus, compute_region
+
+    box = []
+    for k, g in zip(keys, gains):
+        lo, hi = bx[k]
+        lo = max(lo, Fraction(0)) if g != "gamma" else max(lo, x0[k] / 1000)
+        box.append((lo, hi))
+    budget = max(30.0, min(300.0, 10 * time_budget)) if max_seconds is None else max(10.0, 0.8 * max_seconds)
+    reg = compute_region(config, gains, (box[0], box[1]), time_budget=budget, workers=1,
+                         call_budget=min(time_budget, 10.0))
+    where = f"{keys[0]} in [{value_text(box[0][0])}, {value_text(box[0][1])}], " \
+            f"{keys[1]} in [{value_text(box[1][0])}, {value_text(box[1][1])}]"
+    if reg.status is RegionStatus.EMPTY:
+        return finish(None, None, None, True, 1,
+                      f"none exists along these parameters in the box {where}: the gain region is proven empty "
+                      f"({reg.empty_reason})")
+    if reg.status is not RegionStatus.NONEMPTY or not reg.inner:
+        return finish(None, None, None, False, 3,
+                      f"undecided: the region computation over {where} found no certified gain "
+                      f"({reg.status.value} in {reg.seconds:.0f} s)")
+    sc = (s[keys[0]], s[keys[1]])
+    x0p = (x0[keys[0]], x0[keys[1]])
+    inner = nearest_in_polygon(reg.inner, x0p, sc)
+    outer = nearest_in_polygon(reg.outer, x0p, sc) if reg.outer else None
+    d_lo = outer[0] if outer is not None else None
+    notes = [f"gain region over {where}: {len(reg.inner)} certified vertices, inner/outer area "
+             f"{float(reg.tightness):.3f}, {reg.seconds:.1f} s"]
+    # the nearest point of the inner polygon is certified by convexity; certify it directly too
+    cand = [inner[1]] + [tuple(v) for v in reg.inner]
+    for pt in sorted(cand, key=lambda p: max(abs(p[0] - x0p[0]) / sc[0], abs(p[1] - x0p[1]) / sc[1])):
+        r = at({keys[0]: pt[0], keys[1]: pt[1]})
+        if r.certified:
+            d = max(abs(pt[0] - x0p[0]) / sc[0], abs(pt[1] - x0p[1]) / sc[1])
+            bound = (f"every gain pair closer than {value_text(d_lo)} lies outside the proven outer polygon, so "
+                     "none is certified" if d_lo is not None else "no lower bound (no outer polygon)")
+            return finish(r, d, d_lo, d_lo is not None, 0,
+                          f"nearest distance in [{value_text(d_lo) if d_lo is not None else '?'}, {value_text(d)}]: "
+                          f"the nearest point of the certified inner polygon of the convex gain region; {bound}",
+                          notes)
+    return finish(None, None, d_lo, False, 3, "undecided: no point of the inner polygon re-certified", notes)

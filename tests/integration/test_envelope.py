@@ -300,3 +300,21 @@ def test_tightest_time_headway_of_a_controller(tmp_path):
 
     T_c, T_f = br.certified.values["rho.T"], br.falsified.values["rho.T"]
     assert T_f < T_c and closed_form_ok(T_c) and not closed_form_ok(T_f)
+
+
+def test_repair_two_gains_through_the_region_lands_on_the_closed_form(capsys, tmp_path):
+    """(alpha, beta) is convex: the inner/outer polygons bracket the nearest distance, and the
+    closed-form nearest distance (moving both gains up by the same relative step onto
+    alpha = (1/T - beta) vmax / (kappa (h_st - d0) + (1 - kappa T) vmax)) lies in the bracket."""
+    cfg = write(tmp_path, "molnar.toml", molnar_text())
+    code, out, err = run(capsys, "repair", str(cfg), "--vary", "ccc.alpha,ccc.beta", "--max-change", "3",
+                         "--time-budget", "10", "--out", str(tmp_path / "r"), "--json")
+    assert code == 0, err
+    doc = json.loads(out)
+    T, kappa, hst, d0, vmax, a0, b0 = F(3, 2), F(6, 10), F(5), F(1), F(15), F(6, 10), F(3, 10)
+    c = vmax / (kappa * (hst - d0) + (1 - kappa * T) * vmax)
+    d_star = (c / T) / (a0 + b0 * c) - 1  # (1 + d) a0 = (1/T - (1 + d) b0) c
+    assert F(doc["distance_falsified_below"]) <= d_star <= F(doc["distance"])
+    a, b = F(doc["parameters"]["ccc.alpha"]), F(doc["parameters"]["ccc.beta"])
+    assert a >= (1 / T - b) * c  # the repaired gains satisfy the closed form
+    assert verify_certificate(load_certificate(Path(doc["certificate"]))).ok
