@@ -793,8 +793,8 @@ def _bisect(br: Bracket, at, c: Fraction, u: Fraction, rel_width: Fraction, ev: 
     undecided: list[Fraction] = [] if f is not None else [u]
     while True:
         other = f if f is not None else u
-        if f is not None and relative_width(c, f) <= rel_width:
-            break
+        if relative_width(c, other) <= rel_width:
+            break  # reached the width (with f undecided: certified up to the undecided end)
         if ev.out_of_time():
             br.notes.append("stopped: the run's time limit was reached")
             break

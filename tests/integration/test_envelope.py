@@ -318,3 +318,14 @@ def test_repair_two_gains_through_the_region_lands_on_the_closed_form(capsys, tm
     a, b = F(doc["parameters"]["ccc.alpha"]), F(doc["parameters"]["ccc.beta"])
     assert a >= (1 / T - b) * c  # the repaired gains satisfy the closed form
     assert verify_certificate(load_certificate(Path(doc["certificate"]))).ok
+
+
+def test_inconclusive_answers_are_undecided(capsys, tmp_path):
+    """With no time for the provers the certified side is inconclusive: never counted as certified."""
+    cfg = write(tmp_path, "plain.toml", plain_text())
+    code, out, err = run(capsys, "envelope", str(cfg), "--over", "cbf.gamma", "--range", "0.1:1",
+                         "--time-budget", "0.001", "--out", str(tmp_path / "e"), "--json")
+    assert code == 3, err
+    doc = json.loads(out)
+    assert doc["certified"] is None
+    assert all(p["verdict"] != "certified" for p in doc["points"])
