@@ -248,7 +248,9 @@ def repair_model(doc: Mapping[str, Any]) -> M.Report:
     rows = [[code(k), num(orig.get(k)), num(params.get(k)) if k in params else "-"] for k in doc.get("vary", [])]
     secs.append(M.Section(title="Parameters", blocks=(
         M.table(["parameter", "given", "repaired"], rows, align="lrr", small=True),
-        M.para(str(doc.get("nearest", ""))))))
+        M.para("Nearest: " + {"proven": "proven (within the distance bracket stated above)",
+                              "found by search": "found by search, not proven nearest"}.get(
+                                  str(doc.get("nearest")), "none found")))))
     cands = doc.get("candidates") or []
     if cands:
         secs.append(M.Section(title=f"Candidates evaluated ({len(cands)})", blocks=(

@@ -199,7 +199,8 @@ def nearest_repair(config, keys: Sequence[str], *, box: dict | None = None, max_
 
     gains = [_REGION_AXES.get(k) for k in keys]
     if len(keys) == 2 and all(gains) and not _region_refused(config, tuple(gains)):
-        return _region_repair(config, keys, tuple(gains), x0, s, bx, ev, at, finish, time_budget, max_seconds)
+        return _region_repair(config, keys, tuple(gains), x0, s, bx, ev, at, finish, time_budget, max_seconds,
+                              rel_width)
 
     monotone = all(a.structure is AxisStructure.MONOTONE for a in axes.values())
     if monotone:
@@ -387,7 +388,30 @@ def nearest_in_polygon(points: Sequence[tuple[Fraction, Fraction]], x0: Sequence
     return best
 
 
-def _region_repair(config, keys, gains, x0, s, bx, ev, at, finish, time_budget, max_seconds):
+def _short_point_inside(poly, z, x0, sc, d_max):
+    """A point with few decimals inside the convex polygon ``poly``, near ``z``, at distance
+    ``<= d_max`` from ``x0`` (rounded toward the polygon's centroid), or ``None``."""
+    import math
+
+    from .regions import point_in_polygon
+
+    pts = [(Fraction(a), Fraction(b)) for a, b in poly]
+    if len(pts) < 3:
+        return None
+    cx = sum(p[0] for p in pts) / len(pts)
+    cy = sum(p[1] for p in pts) / len(pts)
+    for k in range(1, 13):
+        q = Fraction(10) ** k
+        def toward(zi, ci):
+            return Fraction(math.ceil(zi * q) if ci >= zi else math.floor(zi * q)) / q
+        cand = (toward(z[0], cx), toward(z[1], cy))
+        d = max(abs(cand[0] - x0[0]) / sc[0], abs(cand[1] - x0[1]) / sc[1])
+        if d <= d_max and point_in_polygon(pts, cand):
+            return cand
+    return None
+
+
+def _region_repair(config, keys, gains, x0, s, bx, ev, at, finish, time_budget, max_seconds, rel_width):
     """Two gains: the certified inner polygon and the proven outer polygon of the region give
     the nearest distance between ``d(outer)`` (a proven lower bound) and ``d(inner)``."""
     from .regions import RegionStatus, compute_region
@@ -418,8 +442,11 @@ def _region_repair(config, keys, gains, x0, s, bx, ev, at, finish, time_budget, 
     notes = [f"gain region over {where}: {len(reg.inner)} certified vertices, inner/outer area "
              f"{float(reg.tightness):.3f}, {reg.seconds:.1f} s"]
     # the nearest point of the inner polygon is certified by convexity; certify it directly too
-    cand = [inner[1]] + [tuple(v) for v in reg.inner]
-    for pt in sorted(cand, key=lambda p: max(abs(p[0] - x0p[0]) / sc[0], abs(p[1] - x0p[1]) / sc[1])):
+    # (first a short decimal point of the inner polygon within the requested width of it)
+    nice = _short_point_inside(reg.inner, inner[1], x0p, sc, inner[0] * (1 + rel_width) + (rel_width if inner[0] == 0 else 0))
+    verts = sorted((tuple(v) for v in reg.inner),
+                   key=lambda p: max(abs(p[0] - x0p[0]) / sc[0], abs(p[1] - x0p[1]) / sc[1]))
+    for pt in ([nice] if nice is not None else []) + [inner[1]] + verts:
         r = at({keys[0]: pt[0], keys[1]: pt[1]})
         if r.certified:
             d = max(abs(pt[0] - x0p[0]) / sc[0], abs(pt[1] - x0p[1]) / sc[1])
@@ -427,6 +454,10 @@ def _region_repair(config, keys, gains, x0, s, bx, ev, at, finish, time_budget, 
                      "none is certified" if d_lo is not None else "no lower bound (no outer polygon)")
             return finish(r, d, d_lo, d_lo is not None, 0,
                           f"nearest distance in [{value_text(d_lo) if d_lo is not None else '?'}, {value_text(d)}]: "
-                          f"the nearest point of the certified inner polygon of the convex gain region; {bound}",
+                          ("a short decimal point of the certified inner polygon of the convex gain region within "
+                           f"the requested relative width ({value_text(rel_width)}) of its nearest point "
+                           f"(distance {value_text(inner[0])})" if pt == nice and pt != inner[1] else
+                           "the nearest point of the certified inner polygon of the convex gain region")
+                          + f"; {bound}",
                           notes)
     return finish(None, None, d_lo, False, 3, "undecided: no point of the inner polygon re-certified", notes)
