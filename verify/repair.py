@@ -454,7 +454,7 @@ def _region_repair(config, keys, gains, x0, s, bx, ev, at, finish, time_budget, 
                      "none is certified" if d_lo is not None else "no lower bound (no outer polygon)")
             return finish(r, d, d_lo, d_lo is not None, 0,
                           f"nearest distance in [{value_text(d_lo) if d_lo is not None else '?'}, {value_text(d)}]: "
-                          ("a short decimal point of the certified inner polygon of the convex gain region within "
+                          + ("a short decimal point of the certified inner polygon of the convex gain region within "
                            f"the requested relative width ({value_text(rel_width)}) of its nearest point "
                            f"(distance {value_text(inner[0])})" if pt == nice and pt != inner[1] else
                            "the nearest point of the certified inner polygon of the convex gain region")
