@@ -988,7 +988,10 @@ def certified_envelope(config, keys: Sequence[str], *, direction: str | None = N
             ys = sorted(set(to_fraction(y, keys[1]) for y in grid))
         else:
             ylo, yhi = rng[keys[1]]
-            ys = [ylo + (yhi - ylo) * Fraction(i, samples - 1) for i in range(samples)]
+            step = (yhi - ylo) / (samples - 1)
+            ys = sorted({ylo, yhi} | {short_decimal_between(ylo + step * (i - Fraction(1, 4)),
+                                                            ylo + step * (i + Fraction(1, 4)))
+                                      for i in range(1, samples - 1)})
         for y in ys:
             try:
                 with_value(config, keys[1], y)
