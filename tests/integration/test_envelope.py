@@ -329,3 +329,22 @@ def test_inconclusive_answers_are_undecided(capsys, tmp_path):
     doc = json.loads(out)
     assert doc["certified"] is None
     assert all(p["verdict"] != "certified" for p in doc["points"])
+
+
+def test_report_markdown_and_pdf_carry_the_bracket(capsys, tmp_path):
+    pypdf = pytest.importorskip("pypdf")
+    cfg = write(tmp_path, "plain.toml", plain_text())
+    out_dir = tmp_path / "e"
+    code, out, err = run(capsys, "envelope", str(cfg), "--over", "cbf.gamma", "--range", "0.1:1", "--rel-width", "0.05",
+                         "--time-budget", "20", "--out", str(out_dir), "--pdf", "--json")
+    assert code == 0, err
+    doc = json.loads(out)
+    md = (out_dir / "report.md").read_text()
+    assert f"cbf.gamma = {doc['certified']['cbf.gamma']}" in md and "proven monotone" in md
+    text = "".join(page.extract_text() for page in pypdf.PdfReader(str(out_dir / "report.pdf")).pages)
+    assert "Certified envelope" in text and doc["falsified"]["cbf.gamma"] in text
+    saved = json.loads((out_dir / "envelope.json").read_text())
+    assert saved["kind"] == "envelope" and saved["config"]["sha256"] == doc["config"]["sha256"]
+    from verify.certificate import canonical_digest
+
+    assert saved["digest"] == canonical_digest(saved)
