@@ -979,6 +979,8 @@ def certified_envelope(config, keys: Sequence[str], *, direction: str | None = N
     ev = Evaluator(config, out_dir, log, time_budget=time_budget, command=command,
                    deadline=None if max_seconds is None else t0 + max_seconds, progress=progress)
     rows: list[EnvelopeRow] = []
+    notes: list[str] = []
+    row_changed = False  # the first axis's structure differs in some row
     lo, hi = rng[keys[0]]
     if len(keys) == 1:
         rows.append(EnvelopeRow(value=Fraction(0), bracket=_search(ev, axes[0], lo, hi, direction, rel_width,
@@ -997,7 +999,13 @@ def certified_envelope(config, keys: Sequence[str], *, direction: str | None = N
                 with_value(config, keys[1], y)
             except ConfigError as err:
                 raise ConfigError(f"{keys[1]} = {value_text(y)}: not a valid configuration: {err}") from None
-            rows.append(EnvelopeRow(value=y, bracket=_search(ev, axes[0], lo, hi, direction, rel_width,
+            # what is proven along the first axis may depend on the row (Assumption 1 on a row's D)
+            ax_row = parse_axis(with_value(config, keys[1], y), keys[0])
+            if ax_row.structure is not axes[0].structure:
+                row_changed = True
+                notes.append(f"{keys[1]} = {value_text(y)}: {keys[0]} is {ax_row.structure.value} in this row "
+                             f"({ax_row.why})")
+            rows.append(EnvelopeRow(value=y, bracket=_search(ev, ax_row, lo, hi, direction, rel_width,
                                                              samples, {keys[1]: y})))
     # re-check every reported end from its files alone
     for row in rows:
@@ -1016,8 +1024,8 @@ def certified_envelope(config, keys: Sequence[str], *, direction: str | None = N
     any_cert = any(r.bracket.certified is not None for r in rows)
     all_none = all(r.bracket.status == "none-on-range" for r in rows)
     exit_code = 0 if any_cert else (1 if all_none else 3)
-    stair = len(axes) == 2 and all(a.structure is AxisStructure.MONOTONE for a in axes) and any_cert
-    notes = []
+    stair = (len(axes) == 2 and all(a.structure is AxisStructure.MONOTONE for a in axes) and any_cert
+             and not row_changed)
     if ev.invalid:
         notes.append(f"{len(ev.invalid)} value(s) are not valid configurations and were skipped: "
                      + "; ".join(list(ev.invalid.values())[:2]))
