@@ -348,3 +348,21 @@ def test_report_markdown_and_pdf_carry_the_bracket(capsys, tmp_path):
     from verify.certificate import canonical_digest
 
     assert saved["digest"] == canonical_digest(saved)
+
+
+def test_plain_v_lo_staircase_over_gamma_is_a_certified_polygon(capsys, tmp_path):
+    """Two monotone axes: for gamma below the least certified gamma the plain law fails at h = h_go
+    only at low speed; m(h_go, v) = T alpha (v - vmax) + gamma (h_go - d0 - T v) >= 0 gives the
+    least certified v_lo = (T alpha vmax - gamma (h_go - d0)) / (T (alpha - gamma))."""
+    cfg = write(tmp_path, "plain.toml", plain_text())
+    code, out, err = run(capsys, "envelope", str(cfg), "--over", "domain.v.lo", "--grid", "cbf.gamma=0.2,0.3",
+                         "--rel-width", "0.005", "--time-budget", "20", "--out", str(tmp_path / "e"), "--json")
+    assert code == 0, err
+    doc = json.loads(out)
+    assert doc["monotone"] is True and doc["staircase_certified"] is True and doc["direction"] == "down"
+    T, alpha, vmax, d0, h_go = F(3, 2), F(1, 2), F(15), F(1), F(5) + F(15) / F(6, 10)
+    for row in doc["rows"]:
+        g = F(row["cbf.gamma"])
+        v_star = (T * alpha * vmax - g * (h_go - d0)) / (T * (alpha - g))
+        c, f = F(row["certified"]["domain.v.lo"]), F(row["falsified"]["domain.v.lo"])
+        assert f < v_star <= c, (g, v_star, c, f)
