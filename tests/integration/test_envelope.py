@@ -366,3 +366,22 @@ def test_plain_v_lo_staircase_over_gamma_is_a_certified_polygon(capsys, tmp_path
         v_star = (T * alpha * vmax - g * (h_go - d0)) / (T * (alpha - g))
         c, f = F(row["certified"]["domain.v.lo"]), F(row["falsified"]["domain.v.lo"])
         assert f < v_star <= c, (g, v_star, c, f)
+
+
+def test_monotonicity_by_set_inclusion(tmp_path):
+    """The argument behind 'monotone' for domain axes, checked on an envelope's own ends: the falsified
+    end's counterexample stays an admissible state with the same negative exact margin in every larger
+    domain, and sub-domains of the certified end certify."""
+    from verify.engine import certify
+    from verify.envelope import certified_envelope, with_value
+
+    base = parse_config(plain_text(gamma=F(3, 10)))
+    res = certified_envelope(base, ["domain.v.lo"], rel_width=F(1, 100), time_budget=20, out_dir=tmp_path / "e")
+    br = res.rows[0].bracket
+    c, f = br.certified.values["domain.v.lo"], br.falsified.values["domain.v.lo"]
+    cx = {k: F(v) for k, v in br.falsified.counterexample.items()}
+    for lower in (f / 2, F(0)):  # larger domains: v in [lower, vmax] contains v in [f, vmax]
+        again = exact_margin(with_value(base, "domain.v.lo", lower), cx["h"], cx["v"], cx["v1"], cx["a1"])
+        assert again is not None and again.margin == cx["margin"] < 0
+    for higher in ((c + 15) / 2, c + 1):  # smaller domains certify
+        assert certify(with_value(base, "domain.v.lo", higher), time_budget=20).verdict.value == "certified"
