@@ -219,6 +219,9 @@ def nearest_repair(config, keys: Sequence[str], *, box: dict | None = None, max_
         corner = point(d_max)
         rc = at(corner)
         if rc.falsified:
+            ok, msg = ev.recheck(rc)  # the proof of "none exists" rests on this counterexample
+            if not ok:
+                return finish(None, None, None, False, 3, f"undecided: the corner's counterexample did not re-check ({msg})")
             why = ", ".join(f"{k} = {value_text(corner[k])}" for k in keys)
             return finish(None, None, None, True, 1,
                           f"none exists along these parameters in the allowed box: the most favourable corner "
@@ -236,9 +239,18 @@ def nearest_repair(config, keys: Sequence[str], *, box: dict | None = None, max_
             elif r.falsified:
                 d_f = mid
             else:
+                low = at(point(d_f))
+                if not (low.falsified and ev.recheck(low)[0]):
+                    return finish(best, d_c, None, False, 0, f"certified at distance {value_text(d_c)}; "
+                                  f"bisection stopped: {r.verdict} at d = {value_text(mid)}")
                 return finish(best, d_c, d_f, True, 0,
                               f"nearest distance in ({value_text(d_f)}, {value_text(d_c)}] (proven by "
                               f"monotonicity); bisection stopped: {r.verdict} at d = {value_text(mid)}")
+        low = at(point(d_f))  # the lower bound rests on this counterexample (d_f = 0: the given point)
+        ok, msg = ev.recheck(low) if low.falsified else (False, f"verdict {low.verdict}")
+        if not ok:
+            return finish(best, _distance(best.values, x0, s), None, False, 0,
+                          f"certified at distance {value_text(d_c)}; no proven lower bound ({msg})")
         return finish(best, _distance(best.values, x0, s), d_f, True, 0,
                       f"nearest distance in ({value_text(d_f)}, {value_text(d_c)}]: every configuration closer "
                       f"than {value_text(d_f)} is falsified (proven: all varied parameters are monotone)")
@@ -280,8 +292,9 @@ def nearest_repair(config, keys: Sequence[str], *, box: dict | None = None, max_
                 dvec_best = [int((best.values[k] - x0[k]) / abs(best.values[k] - x0[k])) if best.values[k] != x0[k]
                              else 0 for k in keys]
                 lo_pt = {k: x0[k] + sd * dist_f * s[k] for k, sd in zip(keys, dvec_best)}
-            lo_falsified = dist_f is not None and (start.falsified if dist_f == 0 else
-                                                   bool(ev.log.get(lo_pt) and ev.log.get(lo_pt).falsified))
+            lo_rec = start if dist_f == 0 else (ev.log.get(lo_pt) if lo_pt is not None else None)
+            lo_falsified = (dist_f is not None and lo_rec is not None and lo_rec.falsified
+                            and ev.recheck(lo_rec)[0])
             single_interval = (len(keys) == 1 and axes[keys[0]].structure is AxisStructure.INTERVAL
                                and start.falsified and lo_falsified)
             if single_interval:
