@@ -1019,7 +1019,7 @@ def certified_envelope(config, keys: Sequence[str], *, direction: str | None = N
             if not ok:  # never report what does not re-check
                 setattr(b, name, None)
                 b.notes.append(f"the {name} end was dropped: {msg}")
-                if name == "certified":
+                if name == "certified" or b.status == "none-on-range":  # the proof rested on it
                     b.status = "none-found"
     any_cert = any(r.bracket.certified is not None for r in rows)
     all_none = all(r.bracket.status == "none-on-range" for r in rows)
