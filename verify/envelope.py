@@ -1021,6 +1021,8 @@ def certified_envelope(config, keys: Sequence[str], *, direction: str | None = N
                 b.notes.append(f"the {name} end was dropped: {msg}")
                 if name == "certified" or b.status == "none-on-range":  # the proof rested on it
                     b.status = "none-found"
+                elif b.status in ("bracketed", "wide"):
+                    b.status, b.relative_width = "undecided-beyond", None
     any_cert = any(r.bracket.certified is not None for r in rows)
     all_none = all(r.bracket.status == "none-on-range" for r in rows)
     exit_code = 0 if any_cert else (1 if all_none else 3)

@@ -385,3 +385,25 @@ def test_monotonicity_by_set_inclusion(tmp_path):
         assert again is not None and again.margin == cx["margin"] < 0
     for higher in ((c + 15) / 2, c + 1):  # smaller domains certify
         assert certify(with_value(base, "domain.v.lo", higher), time_budget=20).verdict.value == "certified"
+
+
+def test_a_tampered_log_is_not_believed(capsys, tmp_path):
+    """Resuming from a log whose falsified end was edited: the end fails its exact re-check and is dropped."""
+    cfg = write(tmp_path, "plain.toml", plain_text())
+    args = ["envelope", str(cfg), "--over", "cbf.gamma", "--range", "0.1:1", "--rel-width", "0.05",
+            "--time-budget", "20", "--out", str(tmp_path / "e"), "--json"]
+    code, out, err = run(capsys, *args)
+    first = json.loads(out)
+    key = f"cbf.gamma={first['falsified']['cbf.gamma']}"
+    log = tmp_path / "e" / "envelope.jsonl"
+    lines = log.read_text().splitlines()
+    for i, line in enumerate(lines[1:], start=1):
+        rec = json.loads(line)
+        if rec["key"] == key:
+            rec["counterexample"]["margin"] = "-1"
+            lines[i] = json.dumps(rec)
+    log.write_text("\n".join(lines) + "\n")
+    code, out, err = run(capsys, *args, "--resume")
+    again = json.loads(out)
+    assert code == 0 and again["falsified"] is None and again["status"] == "undecided-beyond"
+    assert any("dropped" in n for n in again["notes"])
