@@ -234,6 +234,14 @@ def nearest_repair(config, keys: Sequence[str], *, box: dict | None = None, max_
         while relative_width(d_c, d_f) > rel_width and not ev.out_of_time():
             mid = short_decimal_between(d_f, d_c)
             r = at(point(mid))
+            if not (r.certified or r.falsified):  # undecided: try a third of the way from each end
+                for t in (Fraction(1, 3), Fraction(2, 3)):
+                    alt = short_decimal_between(d_f + (d_c - d_f) * (t - Fraction(1, 12)),
+                                                d_f + (d_c - d_f) * (t + Fraction(1, 12)))
+                    ra = at(point(alt))
+                    if ra.certified or ra.falsified:
+                        mid, r = alt, ra
+                        break
             if r.certified:
                 d_c, best = mid, r
             elif r.falsified:
