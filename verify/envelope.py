@@ -682,6 +682,8 @@ def _build_default(config, values: dict[str, Fraction]):
 class Bracket:
     """The result along one axis (with the other axes fixed).
 
+    Filled in by the search while it runs (hence not frozen); treat it as read-only afterwards.
+
     Attributes
     ----------
     certified : PointResult or None
@@ -855,7 +857,7 @@ def _intervals(points: list[PointResult], axis: Axis) -> list:
     return [(r[0], r[-1], proven or len(r) == 1) for r in out]
 
 
-@dataclass(kw_only=True)
+@dataclass(frozen=True, kw_only=True)
 class EnvelopeRow:
     """One row of a two-axis envelope: the second axis fixed at ``value``."""
 
@@ -863,7 +865,7 @@ class EnvelopeRow:
     bracket: Bracket
 
 
-@dataclass(kw_only=True)
+@dataclass(frozen=True, kw_only=True)
 class EnvelopeResult:
     """The answer of :func:`certified_envelope`.
 

@@ -55,7 +55,7 @@ NORM_WORDS = ("d(x, x0) = max over the varied parameters of |x_i - x0_i| / s_i w
               "parameter, dimensionless (d = 0.1: no parameter moved by more than 10 %)")
 
 
-@dataclass(kw_only=True)
+@dataclass(frozen=True, kw_only=True)
 class RepairResult:
     """The answer of :func:`nearest_repair`.
 
@@ -180,18 +180,18 @@ def nearest_repair(config, keys: Sequence[str], *, box: dict | None = None, max_
         return all(bx[k][0] <= x[k] <= bx[k][1] for k in keys)
 
     def finish(found, dist, dist_f, proven, code, reason, notes=()) -> RepairResult:
-        res = RepairResult(config=config, keys=keys, original=x0, box=bx, found=found, distance=dist,
-                           distance_falsified=dist_f, proven=proven, exit_code=code, reason=reason,
-                           candidates=sorted(cands, key=lambda c: c[0]), seconds=0.0, evaluated=ev.evaluated,
-                           reused=ev.reused, log_path=str(log.path), notes=list(notes))
+        recheck: dict = {}
         if found is not None:
             ok, msg = ev.recheck(found)
-            res.recheck = {"ok": ok, "message": msg}
+            recheck = {"ok": ok, "message": msg}
             if not ok:  # never report what does not re-check
-                res.found, res.distance, res.exit_code = None, None, 3
-                res.reason = f"the candidate's certificate did not re-check: {msg}"
-        res.seconds = time.perf_counter() - t0
-        return res
+                found, dist, dist_f, proven, code = None, None, None, False, 3
+                reason = f"the candidate's certificate did not re-check: {msg}"
+        return RepairResult(config=config, keys=keys, original=x0, box=bx, found=found, distance=dist,
+                            distance_falsified=dist_f, proven=proven, exit_code=code, reason=reason,
+                            candidates=sorted(cands, key=lambda c: c[0]), seconds=time.perf_counter() - t0,
+                            evaluated=ev.evaluated, reused=ev.reused, log_path=str(log.path),
+                            recheck=recheck, notes=list(notes))
 
     start = at(dict(x0))
     if start.certified:
