@@ -12,7 +12,6 @@ certified ``h_st`` for each ``kappa``).
 
 from __future__ import annotations
 
-import json
 from collections.abc import Mapping, Sequence
 from fractions import Fraction
 from pathlib import Path
@@ -104,7 +103,7 @@ def envelope_figure(doc: Mapping[str, Any], stem: Path) -> tuple[Path, Path] | N
         for it in doc.get("certified_intervals") or []:
             ax.plot([_f(it["lo"]), _f(it["hi"])], [0, 0], color=_COLOURS["certified"],
                     lw=4 if it.get("proven_between") else 1, alpha=0.5, zorder=2)
-        for name, mark in (("certified", "|"), ("falsified", "|")):
+        for name in ("certified", "falsified"):
             end = doc.get(name)
             if end:
                 ax.axvline(_f(end[keys[0]]), color=_COLOURS[name], lw=1, ls="--")
@@ -295,11 +294,3 @@ def render_envelope_report(doc: Mapping[str, Any], out_dir: Path, *, pdf: bool =
 
         written["pdf"] = pdf_from_model(report, out_dir, name="report.pdf")
     return written
-
-
-def _json_default(x: Any) -> Any:  # pragma: no cover - documents hold only JSON types
-    return str(x)
-
-
-def dump(doc: Mapping[str, Any]) -> str:
-    return json.dumps(doc, indent=1, ensure_ascii=False, default=_json_default)

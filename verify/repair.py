@@ -44,7 +44,7 @@ from controllers.errors import ConfigError
 from controllers.exact import fraction_str, to_fraction
 
 from .envelope import (AxisStructure, Evaluator, PointLog, PointResult, axis_value, default_range, parse_axis,
-                       relative_width, short_decimal_between, value_text, with_value)
+                       relative_width, short_decimal_between, value_text)
 
 __all__ = ["RepairResult", "nearest_repair", "nearest_in_polygon", "repair_json", "NORM_WORDS", "LOG_NAME"]
 
