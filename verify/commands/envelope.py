@@ -73,7 +73,7 @@ def parse_grid(text: str) -> tuple[str, list]:
               help="Fix a parameter first (repeatable): domain.closing_max=1, rho.model=time-headway, rho.T=2.")
 @click.option("--time-budget", default=30.0, show_default=True, type=float, help="Engine budget per point [s].")
 @click.option("--max-seconds", default=None, type=float, help="Stop evaluating new points after this long [s].")
-@click.option("--out", "out_dir", default=None, metavar="DIR", help="Default: out/<config name>-envelope.")
+@click.option("--out", "out_dir", default=None, metavar="DIR", help="Default: out/<config name>-envelope-<axes>.")
 @click.option("--resume", is_flag=True, help="Reuse the evaluated points in DIR/envelope.jsonl.")
 @click.option("--overwrite", is_flag=True, help="Start afresh even if DIR/envelope.jsonl holds points.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
@@ -109,7 +109,7 @@ def command(config: str, overs: tuple[str, ...], direction: str | None, ranges: 
                 raise ConfigError(f"--range {text}: more ranges than --over axes; write KEY=LO:HI")
             key = keys[i]
         rng[key] = (lo, hi)
-    out = Path(out_dir) if out_dir else Path("out") / f"{cfg.name}-envelope"
+    out = Path(out_dir) if out_dir else Path("out") / f"{cfg.name}-envelope-{'-'.join(keys)}"
     command_line = "cbfcert " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv else ""
     progress = None if as_json else (lambda msg: click.echo(f"  {msg}", err=True))
     res = certified_envelope(cfg, keys, direction=direction, ranges=rng, rel_width=parse_fraction(rel_width, "--rel-width"),

@@ -36,7 +36,7 @@ __all__ = ["command"]
 @click.option("--set", "sets", multiple=True, metavar="KEY=VALUE", help="Fix a parameter first (repeatable).")
 @click.option("--time-budget", default=30.0, show_default=True, type=float, help="Engine budget per candidate [s].")
 @click.option("--max-seconds", default=None, type=float, help="Stop evaluating new candidates after this long [s].")
-@click.option("--out", "out_dir", default=None, metavar="DIR", help="Default: out/<config name>-repair.")
+@click.option("--out", "out_dir", default=None, metavar="DIR", help="Default: out/<config name>-repair-<keys>.")
 @click.option("--resume", is_flag=True, help="Reuse the candidates in DIR/repair.jsonl.")
 @click.option("--overwrite", is_flag=True, help="Start afresh even if DIR/repair.jsonl holds candidates.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
@@ -62,7 +62,7 @@ def command(config: str, vary: str, domains: tuple[str, ...], max_change: str, s
         if key is None:
             raise ConfigError(f"--domain {text}: must be KEY=LO:HI, e.g. --domain cbf.gamma=0.1:5")
         box[key] = (lo, hi)
-    out = Path(out_dir) if out_dir else Path("out") / f"{cfg.name}-repair"
+    out = Path(out_dir) if out_dir else Path("out") / f"{cfg.name}-repair-{'-'.join(keys)}"
     command_line = "cbfcert " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv else ""
     progress = None if as_json else (lambda msg: click.echo(f"  {msg}", err=True))
     res = nearest_repair(cfg, keys, box=box, max_change=parse_fraction(max_change, "--max-change"), steps=steps,
