@@ -967,6 +967,11 @@ def certified_envelope(config, keys: Sequence[str], *, direction: str | None = N
     for k in ranges:
         if k not in keys:
             raise ConfigError(f"--range {k}=...: {k} is not an --over axis ({', '.join(keys)})")
+    if grid is not None and len(keys) == 2:
+        grid = sorted(set(to_fraction(y, keys[1]) for y in grid))
+        if keys[1] in ranges:
+            raise ConfigError(f"--range {keys[1]}=...: {keys[1]} has its values from --grid; give one of them")
+        ranges[keys[1]] = (grid[0], grid[-1])
     rng = {a.key: tuple(ranges.get(a.key) or default_range(config, a)) for a in axes}
     for a in axes:  # both ends must be valid configurations
         for x in rng[a.key]:
@@ -989,7 +994,7 @@ def certified_envelope(config, keys: Sequence[str], *, direction: str | None = N
                                                                      samples, {})))
     else:
         if grid is not None:
-            ys = sorted(set(to_fraction(y, keys[1]) for y in grid))
+            ys = list(grid)
         else:
             ylo, yhi = rng[keys[1]]
             step = (yhi - ylo) / (samples - 1)
