@@ -125,8 +125,10 @@ def envelope_figure(doc: Mapping[str, Any], stem: Path) -> tuple[Path, Path] | N
         stair = [(_f(r["certified"][keys[0]]), _f(r[keys[1]])) for r in rows if r.get("certified")]
         if stair:
             proven = bool(doc.get("staircase_certified"))  # a line only where the polygon is proven
+            # markers only: the certified set is the union of the vertices' quadrants (proven) or
+            # the evaluated points alone, never the polygon a connecting line would suggest
             ax.plot([p[0] for p in stair], [p[1] for p in stair], color=_COLOURS["certified"],
-                    lw=1.5 if proven else 0, marker="o", zorder=3,
+                    lw=0, marker="o", zorder=3,
                     label="certified staircase vertices" if proven else "certified end of each row")
         fals = [(_f(r["falsified"][keys[0]]), _f(r[keys[1]])) for r in rows if r.get("falsified")]
         if fals:
