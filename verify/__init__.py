@@ -33,9 +33,3 @@ from .stability import max_gain as max_gain
 from .stability import plant_stable as plant_stable
 from .stability import string_stable as string_stable
 from .sweep import run_sweep as run_sweep
-from .envelope import AxisStructure as AxisStructure
-from .envelope import EnvelopeResult as EnvelopeResult
-from .envelope import certified_envelope as certified_envelope
-from .repair import RepairResult as RepairResult
-from .repair import nearest_repair as nearest_repair
-from .synthesis import tightest_rho as tightest_rho

@@ -643,8 +643,7 @@ class Evaluator:
         the certificate's configuration is the one of this point. Falsified: the exact
         margin at the stored state is the stored negative number.
         """
-        from .certificate import load_certificate, verify_certificate
-        from .falsifier import exact_margin
+        from . import exact_margin, load_certificate, verify_certificate  # public API (wherever they live)
 
         cfg = self.config_at(pr.values)
         if pr.certified:

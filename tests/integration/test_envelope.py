@@ -19,10 +19,8 @@ from pathlib import Path
 
 import pytest
 
-from verify.certificate import load_certificate, verify_certificate
+from verify import exact_margin, load_certificate, parse_config, verify_certificate
 from verify.cli import main
-from verify.config import parse_config
-from verify.falsifier import exact_margin
 
 ISSUE_ENVELOPE_KEYS = {"axes", "certified", "falsified", "relative_width", "monotone", "seconds"}
 ISSUE_REPAIR_KEYS = {"found", "parameters", "distance", "certificate", "reason", "seconds"}
