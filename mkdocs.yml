@@ -47,10 +47,14 @@ nav:
       - Certificate format: certificate.md
       - What verify-certificate trusts: trusted-base.md
   - Gain regions and charts: regions.md
+  - Envelopes and repairs:
+      - Envelopes, critical distances, repairs: envelopes-and-repairs.md
+      - What the presets guarantee: what-the-presets-guarantee.md
   - Closed loop:
       - The closed-loop falsifier: closed-loop.md
       - Scenario files: scenario-format.md
   - PCC: pcc.md
   - Experiments: experiments.md
+  - Reports: reports.md
   - Exit codes: exit-codes.md
   - CLI reference: cli.md
