@@ -275,7 +275,16 @@ def _rederive_check(rep, config, name, pcs, stored, a1res, recheck_witness, rech
             proven = st.get("status") == "proven"
             if st.get("status") not in ("proven", "undecided"):
                 errs.append(f"{pc.id}: status {st.get('status')!r}")
-            if proven:
+            if proven and not pc.polynomial:
+                # a sqrt piece: its only admissible proof is the exact interval branch-and-bound,
+                # re-run here (deterministic); nothing in the file is trusted for it
+                from .preliminary import INTERVAL_CERTIFICATE, interval_proof
+
+                if st.get("certificate") == INTERVAL_CERTIFICATE and interval_proof(config, pc.id):
+                    n_proven += 1
+                else:
+                    errs.append(f"{pc.id}: non-polynomial piece not proven by the exact interval bounds")
+            elif proven:
                 try:
                     recheck_piece_certificate(pc, st.get("certificate"))
                     n_proven += 1
@@ -291,7 +300,7 @@ def _rederive_check(rep, config, name, pcs, stored, a1res, recheck_witness, rech
         errs.append(f"witness: {w_reason}")
     if witness is not None and w_reason is None:
         holds = False
-    elif (not errs and len(spieces) == len(pcs) and n_proven == len(pcs) and all(p.polynomial for p in pcs)):
+    elif not errs and len(spieces) == len(pcs) and n_proven == len(pcs):
         holds = True
     else:
         holds = None

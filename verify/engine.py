@@ -23,7 +23,7 @@ from .claims import check_words
 from .falsifier import Counterexample, FalsifierStats, confirm, falsify
 from .pieces import Piece, PieceSet, build_pieces
 from .polynomial import poly_eval
-from .preliminary import nonpolynomial_witness, preliminary_pieces
+from .preliminary import INTERVAL_CERTIFICATE, interval_proof, nonpolynomial_witness, preliminary_pieces
 from .prover import PieceProof, PieceStatus, prove_piece
 
 __all__ = ["Verdict", "CheckResult", "PieceOutcome", "CertificationResult", "certify",
@@ -108,8 +108,17 @@ def _run_check(name: str, pieces: list[Piece], deadline: float, config, grid_fn)
             res.holds, res.witness = False, w
             res.failing_region = "near the witness point (non-polynomial rho: no region estimate)"
         else:
-            res.holds = None
-            undecided_reason = undecided_reason or "a rho branch is not polynomial (sqrt)"
+            # no polynomial to prove: exact interval branch-and-bound, re-run by the checker
+            for k, (pc, pr) in enumerate(res.pieces):
+                if not pc.polynomial and interval_proof(config, pc.id):
+                    res.pieces[k] = (pc, PieceProof(PieceStatus.PROVEN, method="interval",
+                                                    certificate=dict(INTERVAL_CERTIFICATE)))
+            if all(pr.status is PieceStatus.PROVEN for _, pr in res.pieces):
+                res.holds, undecided_reason = True, ""
+            else:
+                res.holds = None
+                undecided_reason = undecided_reason or "a rho branch is not polynomial (sqrt) and exact interval " \
+                    "bounds did not decide it"
     res.words = check_words(name, res.holds, config)
     res.reason = undecided_reason if res.holds is None else ""
     return res

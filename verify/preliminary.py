@@ -25,7 +25,14 @@ from controllers.symbols import v as V, v1 as V1
 from .pieces import Piece, domain_box_constraints, make_piece, rat
 from .polynomial import poly_eval
 
-__all__ = ["preliminary_pieces", "nonpolynomial_witness", "recheck_witness", "PrelimSpec", "preliminary_specs"]
+__all__ = ["preliminary_pieces", "nonpolynomial_witness", "recheck_witness", "PrelimSpec", "preliminary_specs",
+           "interval_proof", "INTERVAL_CERTIFICATE"]
+
+#: the certificate of a non-polynomial preliminary piece proven by exact interval bounds: the
+#: proof is the (deterministic) branch-and-bound itself, which verify-certificate re-runs
+INTERVAL_CERTIFICATE = {"method": "interval",
+                        "note": "exact rational interval branch-and-bound with rigorous sqrt enclosures; "
+                                "re-run by verify-certificate"}
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -118,6 +125,27 @@ def _spec_witness(config, sp: PrelimSpec, point: dict[str, Fraction]) -> dict | 
     w["value_upper_bound"] = fraction_str(enc.hi)
     w["piece"] = sp.id
     return w
+
+
+def interval_proof(config, piece_id: str) -> bool:
+    """Prove a non-polynomial preliminary piece ``expr >= 0`` on its region within D by exact
+    interval branch-and-bound (``verify.rho_domain.positive_on``); ``False``: not proven."""
+    from .rho_domain import positive_on
+
+    spec = next((sp for sp in preliminary_specs(config) if sp.id == piece_id), None)
+    if spec is None:
+        return False
+    dom = config.domain
+    cons = [g for g, _ in spec.region]
+    if spec.variables == (V1,):  # the face v = 0
+        expr = spec.expr
+        box = ((Fraction(0), Fraction(0)), spec.box[0])
+    else:
+        expr = spec.expr
+        box = spec.box
+        if dom.closing_max is not None:
+            pass  # the closing constraints are part of spec.region already
+    return positive_on(expr, cons, box, strict=False)
 
 
 def nonpolynomial_witness(config, check: str) -> dict | None:

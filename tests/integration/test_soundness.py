@@ -275,3 +275,26 @@ def test_implausibly_large_rho_is_refused_not_an_overflow(tmp_path, capsys):
     code, out, err = run(["certify", str(write(tmp_path, "huge", text)), "--out", str(tmp_path / "o")], capsys)
     assert code == 2
     assert "plausible range" in err and "Traceback" not in err
+
+
+def test_sqrt_rho_preliminary_checks_proven_by_interval_bounds_and_forgery_rejected():
+    # rho = d0 + v^2/6 + sqrt(v + 4) - 2 > 0: collision-free proven by exact interval bounds,
+    # which verify-certificate re-runs; the same "proof" claimed where rho(0, 0) = -1 is rejected
+    res = certify(parse_config(SQRT_HIGHWAY), time_budget=20)
+    assert res.collision_free.holds is True
+    assert verify_certificate(certificate_from_result(res)).ok
+    text = with_rho(TOUCHING, '[rho]\nmodel = "expression"\nformula = "T*v - 1 + (sqrt(v + 1) - 1)/1000"\n'
+                    'params = {T = 2.25}\n', '[domain]\nv = [0.0, 32.0]\nv1 = [0.0, 32.0]\na1 = [-3.0, 2.0]\n')
+    doc = certificate_from_result(certify(parse_config(text), time_budget=20))
+    from verify.preliminary import INTERVAL_CERTIFICATE
+
+    def forge(d):
+        c = d["preliminary"]["collision_free_set"]
+        c.update(holds=True, witness=None, words="rho >= 0 on D, so every state of C ∩ D has h >= 0 "
+                                                  "(C ∩ D excludes collision)")
+        for p in c["pieces"]:
+            p.update(status="proven", certificate=dict(INTERVAL_CERTIFICATE))
+
+    rep = verify_certificate(_edit(doc, forge))
+    assert not rep.ok
+    assert "non-polynomial piece not proven" in dict(rep.failures())["collision_free_set"]
