@@ -122,7 +122,7 @@ def assemble_certificate(*, config, pset, assumption1: dict, checks: dict, piece
     doc = {
         **header,
         "parameters": config_to_dict(config),
-        "claim": claim_json(config),
+        "claim": claim_json(config, tolerance if verdict == "certified-with-tolerance" else None),
         "domain": domain_json(config, pset),
         "preliminary": {"assumption1": assumption1, **checks},
         "coverage": COVERAGE_TEXT,

@@ -71,8 +71,9 @@ def domain_bounds(config) -> list[dict]:
     return out
 
 
-def claim_json(config) -> dict:
-    """The claim, in words and formulas (a function of the configuration only)."""
+def claim_json(config, tolerance: Fraction | None = None) -> dict:
+    """The claim, in words and formulas (a function of the configuration and, for a
+    ``certified-with-tolerance`` certificate, of its tolerance ``eps``)."""
     dom = config.domain
     cm = "" if dom.closing_max is None else f", |v - v1| <= {_f(dom.closing_max)} m/s"
     bounds = domain_bounds(config)
@@ -85,13 +86,22 @@ def claim_json(config) -> dict:
         f"{config.ccc.variant.value} CCC satisfies the CBF condition with alpha_c(b) = {_f(config.gamma)} b. "
         "By Nagumo's theorem (Ames et al. 2017) this gives relative invariance: along every trajectory "
         "that stays in D, h >= rho(v, v1) keeps holding. Of D's bounds, "
+        if tolerance is None else
+        f"For every state with h >= rho(v, v1) - eps/gamma, eps/gamma = {_f(tolerance / config.gamma)} m (the safe "
+        f"set C inflated by eps/gamma), h >= 0, and (v, v1) in the domain D (v in [{_f(dom.v[0])}, {_f(dom.v[1])}] "
+        f"m/s, v1 in [{_f(dom.v1[0])}, {_f(dom.v1[1])}] m/s{cm}), and every lead acceleration a1 in "
+        f"[{_f(dom.a1[0])}, {_f(dom.a1[1])}] m/s^2, the saturated {config.ccc.variant.value} CCC satisfies the "
+        f"relaxed CBF condition m >= -eps, eps = {_f(tolerance)} m/s, with alpha_c(b) = {_f(config.gamma)} b. "
+        "This gives relative invariance of the inflated set only: along every trajectory that stays in D "
+        "(and does not collide), h >= rho(v, v1) - eps/gamma keeps holding; h >= rho itself is NOT claimed. "
+        "Of D's bounds, "
         + ("; ".join(kept) + " are kept by the controller itself" if kept else "none is kept by the controller")
         + "; " + "; ".join(assumed) + " are assumptions (the claim says nothing once they fail)."
     )
     return {
         "words": words,
         "condition": ("m(h, v, v1, a1) = (v1 - v) - rho_v(v, v1) * u_eff - rho_v1(v, v1) * a1 "
-                      "+ gamma * (h - rho(v, v1)) >= 0"),
+                      "+ gamma * (h - rho(v, v1)) >= " + ("0" if tolerance is None else f"-{_f(tolerance)}")),
         "rho": str(config.rho.expression()),
         "u_eff": "sat(u_CCC(h, v, v1)) with -u_low <= sat <= min(u_up, P/(m_eff v)); at v = 0: max(sat(u_CCC), 0)",
         "gamma": _f(config.gamma),
