@@ -64,7 +64,8 @@ def command(config: str, vary: str, domains: tuple[str, ...], max_change: str, s
         box[key] = (lo, hi)
     out = Path(out_dir) if out_dir else Path("out") / f"{cfg.name}-repair-{'-'.join(keys)}"
     command_line = "cbfcert " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv else ""
-    progress = None if as_json else (lambda msg: click.echo(f"  {msg}", err=True))
+    # progress lines on a terminal only (a pipe or a log gets the result alone)
+    progress = None if as_json or not sys.stderr.isatty() else (lambda msg: click.echo(f"  {msg}", err=True))
     res = nearest_repair(cfg, keys, box=box, max_change=parse_fraction(max_change, "--max-change"), steps=steps,
                  rel_width=parse_fraction(rel_width, "--rel-width"), time_budget=time_budget, out_dir=out,
                  resume=resume, overwrite=overwrite, command=command_line, max_seconds=max_seconds,
