@@ -1,0 +1,161 @@
+"""Adversarial review of the issue-10 soundness work: inputs that still make the tool print
+something false. Each test asserts the RIGHT answer and fails on the reviewed code.
+
+F1  a branch active only on a line (the diagonal v = v1) contributes its own gradient: the
+    same function rho = d0 + T v is 'certified' when written plainly and 'falsified' (with a
+    counterexample whose margin is not the real one) when written with such a branch.
+F2  no braking limit (max_decel = inf): "rho valid CBF under limits: holds" is printed although
+    a stopped truck (u_eff >= 0) violates the condition; with max_decel = 1000 the tool says
+    "fails" (the stopped-truck piece is skipped when u_low is None).
+F3  a continuous rho is refused with a false claim "rho is discontinuous at v = 1" (the closed
+    relaxation {g >= 0} of a strict case {g > 0} is larger than its closure).
+"""
+
+from __future__ import annotations
+
+import re
+from fractions import Fraction
+from pathlib import Path
+
+import pytest
+
+from verify.cli import main
+from verify.config import parse_config
+
+ROOT = Path(__file__).resolve().parents[2]
+TOUCHING = (ROOT / "examples" / "touching_zero.toml").read_text()
+
+
+def with_rho(base: str, rho: str) -> str:
+    return re.sub(r"\[rho\].*?(?=\n\[domain\])", rho, base, flags=re.S)
+
+
+def with_limits(base: str, limits: str) -> str:
+    return re.sub(r"\[limits\].*?(?=\n\[ccc\])", limits, base, flags=re.S)
+
+
+def with_domain(base: str, domain: str) -> str:
+    return re.sub(r"\[domain\].*?(?=\n\[cbf\])", domain, base, flags=re.S)
+
+
+def run(args: list[str], capsys) -> tuple[int, str, str]:
+    with pytest.raises(SystemExit) as ex:
+        main(args)
+    out = capsys.readouterr()
+    return int(ex.value.code), out.out, out.err
+
+
+def write(tmp_path: Path, name: str, text: str) -> Path:
+    p = tmp_path / f"{name}.toml"
+    p.write_text(text)
+    return p
+
+
+# ---- F1: a branch that lives on a line ---------------------------------------------------
+DIAG_RHO = '''[rho]
+model = "expression"
+formula = "d0 + T*v + 100*(v - v1) if v <= v1 <= v else d0 + T*v"
+params = {d0 = 2, T = 2.25}
+'''
+PLAIN_RHO = '''[rho]
+model = "expression"
+formula = "d0 + T*v"
+params = {d0 = 2, T = 2.25}
+'''
+
+
+def test_f1_same_function_same_verdict():
+    """The two formulas define the same function on D (the first arm holds only on v = v1,
+    where it equals the second). The plain one is CERTIFIED; the other must not be FALSIFIED:
+    its counterexample (h = 85/4, v = v1 = 1, a1 = -3, 'margin -496') uses rho_v = 409/4, but the
+    true rho_v there is 9/4 and the true margin is 4 >= 0."""
+    from verify.engine import certify
+
+    plain = certify(parse_config(with_rho(TOUCHING, PLAIN_RHO), source="plain"), time_budget=60)
+    assert plain.verdict.value == "certified"
+    diag_cfg = parse_config(with_rho(TOUCHING, DIAG_RHO), source="diag")
+    # the two rho agree at every point of a grid of D (they are the same function)
+    for i in range(0, 33, 4):
+        for j in range(0, 33, 4):
+            a, b = Fraction(i), Fraction(j)
+            if abs(a - b) <= 2:
+                assert diag_cfg.rho.exact(a, b)[0] == plain.config.rho.exact(a, b)[0]
+    diag = certify(diag_cfg, time_budget=60)
+    assert diag.verdict.value != "falsified", (
+        f"same rho, opposite verdict; counterexample {diag.counterexample}")
+
+
+def test_f1_counterexample_margin_is_real():
+    """The stored counterexample's 'exact margin' must be the margin of the real rho."""
+    from verify.margin import exact_margin
+
+    cfg = parse_config(with_rho(TOUCHING, DIAG_RHO), source="diag")
+    ce = exact_margin(cfg, Fraction(85, 4), Fraction(1), Fraction(1), Fraction(-3))
+    # real rho = 2 + 9/4 v: b = 85/4 - 17/4 = 17; u_eff = 2 (accel limit):
+    # m = 0 - 9/4 * 2 - 0 + 1/2 * 17 = 4
+    assert ce is not None and ce.margin == Fraction(4)
+
+
+def test_f1_assumption1_not_refuted_for_increasing_rho(tmp_path, capsys):
+    """'d0 + T*v - 100*(v - v1) if v <= v1 <= v else d0 + T*v' is d0 + T v everywhere (rho_v = 9/4
+    > 0); check-rho must not say REFUTED."""
+    rho = DIAG_RHO.replace("+ 100*(v - v1)", "- 100*(v - v1)")
+    p = write(tmp_path, "diag_neg", with_rho(TOUCHING, rho))
+    code, out, err = run(["check-rho", str(p)], capsys)
+    assert "REFUTED" not in out + err, out + err
+
+
+# ---- F2: no braking limit, stopped truck --------------------------------------------------
+NOBRAKE = with_domain(with_limits(with_rho(TOUCHING, '''[rho]
+model = "quadratic-braking"
+d0 = 3.0
+tau = 1.0
+a_e = 4.0
+a_l = 2.0
+'''), '''[limits]
+max_decel = LOW
+max_accel = 2.0
+max_power = 93000.0
+'''), '''[domain]
+v = [0.0, 32.0]
+v1 = [0.0, 32.0]
+a1 = [-3.0, 1.0]
+''')
+
+
+def test_f2_no_braking_limit_valid_cbf_not_claimed(tmp_path, capsys):
+    """At v = 0, v1 = 1, h = rho(0, 1) = 11/4, a1 = -3 every admissible input (u_eff >= 0: the truck
+    does not reverse) gives m = -1/2 - u_eff < 0, so rho is NOT a valid CBF under the limits.
+    With max_decel = 1000 the tool says 'fails' (witness on the stopped face); with
+    max_decel = inf it must not say 'holds'."""
+    p = write(tmp_path, "b1000", NOBRAKE.replace("LOW", "1000.0"))
+    code, out, err = run(["certify", str(p), "--out", str(tmp_path / "o1")], capsys)
+    assert "rho valid CBF under limits: fails" in out
+    p = write(tmp_path, "binf", NOBRAKE.replace("LOW", "inf"))
+    code, out, err = run(["certify", str(p), "--out", str(tmp_path / "o2")], capsys)
+    assert "rho valid CBF under limits: holds" not in out, out
+
+
+def test_f2_stopped_truck_margin_negative_for_every_input():
+    """The fact behind F2, exactly: at the stopped state the best input (u_eff = 0) has m < 0."""
+    cfg = parse_config(NOBRAKE.replace("LOW", "inf"), source="binf")
+    rho, rv, rv1 = cfg.rho.exact(Fraction(0), Fraction(1))
+    m_best = (Fraction(1) - 0) - rv * 0 - rv1 * Fraction(-3) + cfg.gamma * 0
+    assert m_best == Fraction(-1, 2)
+
+
+# ---- F3: false jump claim ------------------------------------------------------------------
+def test_f3_continuous_rho_not_called_discontinuous(tmp_path, capsys):
+    """rho = d0 + T v + (v - 2)/10^9 for v > 2 (the case (v-2)(v-1)^2 > 0), d0 + T v otherwise:
+    continuous (both equal at v = 2). The tool claims 'rho is discontinuous at v = 1' because the
+    closed relaxation (v-2)(v-1)^2 >= 0 of the first case contains the line v = 1, which is not in
+    the closure of {(v-2)(v-1)^2 > 0} = {v > 2}; its 'evidence' is rho(1) = 17/4 vs rho(1 + 10^-6),
+    an ordinary change of a continuous function."""
+    rho = '''[rho]
+model = "expression"
+formula = "d0 + T*v + (v-2)/1000000000 if (v-2)*(v-1)**2 > 0 else d0 + T*v"
+params = {d0 = 2, T = 2.25}
+'''
+    p = write(tmp_path, "falsejump", with_rho(TOUCHING, rho))
+    code, out, err = run(["check-rho", str(p)], capsys)
+    assert "discontinuous" not in out + err, out + err
