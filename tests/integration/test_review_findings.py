@@ -159,3 +159,32 @@ params = {d0 = 2, T = 2.25}
     p = write(tmp_path, "falsejump", with_rho(TOUCHING, rho))
     code, out, err = run(["check-rho", str(p)], capsys)
     assert "discontinuous" not in out + err, out + err
+
+
+# ---- F4: the report's identity comes from an informational field ---------------------------
+def test_f4_report_title_is_bound_to_the_embedded_configuration(tmp_path, capsys):
+    """A certified touching_zero certificate relabelled config.name = "highway",
+    config.path = "controllers/presets/highway.toml" (digest recomputed) verifies VALID (both
+    fields are informational) and its report then reads "Safety certificate report: highway" /
+    "Configuration: `highway` (controllers/presets/highway.toml)", although the highway preset is
+    falsified. The name is a field of the embedded text (name = "touching_zero"): re-derive it, or
+    do not present an informational label as what was certified."""
+    import json
+
+    from verify.certificate import canonical_digest
+
+    p = write(tmp_path, "tz", TOUCHING)
+    code, out, _ = run(["certify", str(p), "--out", str(tmp_path / "c")], capsys)
+    assert code == 0
+    cert = tmp_path / "c" / "certificate.json"
+    d = json.loads(cert.read_text())
+    d["config"]["name"] = "highway"
+    d["config"]["path"] = "controllers/presets/highway.toml"
+    d["digest"] = canonical_digest(d)
+    forged = tmp_path / "forged.json"
+    forged.write_text(json.dumps(d))
+    code, out, _ = run(["verify-certificate", str(forged)], capsys)
+    valid = code == 0
+    code, out, _ = run(["report", str(forged), "--format", "md", "--out", str(tmp_path / "r")], capsys)
+    md = (tmp_path / "r" / "report.md").read_text()
+    assert not (valid and "report: highway" in md), "forged identity accepted and shown as the report title"
