@@ -188,3 +188,20 @@ def test_f4_report_title_is_bound_to_the_embedded_configuration(tmp_path, capsys
     code, out, _ = run(["report", str(forged), "--format", "md", "--out", str(tmp_path / "r")], capsys)
     md = (tmp_path / "r" / "report.md").read_text()
     assert not (valid and "report: highway" in md), "forged identity accepted and shown as the report title"
+
+
+# ---- F5/F6: formulas that crash certify with a traceback (exit 1, the code of 'falsified') --
+@pytest.mark.parametrize("formula", [
+    "d0 + T*v + 1e-320",        # OverflowError in verify/bernstein.py search_tree (float of a huge int)
+    "d0 + T*v + sqrt(sqrt(v1))",  # sympy makes v1**(1/4): TypeError in verify/enclosure.py (rho_bounds)
+])
+def test_f5_f6_no_traceback(tmp_path, capsys, formula):
+    """check-rho accepts both (PROVEN); certify must refuse (exit 2) or decide, never crash with
+    exit 1, which docs/exit-codes.md reserves for 'falsified'."""
+    rho = f'[rho]\nmodel = "expression"\nformula = "{formula}"\nparams = {{d0 = 2, T = 2.25}}\n'
+    p = write(tmp_path, "crash", with_rho(TOUCHING, rho))
+    try:
+        code, out, err = run(["certify", str(p), "--out", str(tmp_path / "o")], capsys)
+    except (OverflowError, TypeError) as exc:  # the CLI lets it escape
+        pytest.fail(f"certify crashed: {type(exc).__name__}: {exc}")
+    assert code in (0, 2, 3) or "FALSIFIED" in out, (code, out, err)
