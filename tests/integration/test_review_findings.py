@@ -205,3 +205,24 @@ def test_f5_f6_no_traceback(tmp_path, capsys, formula):
     except (OverflowError, TypeError) as exc:  # the CLI lets it escape
         pytest.fail(f"certify crashed: {type(exc).__name__}: {exc}")
     assert code in (0, 2, 3) or "FALSIFIED" in out, (code, out, err)
+
+
+# ---- F7: 'rho is not a valid CBF under the limits' where rho_v < 0 --------------------------
+def test_f7_validity_witness_and_words_when_rho_decreases_in_v(tmp_path, capsys):
+    """rho = 12 - v on v, v1 in [0, 5] (|v - v1| <= 2, u_up = 2): rho_v = -1, so accelerating helps:
+    u = u_up gives m = (v1 - v) + 2 + gamma b >= 0 on all of C ∩ D, and a controller within the
+    limits does keep C ∩ D invariant. The tool says 'no controller within the limits can keep
+    C ∩ D invariant', with the witness v = 0, v1 = 0, value -3 on the full-braking piece; at v = 0
+    the stopped truck does not reverse (u_eff = max(-u_low, 0) = 0) and the real margin there is 0."""
+    import json
+
+    rho = '[rho]\nmodel = "expression"\nformula = "d0 - v"\nparams = {d0 = 12}\n'
+    text = with_rho(TOUCHING, rho).replace("v = [0.0, 32.0]", "v = [0.0, 5.0]").replace(
+        "v1 = [0.0, 32.0]", "v1 = [0.0, 5.0]")
+    p = write(tmp_path, "decr", text)
+    run(["certify", str(p), "--out", str(tmp_path / "o")], capsys)
+    chk = json.loads((tmp_path / "o" / "certificate.json").read_text())["preliminary"]["cbf_valid_under_limits"]
+    w = chk["witness"]
+    if w is not None and w.get("v") == "0" and w["piece"] == "valid/r0/a1":
+        pytest.fail(f"witness {w} is at v = 0 on the braking piece, where u_eff = 0 and the margin is 0")
+    assert "no controller within the limits can keep" not in chk["words"], chk["words"]
