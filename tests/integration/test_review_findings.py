@@ -226,3 +226,26 @@ def test_f7_validity_witness_and_words_when_rho_decreases_in_v(tmp_path, capsys)
     if w is not None and w.get("v") == "0" and w["piece"] == "valid/r0/a1":
         pytest.fail(f"witness {w} is at v = 0 on the braking piece, where u_eff = 0 and the margin is 0")
     assert "no controller within the limits can keep" not in chk["words"], chk["words"]
+
+
+# ---- F8: region certificates: fields copied from the stored document -----------------------
+def test_f8_region_checker_rejects_edited_words_and_extra_fields(tmp_path, capsys):
+    """verify/region_certificate.py builds `expected` as copy.deepcopy(data) and re-derives only
+    some fields, so `cut_words` (a statement about what the cuts mean, not in
+    REGION_INFORMATIONAL) and any added key (e.g. a top-level 'claim_extra') are copied, not
+    re-derived: the edited file verifies VALID. docs/trusted-base.md says everything not listed
+    as informational is evidence or re-derived."""
+    import json
+
+    from verify.certificate import canonical_digest
+
+    code, out, _ = run(["region", str(ROOT / "examples" / "molnar_chart.toml"), "--axes", "alpha,beta",
+                        "--range", "alpha=0:1.2", "--range", "beta=0:1.2", "--out", str(tmp_path / "r")], capsys)
+    d = json.loads((tmp_path / "r" / "region.json").read_text())
+    d["cut_words"] = "every gain of the box is safe"
+    d["claim_extra"] = "certified by Z3 as well"
+    d["digest"] = canonical_digest(d)
+    forged = tmp_path / "forged.json"
+    forged.write_text(json.dumps(d))
+    code, out, _ = run(["verify-certificate", str(forged)], capsys)
+    assert code != 0, out
