@@ -249,3 +249,117 @@ def test_f8_region_checker_rejects_edited_words_and_extra_fields(tmp_path, capsy
     forged.write_text(json.dumps(d))
     code, out, _ = run(["verify-certificate", str(forged)], capsys)
     assert code != 0, out
+
+
+# ---- F9: a VALID region certificate whose claim is false (gamma axis, rho_v < 0) -------------
+NONCONVEX = '''name = "nonconvex"
+
+[limits]
+max_decel = 3.0
+max_accel = inf
+max_power = inf
+
+[ccc]
+variant = "tapered"
+h_st = 5.0
+kappa = 1.0
+v_max = 1.0
+alpha = 0.0
+beta = 0.0
+alpha_cc = 0.0
+delta = 1.0
+
+[rho]
+model = "expression"
+formula = "d0 - v/10"
+params = {d0 = 6}
+
+[domain]
+v = [2.0, 3.0]
+v1 = [3.0, 4.0]
+a1 = [-1.0, 1.0]
+
+[cbf]
+gamma = 0.1
+'''
+
+
+def _forged_region(tmp_path):
+    """A region document built from GENUINE evidence only: three engine-certified vertices
+    (alpha_cc, gamma) = (0, 1/100), (4, 1/4), (0, 1/4), no cuts, every derived field computed with
+    the checker's own functions. Nothing in it is false except the convexity it relies on."""
+    import copy
+    import json
+
+    from controllers.exact import fraction_str as fs
+    from verify import region_certificate as rc
+    from verify.certificate import canonical_digest, certificate_from_result
+    from verify.engine import certify
+    from verify.regions import convex_hull, gains_config, outer_polygon, polygon_area, polygon_points, region_box
+
+    p = write(tmp_path, "nc", NONCONVEX)
+    from verify.config import load_config
+
+    base = load_config(p)
+    axes = ("alpha_cc", "gamma")
+    hull = convex_hull([(Fraction(0), Fraction(1, 100)), (Fraction(4), Fraction(1, 4)), (Fraction(0), Fraction(1, 4))])
+    pt = lambda q: {"alpha_cc": fs(q[0]), "gamma": fs(q[1])}  # noqa: E731
+    verts = []
+    for q in hull:
+        r = certify(gains_config(base, axes, q), time_budget=60)
+        assert r.verdict.value == "certified"
+        verts.append({"gains": pt(q), "method": "engine", "seconds": 0.1, "certificate": certificate_from_result(r)})
+    bx = region_box(axes, {"alpha_cc": (Fraction(0), Fraction(4)), "gamma": (Fraction(1, 100), Fraction(1, 4))})
+    outer = polygon_points(outer_polygon(bx, []))
+    t = polygon_area(hull) / polygon_area(outer)
+    d = {
+        "schema": rc.REGION_SCHEMA, "schema_version": rc.REGION_SCHEMA_VERSION, "kind": "region",
+        "created_utc": "2026-12-16T00:00:00+00:00", "command": "", "tool": {},
+        "config": {"name": base.name, "path": None, "sha256": base.sha256, "text": base.source_text},
+        "axes": list(axes), "box": {"alpha_cc": ["0", "4"], "gamma": ["1/100", "1/4"]},
+        "fixed": {k: fs(v) for k, v in rc._fixed(base, axes).items()},
+        "status": "non-empty", "verdict": "non-empty",
+        "claim": {"words": rc._claim_words_for(base, axes, bx), "convexity": rc.CONVEXITY_WORDS},
+        "empty_reason": None, "empty_state": None,
+        "inner": {"vertices": [pt(q) for q in hull], "area": fs(polygon_area(hull)),
+                  "area_float": float(polygon_area(hull)),
+                  "words": "convex hull of the engine-certified vertices below (counter-clockwise)"},
+        "vertices": verts,
+        "outer": {"vertices": [pt(q) for q in outer], "area": fs(polygon_area(outer)),
+                  "area_float": float(polygon_area(outer)),
+                  "words": "the box intersected with the cuts' half-planes (counter-clockwise)"},
+        "cuts": [], "tightness": float(t), "tightness_exact": fs(t),
+    }
+    d["digest"] = canonical_digest(d)
+    f = tmp_path / "region.json"
+    f.write_text(json.dumps(d))
+    return base, f
+
+
+def test_f9_region_certificate_with_false_claim_is_rejected(tmp_path, capsys):
+    """rho = 6 - v/10 (rho_v = -1/10 < 0: Assumption 1 refuted; the region docs' convexity argument
+    assumes rho_v > 0). The gain pair (alpha_cc, gamma) = (2, 3/20) lies inside the inner triangle,
+    and certify/Z3 both FALSIFY it (exact margin < 0 at v ~ 3, v1 = 3, h ~ 7). verify-certificate
+    must not say VALID. (The honest `cbfcert region ... --axes alpha_cc,gamma` on this file crashes
+    with AssertionError 'engine counterexample ... gives no cut excluding it', see F10.)"""
+    from verify.engine import certify
+    from verify.regions import gains_config
+
+    base, f = _forged_region(tmp_path)
+    mid = gains_config(base, ("alpha_cc", "gamma"), (Fraction(2), Fraction(3, 20)))
+    assert certify(mid, time_budget=60).verdict.value == "falsified"   # a gain inside the polygon fails
+    code, out, _ = run(["verify-certificate", str(f)], capsys)
+    assert "VALID certificate" not in out.replace("INVALID", ""), out
+
+
+def test_f10_region_command_no_traceback(tmp_path, capsys):
+    """`cbfcert region nc.toml --axes alpha_cc,gamma --range alpha_cc=0:4 --range gamma=0.01:0.25`
+    raises AssertionError in verify/regions.py absorb(): refuse (exit 2, Assumption 1 not proven)
+    instead."""
+    p = write(tmp_path, "nc", NONCONVEX)
+    try:
+        code, out, err = run(["region", str(p), "--axes", "alpha_cc,gamma", "--range", "alpha_cc=0:4",
+                              "--range", "gamma=0.01:0.25", "--out", str(tmp_path / "r")], capsys)
+    except AssertionError as exc:
+        pytest.fail(f"region crashed: {exc}")
+    assert code == 2, (code, out, err)
