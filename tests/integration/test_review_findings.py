@@ -363,3 +363,30 @@ def test_f10_region_command_no_traceback(tmp_path, capsys):
     except AssertionError as exc:
         pytest.fail(f"region crashed: {exc}")
     assert code == 2, (code, out, err)
+
+
+# ---- F11: `report` renders a certificate that verify-certificate rejects --------------------
+def test_f11_report_does_not_render_rejected_certificate_as_certified(tmp_path, capsys):
+    """A FALSIFIED certificate with verdict set to 'certified', the counterexample removed and the
+    digest recomputed: verify-certificate rejects it, but `cbfcert report` renders
+    '> **Verdict: CERTIFIED**' (with '0 of 34 pieces decided' further down, and a figure caption
+    'No counterexample: the verdict is CERTIFIED'). The digest is no protection (anyone can
+    recompute it); the report should re-check (verify_certificate takes about a second) or say
+    in the title block that it was not re-checked."""
+    import json
+
+    from verify.certificate import canonical_digest
+
+    p = write(tmp_path, "nb", NOBRAKE.replace("LOW", "inf"))
+    run(["certify", str(p), "--out", str(tmp_path / "c")], capsys)
+    d = json.loads((tmp_path / "c" / "certificate.json").read_text())
+    assert d["verdict"] == "falsified"
+    d["verdict"], d["counterexample"] = "certified", None
+    d["digest"] = canonical_digest(d)
+    f = tmp_path / "edited.json"
+    f.write_text(json.dumps(d))
+    code, out, _ = run(["verify-certificate", str(f)], capsys)
+    assert code == 1
+    code, out, err = run(["report", str(f), "--format", "md", "--out", str(tmp_path / "r")], capsys)
+    md = (tmp_path / "r" / "report.md").read_text() if (tmp_path / "r" / "report.md").exists() else ""
+    assert "Verdict: CERTIFIED" not in md, "a rejected certificate is rendered as CERTIFIED"
