@@ -1,7 +1,7 @@
 """Adversarial review of the issue-10 soundness work: inputs that still make the tool print
 something false. Each test asserts the RIGHT answer and fails on the reviewed code.
 
-F1  a branch active only on a line (the diagonal v = v1) contributes its own gradient: the
+F1  a branch active only on a face (v = 0) or a line (v = v1) contributes its own gradient: the
     same function rho = d0 + T v is 'certified' when written plainly and 'falsified' (with a
     counterexample whose margin is not the real one) when written with such a branch.
 F2  no braking limit (max_decel = inf): "rho valid CBF under limits: holds" is printed although
@@ -103,6 +103,28 @@ def test_f1_assumption1_not_refuted_for_increasing_rho(tmp_path, capsys):
     p = write(tmp_path, "diag_neg", with_rho(TOUCHING, rho))
     code, out, err = run(["check-rho", str(p)], capsys)
     assert "REFUTED" not in out + err, out + err
+
+
+FACE_RHO = '''[rho]
+model = "expression"
+formula = "d0 + 100*v if v <= 0 else d0 + T*v"
+params = {d0 = 2, T = 2.25}
+'''
+
+
+def test_f1_face_branch_same_function_same_verdict():
+    """The natural form of F1: an arm that holds only on the face v = 0, where it equals the other
+    arm (both d0): rho is d0 + T v on all of D, which is CERTIFIED (examples/touching_zero.toml).
+    The tool says FALSIFIED: 'h = 17, v = 0, v1 = 0, a1 = 0: margin = -369/2', computed with
+    rho_v = 100 (the face arm's expression differentiated across the face). With the real
+    rho_v = 9/4 the margin there is -9/4 * 48/25 + 1/2 * 15 = 159/50 > 0."""
+    from verify.engine import certify
+    from verify.margin import exact_margin
+
+    cfg = parse_config(with_rho(TOUCHING, FACE_RHO), source="face")
+    ce = exact_margin(cfg, Fraction(17), Fraction(0), Fraction(0), Fraction(0))
+    assert ce is not None and ce.margin == Fraction(159, 50), ce
+    assert certify(cfg, time_budget=60).verdict.value != "falsified"
 
 
 # ---- F2: no braking limit, stopped truck --------------------------------------------------
