@@ -216,9 +216,10 @@ def test_f4_report_title_is_bound_to_the_embedded_configuration(tmp_path, capsys
 @pytest.mark.parametrize("formula", [
     "d0 + T*v + 1e-320",        # OverflowError in verify/bernstein.py search_tree (float of a huge int)
     "d0 + T*v + sqrt(sqrt(v1))",  # sympy makes v1**(1/4): TypeError in verify/enclosure.py (rho_bounds)
+    "d0 + T*v + 1e400*v",         # OverflowError in verify/rho_domain.py: float(enc.hi) in the range message
 ])
 def test_f5_f6_no_traceback(tmp_path, capsys, formula):
-    """check-rho accepts both (PROVEN); certify must refuse (exit 2) or decide, never crash with
+    """check-rho accepts the first two (PROVEN) and crashes on the third; certify must refuse (exit 2) or decide, never crash with
     exit 1, which docs/exit-codes.md reserves for 'falsified'."""
     rho = f'[rho]\nmodel = "expression"\nformula = "{formula}"\nparams = {{d0 = 2, T = 2.25}}\n'
     p = write(tmp_path, "crash", with_rho(TOUCHING, rho))
