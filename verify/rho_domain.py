@@ -324,7 +324,7 @@ def analyse_rho_on_domain(rho, domain) -> RhoOnDomain:
                     continue
                 if max(abs(enc.lo), abs(enc.hi)) > RHO_MAX:
                     raise FormulaError(
-                        f"rho = {float(enc.hi):.4g} m at {_show_pt(pv, pw)} (branch '{br.meaning}'): outside the "
+                        f"rho = {_g(enc.hi, 4)} m at {_show_pt(pv, pw)} (branch '{br.meaning}'): outside the "
                         f"plausible range |rho| <= {fraction_str(RHO_MAX)} m of a critical distance; check the "
                         "formula's constants and units (rho is in metres, speeds in m/s)")
     # 2. defined: sqrt arguments >= 0 on the branch's region within D
@@ -365,7 +365,7 @@ def analyse_rho_on_domain(rho, domain) -> RhoOnDomain:
                     (qv, qw), lp, lq = seen
                     raise FormulaError(
                         f"rho is discontinuous at {_show_pt(pv, pw)} (in D): the branches '{bi.meaning}' and "
-                        f"'{bj.meaning}' meet there and differ by {_fs(size)} m (a jump of {float(size):.6g} m): "
+                        f"'{bj.meaning}' meet there and differ by {_fs(size)} m (a jump of {_g(size, 6)} m): "
                         f"the formula gives rho = {_fs(lp)} m there but {_fs(lq)} m at the nearby point "
                         f"{_show_pt(qv, qw)}; a critical distance must be continuous: make the cases agree "
                         "where the condition switches")
@@ -382,6 +382,16 @@ def analyse_rho_on_domain(rho, domain) -> RhoOnDomain:
                 "vanish there, and no point where it does not was found); write the formula so that the "
                 "cases agree visibly (e.g. min/max of polynomials) or narrow [domain]")
     return RhoOnDomain(active=tuple(active), inactive=tuple(inactive), notes=tuple(notes))
+
+
+def _g(x: Fraction, digits: int) -> str:
+    """``x`` in ``%g`` style; a rational too large for a float is formatted with ``Decimal``."""
+    try:
+        return f"{float(x):.{digits}g}"
+    except OverflowError:
+        from decimal import Decimal
+
+        return f"{Decimal(x.numerator) / Decimal(x.denominator):.{digits}g}"
 
 
 def _fs(x) -> str:
