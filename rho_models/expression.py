@@ -144,6 +144,7 @@ class Expression(AbstractRhoModel):
             raise FormulaError(f"{where}: {err}") from None
         _check_no_state_denominator(expr, self.formula, where)
         _check_rational_constants(expr, self.formula, where)
+        _check_half_integer_exponents(expr, self.formula, where)
         branches = tuple(split_branches(expr))
         # Which branches are active on the verification domain, and that rho is defined and
         # continuous there, is decided exactly by verify.rho_domain once the domain is known
@@ -475,6 +476,21 @@ def _check_rational_constants(expr: sympy.Expr, formula: str, where: str) -> Non
                 f"{where}: formula = {formula!r}: the constant {sympy.sstr(node)} is not rational; exact "
                 f"verification needs rational constants: write a decimal such as {approx} (rho is then "
                 "verified exactly as written)")
+
+
+def _check_half_integer_exponents(expr: sympy.Expr, formula: str, where: str) -> None:
+    """Refuse powers other than integers and half-integers (``sqrt(sqrt(v1))`` is ``v1**(1/4)``).
+
+    The exact enclosures (:mod:`verify.enclosure`) handle integer powers and ``sqrt`` only; any
+    other exponent is refused here, with a message, instead of failing later with a traceback.
+    """
+    for node in sympy.preorder_traversal(expr):
+        if isinstance(node, sympy.Pow) and node.exp.is_Rational and not node.exp.is_Integer \
+                and node.exp.q != 2:
+            raise FormulaError(
+                f"{where}: formula = {formula!r}: the power {sympy.sstr(node)} (exponent "
+                f"{sympy.sstr(node.exp)}, e.g. from a nested sqrt) is not supported; only integer powers "
+                "and sqrt can be verified exactly")
 
 
 def _check_no_state_denominator(expr: sympy.Expr, formula: str, where: str) -> None:
