@@ -58,7 +58,13 @@ def prove_piece(piece: Piece, *, deadline: float | None = None, max_boxes: int =
                           reason="undecided: the rho branch is not polynomial (sqrt); no exact prover "
                                  "of this tool handles it, so the piece can only be falsified")
     up, ugs = unit_polys(piece)
-    res = search_tree(up, ugs, max_boxes=max_boxes, deadline=deadline)
+    try:
+        res = search_tree(up, ugs, max_boxes=max_boxes, deadline=deadline)
+    except OverflowError:
+        # the float search cannot represent the coefficients (e.g. a constant 1e-320 in rho);
+        # no proof and no counterexample: undecided, never a traceback
+        return PieceProof(PieceStatus.UNPROVEN, seconds=time.perf_counter() - t0,
+                          reason="undecided: the piece's coefficients overflow the float search")
     if res.tree is not None:
         try:
             tree = finalize_tree(res.tree, up, ugs)
