@@ -9,6 +9,17 @@ F2  no braking limit (max_decel = inf): "rho valid CBF under limits: holds" is p
     "fails" (the stopped-truck piece is skipped when u_low is None).
 F3  a continuous rho is refused with a false claim "rho is discontinuous at v = 1" (the closed
     relaxation {g >= 0} of a strict case {g > 0} is larger than its closure).
+F4  config.name / config.path are informational, yet the report titles itself with them.
+F5  tracebacks (exit 1 = 'falsified'): 1e-320 (float overflow in the tree search; fixed in
+    verify/prover.py), 1e400*v (float overflow in a refusal message; fixed in verify/rho_domain.py).
+F6  sqrt(sqrt(v1)) = v1**(1/4) crashed rho_bounds (fixed: refused in rho_models/expression.py).
+F7  with rho_v < 0 the validity check says 'no controller within the limits can keep C ∩ D
+    invariant' although u = u_up does, with a witness at v = 0 that is not a real violation.
+F8  region certificates: cut_words and any unknown key are copied, not re-derived.
+F9  a region certificate built from genuine evidence verifies VALID while a gain inside its
+    inner polygon is falsified (gamma axis, rho_v < 0: the convexity argument needs rho_v >= 0).
+F10 `cbfcert region` on that configuration: AssertionError traceback.
+F11 `cbfcert report` renders a certificate that verify-certificate rejects as CERTIFIED.
 """
 
 from __future__ import annotations
