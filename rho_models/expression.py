@@ -165,6 +165,26 @@ class Expression(AbstractRhoModel):
     def branches(self) -> list[RhoBranch]:
         return list(self._branches)  # type: ignore[attr-defined]
 
+    def on_domain(self, keep) -> "Expression":
+        """The same formula with only the branches in ``keep`` (a domain's view, made by
+        ``verify.config.Config`` after the exact analysis on its domain). Equal to ``self`` as a
+        value; :meth:`full_model` returns the model with every branch."""
+        import copy
+
+        keep = tuple(keep)
+        full = self.full_model()
+        view = copy.copy(full)
+        kept = tuple(br for br in full._branches if br in keep)  # type: ignore[attr-defined]
+        object.__setattr__(view, "_branches", kept)
+        object.__setattr__(view, "_derivs", tuple((br.rho_v(), br.rho_v1()) for br in kept))
+        object.__setattr__(view, "_full", full)
+        view.__dict__.pop("_exact_cache", None)
+        return view
+
+    def full_model(self) -> "Expression":
+        """The model with every branch of the formula (itself unless it is a domain's view)."""
+        return self.__dict__.get("_full", self)
+
     def expression(self) -> sympy.Expr:
         """The parsed formula itself (with ``Min``/``Max``/``Piecewise`` as written)."""
         return self._expr  # type: ignore[attr-defined]

@@ -262,11 +262,6 @@ def _rederive_check(rep, config, name, pcs, stored, a1res, recheck_witness, rech
     stored = stored if isinstance(stored, dict) else {}
     spieces = stored.get("pieces") if isinstance(stored.get("pieces"), list) else []
     info = _informational(stored, ("failing_region", "reason"))
-    if name == "cbf_valid_under_limits" and config.limits.u_low is None:
-        holds = {"proven": True, "refuted": False}.get(a1res.verdict.value)
-        rep.add(name, True, f"no braking limit: {'holds' if holds else 'fails' if holds is False else 'undecided'} "
-                "as Assumption 1 (re-decided exactly)")
-        return check_entry(holds=holds, words=check_words(name, holds, config), witness=None, pieces=[], info=info)
     ids = [p.get("id") if isinstance(p, dict) else None for p in spieces]
     ok_prefix = ids == [pc.id for pc in pcs[:len(spieces)]]
     entries, errs, n_proven = [], [], 0
@@ -304,6 +299,10 @@ def _rederive_check(rep, config, name, pcs, stored, a1res, recheck_witness, rech
         holds = True
     else:
         holds = None
+    if name == "cbf_valid_under_limits" and config.limits.u_low is None:
+        from .claims import combine_no_brake_limit
+
+        holds = combine_no_brake_limit(a1res.verdict.value, holds)  # with Assumption 1, re-decided
     rep.add(name, not errs, f"{'holds' if holds else 'fails' if holds is False else 'undecided'}: evidence "
             "re-checked exactly" if not errs else "; ".join(errs[:3]))
     return check_entry(holds=holds, words=check_words(name, holds, config),

@@ -16,7 +16,7 @@ from fractions import Fraction
 
 from controllers.exact import fraction_str
 
-__all__ = ["domain_bounds", "claim_json", "domain_json", "invariant_set", "check_words",
+__all__ = ["combine_no_brake_limit", "domain_bounds", "claim_json", "domain_json", "invariant_set", "check_words",
            "integration_json", "derive_verdict", "COVERAGE_TEXT", "CHECK_NAMES"]
 
 COVERAGE_TEXT = ("pieces = rho branches x CCC law pieces x saturation regimes x a1 ends, plus the face "
@@ -147,19 +147,36 @@ def invariant_set(config, verdict: str, tolerance: Fraction | None, rho_min: Fra
     return "none (the verdict is not certified)"
 
 
+def combine_no_brake_limit(assumption1: str, stopped_holds: bool | None) -> bool | None:
+    """Validity without a braking limit: Assumption 1 proven and the stopped-truck pieces hold.
+
+    ``False`` only from a stopped-truck witness (every input fails there); a refuted Assumption 1
+    alone is not a failure of validity (where rho_v < 0 a larger input may satisfy the condition).
+    """
+    if stopped_holds is False:
+        return False
+    if assumption1 == "proven" and stopped_holds is True:
+        return True
+    return None
+
+
 def check_words(name: str, holds: bool | None, config) -> str:
     """The words of a preliminary check, from its three-valued outcome."""
     if name == "cbf_valid_under_limits":
         if config.limits.u_low is None:
-            return {True: "no braking limit (u_low = inf): valid wherever rho_v > 0 (Assumption 1 proven)",
-                    None: "undecided: no braking limit (u_low = inf) and Assumption 1 not proven",
-                    False: "not valid: rho_v <= 0 somewhere on D (Assumption 1 refuted)"}[holds]
+            return {True: ("no braking limit (u_low = inf): valid where rho_v > 0 (Assumption 1 proven), and a "
+                           "stopped truck holding still (v = 0) satisfies the condition"),
+                    None: ("undecided: no braking limit (u_low = inf), but Assumption 1 is not proven or the stopped "
+                           "truck (v = 0) was not decided"),
+                    False: ("not valid: at v = 0 a stopped truck holding still (it cannot brake) violates the "
+                            "condition, so no input can satisfy it there")}[holds]
         u_low = _f(config.limits.u_low)
         return {
             True: (f"full braking u = -u_low = -{u_low} m/s^2 satisfies the CBF condition everywhere on C ∩ D: "
                    "rho is a valid CBF under the input limits"),
-            False: ("full braking does NOT satisfy the CBF condition everywhere: no controller within the "
-                    "limits can keep C ∩ D invariant (rho is not a valid CBF under the limits)"),
+            False: ("full braking does NOT satisfy the CBF condition everywhere, at a point where rho_v > 0 (so "
+                    "every admissible input does worse there): no controller within the limits can keep C ∩ D "
+                    "invariant (rho is not a valid CBF under the limits)"),
             None: ("undecided: neither an exact proof that full braking satisfies the condition nor an exact "
                    "witness that it does not was found"),
         }[holds]

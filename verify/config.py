@@ -178,10 +178,16 @@ class Config:
             # a user formula: branch activity, definedness and continuity on D, decided exactly
             # (docs/verification.md#piecewise-rho); refused here so that every command, and
             # verify-certificate, sees the same verdict
+            full = self.rho.full_model() if hasattr(self.rho, "full_model") else self.rho
             try:
-                _rho_on_domain(self.rho, self.domain)
+                analysis = _rho_on_domain(full, self.domain)
             except FormulaError as err:
                 raise FormulaError(f"[rho] formula = {getattr(self.rho, 'formula', '')!r}: {err}") from None
+            # verify over the branches that matter on D: active, with interior points
+            if hasattr(full, "on_domain") and tuple(analysis.keep) != tuple(full.branches()):
+                set_exact(self, "rho", full.on_domain(analysis.keep))
+            elif full is not self.rho:
+                set_exact(self, "rho", full)
 
 
 @functools.lru_cache(maxsize=256)

@@ -19,11 +19,12 @@ import sympy
 from controllers.exact import fraction_str
 from controllers.symbols import v as V, v1 as V1
 
-from .claims import check_words
+from .claims import check_words, combine_no_brake_limit
 from .falsifier import Counterexample, FalsifierStats, confirm, falsify
 from .pieces import Piece, PieceSet, build_pieces
 from .polynomial import poly_eval
-from .preliminary import INTERVAL_CERTIFICATE, interval_proof, nonpolynomial_witness, preliminary_pieces
+from .preliminary import (INTERVAL_CERTIFICATE, interval_proof, nonpolynomial_witness, preliminary_pieces,
+                          preliminary_specs, witness_is_conclusive)
 from .prover import PieceProof, PieceStatus, prove_piece
 
 __all__ = ["Verdict", "CheckResult", "PieceOutcome", "CertificationResult", "certify",
@@ -88,11 +89,19 @@ def _run_check(name: str, pieces: list[Piece], deadline: float, config, grid_fn)
             continue
         # exact witness: a candidate point where the polynomial is negative on the region
         witness = None
-        for pt in pr.candidates:
-            if poly_eval(pc.p, pt) < 0 and all(poly_eval(g, pt) >= 0 for g in pc.constraints) and all(
-                    lo <= x <= hi for x, (lo, hi) in zip(pt, pc.box)):
-                witness = {n: fraction_str(x) for n, x in zip(pc.variables, pt)}
-                witness["value"] = fraction_str(poly_eval(pc.p, pt))
+        spec = next((sp for sp in preliminary_specs(config) if sp.id == pc.id), None)
+        for pt0 in pr.candidates:
+            # a full-braking witness at v = 0 is moved to v > 0 (a stopped truck cannot brake)
+            shifts = [pt0] if "v" not in pc.variables or pt0[pc.variables.index("v")] > 0 else [
+                tuple(Fraction(1, 10 ** k) if n == "v" else x for n, x in zip(pc.variables, pt0)) for k in (3, 6, 9)]
+            for pt in shifts:
+                if poly_eval(pc.p, pt) < 0 and all(poly_eval(g, pt) >= 0 for g in pc.constraints) and all(
+                        lo <= x <= hi for x, (lo, hi) in zip(pt, pc.box)) and spec is not None and \
+                        witness_is_conclusive(config, spec, dict(zip(pc.variables, pt))):
+                    witness = {n: fraction_str(x) for n, x in zip(pc.variables, pt)}
+                    witness["value"] = fraction_str(poly_eval(pc.p, pt))
+                    break
+            if witness is not None:
                 break
         if witness is not None:
             witness["piece"] = pc.id
@@ -192,8 +201,11 @@ def certify(config, *, tolerance: Fraction | None = None, time_budget: float = 1
     t0 = time.perf_counter()
     valid_pcs, coll_pcs = preliminary_pieces(config)
     if config.limits.u_low is None:
-        holds = True if a1res.verdict.value == "proven" else (False if a1res.verdict.value == "refuted" else None)
-        cbf_valid = CheckResult("cbf_valid_under_limits", holds, check_words("cbf_valid_under_limits", holds, config))
+        # no braking limit: valid where rho_v > 0 (Assumption 1); at v = 0 the stopped truck
+        # cannot brake, so its pieces (u_eff = 0) must hold too
+        cbf_valid = _run_check("cbf_valid_under_limits", valid_pcs, deadline, config, _failing_region_words)
+        cbf_valid.holds = combine_no_brake_limit(a1res.verdict.value, cbf_valid.holds)
+        cbf_valid.words = check_words("cbf_valid_under_limits", cbf_valid.holds, config)
     else:
         cbf_valid = _run_check("cbf_valid_under_limits", valid_pcs, deadline, config, _failing_region_words)
     collision = _run_check("collision_free_set", coll_pcs, deadline, config, _failing_region_words)

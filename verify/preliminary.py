@@ -26,6 +26,7 @@ from .pieces import Piece, domain_box_constraints, make_piece, rat
 from .polynomial import poly_eval
 
 __all__ = ["preliminary_pieces", "nonpolynomial_witness", "recheck_witness", "PrelimSpec", "preliminary_specs",
+           "witness_is_conclusive",
            "interval_proof", "INTERVAL_CERTIFICATE"]
 
 #: the certificate of a non-polynomial preliminary piece proven by exact interval bounds: the
@@ -97,6 +98,31 @@ def preliminary_pieces(config) -> tuple[list[Piece], list[Piece]]:
     return valid, coll
 
 
+def witness_is_conclusive(config, sp: PrelimSpec, point: dict[str, Fraction]) -> bool:
+    """Does a negative value at ``point`` prove the check fails?
+
+    Collision: always (rho < 0 there). Validity: only if no admissible input does better than the
+    checked one there: ``rho_v > 0`` at the point (the margin falls as the input rises) and, for
+    full braking, ``v > 0`` (a stopped truck cannot brake: at ``v = 0`` the stopped-truck piece,
+    ``u_eff = 0``, is the one that decides).
+    """
+    from .enclosure import Undefined, decide_sign
+
+    if sp.check == "collision_free_set":
+        return True
+    pv = point.get("v", Fraction(0))
+    pw = point["v1"]
+    if sp.variables != (V1,) and pv <= 0:
+        return False
+    ri = int(sp.id.split("/")[1][1:])
+    br = config.rho.branches()[ri]
+    try:
+        s, _ = decide_sign(sympy.diff(br.expr, V), pv, pw)
+    except (Undefined, TypeError):
+        return False
+    return s == 1
+
+
 def _spec_witness(config, sp: PrelimSpec, point: dict[str, Fraction]) -> dict | None:
     """The witness record if ``point`` is in the spec's region and its quantity is < 0 there."""
     from .enclosure import Undefined, decide_sign
@@ -118,7 +144,7 @@ def _spec_witness(config, sp: PrelimSpec, point: dict[str, Fraction]) -> dict | 
         sign, enc = decide_sign(sp.expr, pv, pw)
     except (Undefined, TypeError):
         return None
-    if sign != -1:
+    if sign != -1 or not witness_is_conclusive(config, sp, point):
         return None
     w = {str(s): fraction_str(point[str(s)]) for s in sp.variables}
     w["value"] = fraction_str(enc.hi) if enc.lo == enc.hi else None
@@ -195,6 +221,9 @@ def recheck_witness(config, check: str, witness: object, pieces: list[Piece]) ->
                     "piece": pid}
         if val >= 0:
             return f"the quantity is {fraction_str(val)} >= 0 at the witness point"
+        if not witness_is_conclusive(config, spec, point):
+            return ("a negative value there does not show the check fails (rho_v <= 0 there, or a stopped "
+                    "truck that cannot brake)")
         return None if witness == expected else "the witness record differs from the re-derived one"
     w = _spec_witness(config, spec, point)
     if w is None:

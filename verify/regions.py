@@ -202,6 +202,18 @@ def check_convexity(config, axes: tuple[str, str]) -> None:
     finite), the passing ``(theta, gamma)`` at one state form a non-convex union (module
     docstring), so certified vertices would not certify a polygon.
     """
+    if "gamma" in axes:
+        # the argument needs rho_v > 0: where rho_v < 0 the passing set at a state is
+        # {sat(u) >= y}, and the LOWER limit then makes it a non-convex union in (theta, gamma)
+        from .assumption1 import check_assumption1
+
+        a1 = check_assumption1(config.rho, config.domain)
+        if a1.verdict.value != "proven":
+            raise ConfigError(
+                f"--axes {axes[0]},{axes[1]}: with gamma as an axis the region is convex only where rho_v > 0 "
+                f"on D (Assumption 1), which is {a1.verdict.value} here: where rho_v <= 0 the gains passing at a "
+                "state form a non-convex union in (theta, gamma), so certifying vertices would not certify the "
+                "polygon; fix gamma in [cbf] and use two of alpha, beta, alpha_cc")
     if "gamma" in axes and (config.limits.u_up is not None or config.limits.max_power is not None):
         raise ConfigError(
             f"--axes {axes[0]},{axes[1]}: with gamma as an axis the region is convex only without an "

@@ -67,6 +67,11 @@ class RhoOnDomain:
     active: tuple[int, ...]
     inactive: tuple[int, ...]
     notes: tuple[str, ...] = ()
+    #: the branches to verify over: active ones whose region has interior points in D. A branch
+    #: active only on a face or a curve (``v <= 0``, ``v1 = v``) is dropped once continuity is
+    #: proven: rho there equals the full-dimensional branches' closures, whose gradients are the
+    #: function's (its own gradient is not: ``d0 + 100 v if v <= 0 else d0 + T v`` is ``d0 + T v``)
+    keep: tuple = ()
 
 
 # ---- the domain as constraints ---------------------------------------------------------
@@ -362,13 +367,14 @@ def analyse_rho_on_domain(rho, domain) -> RhoOnDomain:
                 pv, pw, size = jump
                 seen = _literal_jump(rho, (bi, bj), pv, pw, size, domain)
                 if seen is not None:
-                    (qv, qw), lp, lq = seen
+                    (qv, qw), lp, limit, w = seen
                     raise FormulaError(
-                        f"rho is discontinuous at {_show_pt(pv, pw)} (in D): the branches '{bi.meaning}' and "
-                        f"'{bj.meaning}' meet there and differ by {_fs(size)} m (a jump of {_g(size, 6)} m): "
-                        f"the formula gives rho = {_fs(lp)} m there but {_fs(lq)} m at the nearby point "
-                        f"{_show_pt(qv, qw)}; a critical distance must be continuous: make the cases agree "
-                        "where the condition switches")
+                        f"rho is discontinuous at {_show_pt(pv, pw)} (in D): the formula gives rho = {_fs(lp)} m "
+                        f"there, but along the segment (v, v1) + t*({w[0]}, {w[1]}), t > 0 small, the case "
+                        f"'{bi.meaning if _literal_value(bi.expr, pv, pw) == limit else bj.meaning}' holds and rho "
+                        f"tends to {_fs(limit)} m (a jump of {float(abs(limit - lp)):.6g} m; e.g. at "
+                        f"{_show_pt(qv, qw)}); a critical distance must be continuous: make the cases agree where "
+                        "the condition switches")
                 raise FormulaError(
                     f"could not show that rho is continuous at {_show_pt(pv, pw)} (in D): the closed conditions "
                     f"of the branches '{bi.meaning}' and '{bj.meaning}' meet there and the branches differ by "
@@ -381,7 +387,22 @@ def analyse_rho_on_domain(rho, domain) -> RhoOnDomain:
                 f"'{bj.meaning}' meet inside D (their difference {sympy.sstr(d)[:80]} is not proven to "
                 "vanish there, and no point where it does not was found); write the formula so that the "
                 "cases agree visibly (e.g. min/max of polynomials) or narrow [domain]")
-    return RhoOnDomain(active=tuple(active), inactive=tuple(inactive), notes=tuple(notes))
+    # 4. full-dimensional branches: {all constraints > 0} ∩ interior(D) nonempty (a nonzero
+    # polynomial cannot vanish on an open set, so a region with interior has such points)
+    keep = []
+    for i in active:
+        br = brs[i]
+        strict_all = [True] * (len(br.region) + len(dcons))
+        # a pair g >= 0, -g >= 0 (or a pinned box side) puts the region inside {g = 0}: no interior
+        e = True if _equalities(list(br.region) + dcons, box) else _empty(list(br.region) + dcons, box, strict_all)
+        if e is True:
+            notes.append(f"branch {i + 1} ({br.meaning}) has no interior in D (a face or curve): rho there is "
+                         "the neighbouring branches' value (continuity proven), so it is not verified separately")
+        else:
+            keep.append(br)
+    if not keep:  # cannot happen for a domain with interior; keep everything rather than nothing
+        keep = [brs[i] for i in active]
+    return RhoOnDomain(active=tuple(active), inactive=tuple(inactive), notes=tuple(notes), keep=tuple(keep))
 
 
 def _g(x: Fraction, digits: int) -> str:
@@ -408,27 +429,52 @@ def _literal(rho, pv: Fraction, pw: Fraction) -> Fraction | None:
     return Fraction(int(val.p), int(val.q)) if getattr(val, "is_Rational", False) else None
 
 
+def _holds_near(g: sympy.Expr, strict: bool, pv: Fraction, pw: Fraction, w: tuple[int, int]) -> bool:
+    """Exactly: ``g(P + t w) > 0`` (``>= 0`` if not strict) for all small ``t > 0``: the lowest-order
+    nonzero coefficient of the polynomial in ``t`` is positive (or it is identically 0, non-strict)."""
+    t = sympy.Symbol("t")
+    q = sympy.Poly(sympy.expand(g.subs({V: sympy.Rational(pv.numerator, pv.denominator) + w[0] * t,
+                                        V1: sympy.Rational(pw.numerator, pw.denominator) + w[1] * t})), t)
+    if q.is_zero:
+        return not strict
+    for (k,), c in sorted(q.terms()):
+        if c != 0:
+            return c > 0
+    return not strict
+
+
+_DIRECTIONS = ((1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (1, -1), (-1, 1), (-1, -1))
+
+
 def _literal_jump(rho, pair, pv, pw, size, domain):
-    """Confirm a jump with the formula itself: a point ``Q`` within 10^-6 of ``P`` where one of the
-    two branches literally applies and the literal value differs from that at ``P`` by at least
-    half the jump. Returns ``((qv, qw), rho(P), rho(Q))`` or ``None``."""
+    """Prove a jump at ``P`` exactly: the formula's literal value ``rho(P)`` differs from the value at
+    ``P`` of a branch whose case provably holds on a segment ``P + t w``, ``0 < t < t0`` (inside D).
+    Then rho along that segment tends to that branch's value, not to ``rho(P)``: a discontinuity.
+
+    Returns ``((qv, qw), rho(P), limit, w)`` with ``Q = P + 10^-6 w`` a point of the segment, or ``None``.
+    """
     lp = _literal(rho, pv, pw)
-    if lp is None or not isinstance(size, Fraction):
+    if lp is None:
         return None
     dcons = _domain_constraints(domain)
-    for delta in (Fraction(1, 10 ** 6), Fraction(1, 10 ** 9)):
-        for dv, dw in ((1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (1, -1), (-1, 1), (-1, -1)):
-            qv, qw = pv + dv * delta, pw + dw * delta
-            if not _in_set(dcons, qv, qw):
-                continue
-            for br in pair:
-                st = list(br.strict) if br.strict else [False] * len(br.region)
-                if not _in_set(list(br.region), qv, qw, st):
-                    continue
-                lq = _literal(rho, qv, qw)
-                if lq is not None and abs(lq - lp) * 2 >= size:
-                    return (qv, qw), lp, lq
+    for br in pair:
+        if not all(_is_poly(g) for g in br.region) or not _is_poly(br.expr):
+            continue
+        limit = _literal_value(br.expr, pv, pw)
+        if limit is None or limit == lp:
+            continue
+        st = list(br.strict) if br.strict else [False] * len(br.region)
+        for w in _DIRECTIONS:
+            if all(_holds_near(g, s_, pv, pw, w) for g, s_ in zip(br.region, st)) and all(
+                    _holds_near(g, False, pv, pw, w) for g in dcons):
+                q = (pv + w[0] * Fraction(1, 10 ** 6), pw + w[1] * Fraction(1, 10 ** 6))
+                return q, lp, limit, w
     return None
+
+
+def _literal_value(expr, pv, pw) -> Fraction | None:
+    val = expr.subs({V: sympy.Rational(pv.numerator, pv.denominator), V1: sympy.Rational(pw.numerator, pw.denominator)})
+    return Fraction(int(val.p), int(val.q)) if getattr(val, "is_Rational", False) else None
 
 
 def _jump_witness(d, cons, eqs, box):

@@ -63,7 +63,8 @@ def test_branch_active_only_on_a_face_is_not_dropped(tmp_path, capsys, cmd):
                           *([str(tmp_path / "o")] if cmd == "certify" else [])], capsys)
     assert code == 2, out + err
     assert "discontinuous at v = 1 m/s, v1 = 0 m/s" in err
-    assert "differ by 27/8 m" in err
+    # the formula's own value there, and the limit along a segment where the v1 > 0 arm holds
+    assert "the formula gives rho = 7/8 m there" in err and "tends to 17/4 m" in err
     assert "Traceback" not in err
     assert not (tmp_path / "o" / "certificate.json").exists()
 
@@ -71,11 +72,11 @@ def test_branch_active_only_on_a_face_is_not_dropped(tmp_path, capsys, cmd):
 def test_jump_between_sampled_points_is_refused_with_exact_point_and_size(tmp_path, capsys):
     code, out, err = run(["check-rho", str(write(tmp_path, "jump", JUMP))], capsys)
     assert code == 2, out + err
-    m = re.search(r"discontinuous at v = 1 m/s, v1 = (\S+) m/s .* differ by (\S+) m", err)
+    m = re.search(r"discontinuous at v = 1 m/s, v1 = (\S+) m/s .*gives rho = (\S+) m there.*tends to (\S+) m", err)
     assert m, err
-    v1, size = Fraction(m.group(1)), Fraction(m.group(2))
+    v1, here, limit = Fraction(m.group(1)), Fraction(m.group(2)), Fraction(m.group(3))
     assert Fraction(5, 2) < v1 < 5
-    assert size == Fraction(27, 8) * min(v1 - Fraction(5, 2), 5 - v1)  # the exact jump there
+    assert limit - here == Fraction(27, 8) * min(v1 - Fraction(5, 2), 5 - v1)  # the exact jump there
 
 
 def test_continuous_piecewise_rho_is_accepted_and_evaluations_agree():

@@ -570,7 +570,7 @@ def test_expression_must_be_continuous():
     def check(formula, **params):
         return analyse_rho_on_domain(Expression(formula=formula, params=params), D)
 
-    with pytest.raises(FormulaError, match=r"discontinuous at v = 20 m/s.*differ by 100 m"):
+    with pytest.raises(FormulaError, match=r"discontinuous at v = 20 m/s.*gives rho = 101 m there.*tends to 1 m"):
         check("d0 if v < 20 else d0 + 100", d0=1)
     with pytest.raises(FormulaError, match="discontinuous"):
         check("v if v*v1 < 100 else 10")
