@@ -16,6 +16,7 @@ __all__ = [
     "ScenarioError",
     "RouteError",
     "SolverError",
+    "OutputError",
 ]
 
 
@@ -59,3 +60,10 @@ class RouteError(ConfigError):
 
 class SolverError(CbfcertError, RuntimeError):
     """A numerical solver failed in a way that leaves no result to report."""
+
+
+class OutputError(CbfcertError, OSError):
+    """An output location (``--out``, a result file) cannot be created or written.
+
+    Raised before any computation starts, so no work is lost.
+    """

@@ -4,28 +4,40 @@ Every module ``verify/commands/<name>.py`` that defines a module-level ``command
 (a :class:`click.Command`) is added automatically, so commands are added without
 editing this file.
 
-Exit codes everywhere: 0 success (proven/certified), 1 a property fails
-(refuted/falsified/violated), 2 bad input or usage, 3 undecided (unknown/inconclusive).
-A :class:`~controllers.errors.CbfcertError` becomes a one-paragraph message on stderr and
-exit code 2, never a traceback; any other exception is a bug and shows one.
+Exit codes (:mod:`verify.exit_codes`, shown in every ``--help``): 0 success
+(proven/certified), 1 a property fails (refuted/falsified/violated/invalid), 2 bad input
+or usage, 3 undecided (unknown/inconclusive), 130 interrupted (Ctrl-C, SIGTERM).
+
+:func:`main` turns every way bad input can surface into one message on stderr and exit
+code 2, never a traceback: a :class:`~controllers.errors.CbfcertError`, an ``OSError`` on a
+user's path, a ``UnicodeDecodeError``, a ``RecursionError`` (a file nested too deeply) and
+Python's "too many digits" ``ValueError``. An interrupt prints one line (with the
+``--resume`` hint where a command gives one) and exits 130. Any other exception is a bug
+and shows its traceback.
 """
 
 from __future__ import annotations
 
+import functools
 import importlib
+import os
 import pkgutil
+import signal
 import sys
 
 import click
 
-from controllers.errors import CbfcertError
+from controllers.errors import CbfcertError, CertificateError
 
-__all__ = ["cli", "main", "EXIT_OK", "EXIT_FAIL", "EXIT_BAD_INPUT", "EXIT_UNDECIDED"]
+from .exit_codes import ExitCode, Interrupted, exit_code_epilog
 
-EXIT_OK = 0
-EXIT_FAIL = 1
-EXIT_BAD_INPUT = 2
-EXIT_UNDECIDED = 3
+__all__ = ["cli", "main", "EXIT_OK", "EXIT_FAIL", "EXIT_BAD_INPUT", "EXIT_UNDECIDED", "EXIT_INTERRUPTED"]
+
+EXIT_OK = int(ExitCode.OK)
+EXIT_FAIL = int(ExitCode.FAILED)
+EXIT_BAD_INPUT = int(ExitCode.BAD_INPUT)
+EXIT_UNDECIDED = int(ExitCode.UNDECIDED)
+EXIT_INTERRUPTED = int(ExitCode.INTERRUPTED)
 
 
 def _version() -> str:
@@ -37,10 +49,37 @@ def _version() -> str:
         return "0.1.0+checkout"
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.group(context_settings={"help_option_names": ["-h", "--help"]},
+             epilog="\b\nExit codes: 0 success, 1 the property fails, 2 bad input or usage, "
+                    "3 undecided, 130 interrupted;\n`cbfcert COMMAND --help` says what each means there.")
 @click.version_option(_version(), "--version", prog_name="cbfcert")
 def cli() -> None:
     """Certify connected cruise controllers of automated trucks (CBF condition, exact certificates)."""
+
+
+# result documents that are not certificates (`cbfcert report` renders them)
+_NOT_CERTIFICATES = ("stress", "experiment", "sweep", "simulation", "pcc", "chart")
+
+
+def _certificate_gate(callback):
+    """``verify-certificate``: refuse a result file that says it is another kind of
+    document (``stress.json``: "not a certificate", exit 2) before re-checking it."""
+
+    @functools.wraps(callback)
+    def gated(*args, **kwargs):
+        from controllers.files import read_json_file
+
+        file = kwargs.get("file", args[0] if args else None)
+        doc = read_json_file(file, "certificate")
+        kind = doc.get("kind")
+        if isinstance(kind, str) and kind not in ("certification", "region"):
+            raise CertificateError(
+                f"{file}: not a certificate (kind = {kind!r}: a {kind} result); verify-certificate "
+                "re-checks certificate.json and region.json; render this file with "
+                f"`cbfcert report {file}`")
+        return callback(*args, **kwargs)
+
+    return gated
 
 
 def _add_commands() -> None:
@@ -52,28 +91,88 @@ def _add_commands() -> None:
         mod = importlib.import_module(f"{commands.__name__}.{info.name}")
         cmd = getattr(mod, "command", None)
         if isinstance(cmd, click.Command):
+            epilog = exit_code_epilog(cmd.name)
+            cmd.epilog = f"{cmd.epilog}\n\n{epilog}" if cmd.epilog else epilog
+            if cmd.name == "verify-certificate" and cmd.callback is not None:
+                cmd.callback = _certificate_gate(cmd.callback)
             cli.add_command(cmd)
 
 
 _add_commands()
 
 
+def _bad_input_reason(err: BaseException) -> str | None:
+    """The message for a builtin exception that means bad input, or ``None`` (a bug)."""
+    if isinstance(err, OSError):
+        where = err.filename if err.filename is not None else ""
+        return f"{where}: {err.strerror or err}" if where else f"{err.strerror or err}"
+    if isinstance(err, UnicodeDecodeError):
+        return f"a file is not UTF-8 text (byte {err.start}); pass UTF-8 text files"
+    if isinstance(err, RecursionError):
+        return "an input is nested too deeply to read; pass a file cbfcert wrote or documents"
+    if isinstance(err, MemoryError):
+        return "an input is too large to hold in memory"
+    if isinstance(err, ValueError) and "integer string conversion" in str(err):
+        return "an input holds an integer with more than 4300 digits; no parameter needs one"
+    return None
+
+
+def _on_sigterm(signum, frame):  # noqa: ARG001
+    raise Interrupted("terminated (SIGTERM)")
+
+
+def _interrupt_exit(exc: BaseException | None) -> None:
+    line = exc.line() if isinstance(exc, Interrupted) else "interrupted"
+    click.echo(f"{line}", err=True)
+    sys.exit(EXIT_INTERRUPTED)
+
+
 def main(argv: list[str] | None = None) -> None:
-    """Console-script entry point: run the CLI, mapping toolkit errors to exit code 2."""
+    """Console-script entry point: run the CLI, mapping errors to the codes of :mod:`verify.exit_codes`."""
+    previous = None
     try:
-        rv = cli.main(args=argv, prog_name="cbfcert", standalone_mode=False)
-    except CbfcertError as err:
-        click.echo(f"error: {err}", err=True)
-        sys.exit(EXIT_BAD_INPUT)
-    except click.exceptions.Abort:
-        click.echo("aborted", err=True)
-        sys.exit(EXIT_BAD_INPUT)
-    except click.ClickException as err:  # usage errors: exit 2 like click does
-        err.show()
-        sys.exit(EXIT_BAD_INPUT)
-    except click.exceptions.Exit as err:
-        sys.exit(err.exit_code)
+        previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    except ValueError:  # not the main thread (e.g. called from a test thread)
+        previous = None
+    try:
+        try:
+            rv = cli.main(args=argv, prog_name="cbfcert", standalone_mode=False)
+        except click.exceptions.Abort as err:  # click turns KeyboardInterrupt into Abort
+            cause = err.__cause__ or err.__context__
+            if isinstance(cause, KeyboardInterrupt) or cause is None:
+                _interrupt_exit(cause)
+            click.echo("aborted (end of input)", err=True)
+            sys.exit(EXIT_BAD_INPUT)
+        except KeyboardInterrupt as err:
+            _interrupt_exit(err)
+        except CbfcertError as err:
+            click.echo(f"error: {err}", err=True)
+            sys.exit(EXIT_BAD_INPUT)
+        except click.ClickException as err:  # usage errors: exit 2 like click does
+            err.show()
+            sys.exit(EXIT_BAD_INPUT)
+        except click.exceptions.Exit as err:
+            sys.exit(err.exit_code)
+        except (OSError, UnicodeDecodeError, RecursionError, MemoryError, ValueError) as err:
+            reason = _bad_input_reason(err)
+            if reason is None:
+                raise
+            if isinstance(err, BrokenPipeError):  # `cbfcert ... | head`: the reader left
+                _silence_stdout()
+            click.echo(f"error: {reason}", err=True)
+            sys.exit(EXIT_BAD_INPUT)
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
     sys.exit(rv if isinstance(rv, int) else EXIT_OK)
+
+
+def _silence_stdout() -> None:
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):
+        pass
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -48,7 +48,6 @@ import dataclasses
 import enum
 import functools
 import math
-import multiprocessing
 import time
 from dataclasses import dataclass, field
 from fractions import Fraction
@@ -1042,8 +1041,9 @@ class _Search:
             outs = [certify_gains(self.text, self.axes, a, tb) for a in args]
         else:
             if self.pool is None:
-                self.pool = cf.ProcessPoolExecutor(max_workers=self.workers,
-                                                   mp_context=multiprocessing.get_context("spawn"))
+                from .workers import process_pool
+
+                self.pool = process_pool(self.workers)
             futs = [self.pool.submit(certify_gains, self.text, self.axes, a, tb) for a in args]
             outs = [f.result() for f in futs]
         for o in outs:
@@ -1377,9 +1377,11 @@ class _Search:
                 if self.empty_reason:
                     return
 
-    def close(self) -> None:
+    def close(self, *, interrupted: bool = False) -> None:
         if self.pool is not None:
-            self.pool.shutdown(wait=True, cancel_futures=True)
+            from .workers import shutdown_pool
+
+            shutdown_pool(self.pool, interrupted=interrupted)
             self.pool = None
 
     def result(self) -> RegionResult:
@@ -1450,8 +1452,10 @@ def compute_region(config, axes: Sequence[str] | str = ("alpha", "beta"), box: B
     s = _Search(config, axes_t, box, workers=workers, call_budget=call_budget, seed=seed, progress=progress)
     try:
         s.run(tightness=tightness, budget=time_budget, min_vertices=min_vertices)
-    finally:
-        s.close()
+    except BaseException as exc:  # Ctrl-C / SIGTERM: stop the workers now, not after their tasks
+        s.close(interrupted=not isinstance(exc, Exception))
+        raise
+    s.close()
     return s.result()
 
 

@@ -25,7 +25,6 @@ import itertools
 import json
 import keyword
 import logging
-import multiprocessing
 import os
 import re
 from collections.abc import Callable, Iterable, Mapping, Sequence
@@ -309,13 +308,13 @@ def _error_text(exc: BaseException) -> str:
 def _run_local(
     task_fn: Callable, tasks: list[_Task], handle: Callable, workers: int | None, window: int
 ) -> None:
-    # spawn: each worker starts clean with the parent's current sys.path (forkserver would
-    # freeze sys.path when its server first starts; fork is unsafe with threads)
-    ctx = multiprocessing.get_context("spawn")
-    pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+    from .workers import process_pool, shutdown_pool
+
+    pool = process_pool(workers)
     pending: dict[cf.Future, _Task] = {}
     it = iter(tasks)
     stop = False
+    interrupted = True  # until the loop ends normally: Ctrl-C / SIGTERM terminate the workers
     try:
         while True:
             while not stop and len(pending) < window:
@@ -330,11 +329,15 @@ def _run_local(
                 t = pending.pop(fut)
                 exc = fut.exception()
                 stop = handle(t, exc, None if exc is not None else fut.result()) or stop
+        interrupted = False
+    except Exception:
+        interrupted = False  # an error of ours: let running tasks finish and keep them
+        raise
     finally:
         for fut in pending:
             fut.cancel()
-        # running tasks finish; write them so nothing already computed is lost
-        pool.shutdown(wait=True, cancel_futures=True)
+        # running tasks finish (unless interrupted); write them so nothing computed is lost
+        shutdown_pool(pool, interrupted=interrupted)
         for fut, t in pending.items():
             if fut.done() and not fut.cancelled() and fut.exception() is None:
                 handle(t, None, fut.result())

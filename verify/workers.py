@@ -1,0 +1,51 @@
+"""Worker process pools that an interrupt (Ctrl-C, ``kill``) shuts down cleanly.
+
+Workers ignore SIGINT: a Ctrl-C in a terminal reaches the whole process group, and a
+worker dying of ``KeyboardInterrupt`` prints its own traceback (one per worker and task).
+The parent alone handles the interrupt and then :func:`shutdown_pool` terminates the
+workers, so none is left running and nothing is printed twice.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import contextlib
+import multiprocessing
+import signal
+
+__all__ = ["process_pool", "shutdown_pool"]
+
+
+def _ignore_interrupts() -> None:  # runs in each worker (top-level: picklable for spawn)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def process_pool(workers: int | None) -> cf.ProcessPoolExecutor:
+    """A ``spawn`` process pool whose workers ignore SIGINT.
+
+    spawn: each worker starts clean with the parent's current ``sys.path`` (forkserver
+    would freeze ``sys.path`` when its server first starts; fork is unsafe with threads).
+    """
+    return cf.ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
+                                  initializer=_ignore_interrupts)
+
+
+def shutdown_pool(pool: cf.ProcessPoolExecutor, *, interrupted: bool) -> None:
+    """Shut ``pool`` down: wait for running tasks normally; on an interrupt terminate the
+    workers at once (their results are not wanted) and reap them."""
+    if not interrupted:
+        pool.shutdown(wait=True, cancel_futures=True)
+        return
+    # _processes: the executor has no public way to stop running tasks (Python 3.11-3.13)
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    for p in procs:
+        with contextlib.suppress(Exception):
+            p.terminate()
+    with contextlib.suppress(Exception):
+        pool.shutdown(wait=False, cancel_futures=True)
+    for p in procs:
+        with contextlib.suppress(Exception):
+            p.join(timeout=5)
+            if p.is_alive():
+                p.kill()
+                p.join(timeout=5)
