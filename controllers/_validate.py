@@ -19,27 +19,64 @@ def _num(value: object, name: str) -> Fraction:
     return to_fraction(value, name)
 
 
-def check_positive(value: object, name: str, meaning: str = "") -> Fraction:
+def _plausible(x: Fraction, value: object, name: str, meaning: str, low: str,
+               at_least: object, at_most: object) -> Fraction:
+    """Refuse ``x`` outside the documented plausible range ``[at_least, at_most]``."""
+    lo = None if at_least is None else Fraction(at_least)
+    hi = None if at_most is None else Fraction(at_most)
+    if (lo is not None and x < lo) or (hi is not None and x > hi):
+        lo_text = low if lo is None else f"[{_num_text(lo)}"
+        hi_text = "inf)" if hi is None else f"{_num_text(hi)}]"
+        raise ConfigError(
+            f"{name} = {_value_text(value)}: outside the plausible range {lo_text}, {hi_text}"
+            + (f" ({meaning})" if meaning else "")
+            + "; values outside it are typing errors (a unit, a missing decimal point)"
+        )
+    return x
+
+
+def _num_text(x: Fraction) -> str:
+    """Short text of a bound or value for messages (never thousands of digits)."""
+    if x.denominator == 1 and abs(x.numerator) < 10**15:
+        return str(x.numerator)
+    try:
+        f = float(x)
+    except OverflowError:
+        return ("-" if x < 0 else "") + "1e+308 or more"
+    return repr(f) if Fraction(repr(f)) == x else f"{f:.6g}"
+
+
+def _value_text(value: object) -> str:
+    if isinstance(value, Fraction):
+        return _num_text(value)
+    return repr(value) if isinstance(value, float) else str(value)
+
+
+def check_positive(value: object, name: str, meaning: str = "", *, at_least: object = None,
+                   at_most: object = None) -> Fraction:
+    """``value > 0`` exactly, and within ``[at_least, at_most]`` when given."""
     x = _num(value, name)
     if x <= 0:
         raise ConfigError(f"{name} = {value}: must be > 0" + (f" ({meaning})" if meaning else ""))
-    return x
+    return _plausible(x, value, name, meaning, "(0", at_least, at_most)
 
 
-def check_nonnegative(value: object, name: str, meaning: str = "") -> Fraction:
+def check_nonnegative(value: object, name: str, meaning: str = "", *, at_most: object = None) -> Fraction:
+    """``value >= 0`` exactly, and ``<= at_most`` when given."""
     x = _num(value, name)
     if x < 0:
         raise ConfigError(f"{name} = {value}: must be >= 0" + (f" ({meaning})" if meaning else ""))
-    return x
+    return _plausible(x, value, name, meaning, "[0", None, at_most)
 
 
-def check_limit(value: object, name: str, meaning: str = "") -> Fraction | None:
-    """A positive limit, or ``None``/``inf`` for "no limit"."""
+def check_limit(value: object, name: str, meaning: str = "", *, at_most: object = None) -> Fraction | None:
+    """A positive limit ``<= at_most``, or ``None``/``inf`` for "no limit"."""
     if value is None:
         return None
     if isinstance(value, float) and value == float("inf"):
         return None
-    return check_positive(value, name, meaning + ("; use inf for no limit" if meaning else "use inf for no limit"))
+    return check_positive(value, name, meaning + ("; use inf for no limit" if meaning else "use inf for no limit"),
+                          at_most=at_most)
 
 
 def set_exact(obj: object, name: str, value: object) -> None:

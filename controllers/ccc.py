@@ -32,19 +32,21 @@ class CCCParams:
     variant : CCCVariant
         Law variant.
     h_st : Fraction
-        Stopping distance of the range policy [m], ``>= 0``.
+        Stopping distance of the range policy [m], ``[0, 1000]``.
     kappa : Fraction
-        Range-policy gradient [1/s], ``> 0``.
+        Range-policy gradient [1/s], ``(0, 100]``.
     v_max : Fraction
-        Speed limit of the range/speed policy ``vbar`` [m/s], ``> 0``.
+        Speed limit of the range/speed policy ``vbar`` [m/s], ``(0, 100]``.
     alpha : Fraction
-        Gain on the range-policy speed error [1/s], ``>= 0``.
+        Gain on the range-policy speed error [1/s], ``[0, 100]``.
     beta : Fraction
-        Gain on the relative-speed error [1/s], ``>= 0``.
+        Gain on the relative-speed error [1/s], ``[0, 100]``.
     alpha_cc : Fraction
-        Cruise gain beyond ``h_CC`` [1/s] (tapered only; also the PCC gain), ``>= 0``.
+        Cruise gain beyond ``h_CC`` [1/s] (tapered only; also the PCC gain), ``[0, 100]``.
     delta : Fraction
-        Taper length ``h_CC - h_go`` [m] (tapered only), ``> 0``.
+        Taper length ``h_CC - h_go`` [m] (tapered only), ``(0, 10000]``.
+
+    Values outside these documented plausible ranges are refused (ConfigError).
     """
 
     variant: CCCVariant = CCCVariant.TAPERED
@@ -63,13 +65,18 @@ class CCCParams:
             except ValueError:
                 names = ", ".join(repr(x.value) for x in CCCVariant)
                 raise ConfigError(f"variant = {self.variant!r}: must be one of {names}") from None
-        set_exact(self, "h_st", check_nonnegative(self.h_st, "h_st", "stopping distance, m"))
-        set_exact(self, "kappa", check_positive(self.kappa, "kappa", "range-policy gradient, 1/s"))
-        set_exact(self, "v_max", check_positive(self.v_max, "v_max", "speed limit vbar, m/s"))
-        set_exact(self, "alpha", check_nonnegative(self.alpha, "alpha", "gain, 1/s"))
-        set_exact(self, "beta", check_nonnegative(self.beta, "beta", "gain, 1/s"))
-        set_exact(self, "alpha_cc", check_nonnegative(self.alpha_cc, "alpha_cc", "cruise gain, 1/s"))
-        set_exact(self, "delta", check_positive(self.delta, "delta", "taper length h_CC - h_go, m"))
+        set_exact(self, "h_st", check_nonnegative(self.h_st, "h_st", "stopping distance, m",
+                                                  at_most=1000))
+        set_exact(self, "kappa", check_positive(self.kappa, "kappa", "range-policy gradient, 1/s",
+                                                at_most=100))
+        set_exact(self, "v_max", check_positive(self.v_max, "v_max", "speed limit vbar, m/s",
+                                                at_most=100))
+        set_exact(self, "alpha", check_nonnegative(self.alpha, "alpha", "gain, 1/s", at_most=100))
+        set_exact(self, "beta", check_nonnegative(self.beta, "beta", "gain, 1/s", at_most=100))
+        set_exact(self, "alpha_cc", check_nonnegative(self.alpha_cc, "alpha_cc", "cruise gain, 1/s",
+                                                      at_most=100))
+        set_exact(self, "delta", check_positive(self.delta, "delta", "taper length h_CC - h_go, m",
+                                                at_most=10000))
 
     # cached: numpy paths look parameters up in lru_caches on every call
     __hash__ = cached_field_hash

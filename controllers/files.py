@@ -69,7 +69,7 @@ def read_bytes_file(path: str | Path, what: str, *, error: type[CbfcertError] = 
         with p.open("rb") as fh:
             data = fh.read(max_bytes + 1)
     except FileNotFoundError:
-        raise error(f"{path}: no such file (expected a {what}); check the path") from None
+        raise error(f"{path}: cannot read the {what}: no such {what}; check the path") from None
     except OSError as err:
         raise error(f"{path}: cannot read the {what} ({_reason(err)}); check the path and its "
                     "permissions") from None
@@ -82,13 +82,13 @@ def read_text_file(path: str | Path, what: str, *, error: type[CbfcertError] = C
                    max_bytes: int = MAX_FILE_BYTES) -> str:
     """A user file as UTF-8 text (a leading byte-order mark is dropped)."""
     data = read_bytes_file(path, what, error=error, max_bytes=max_bytes)
-    if b"\x00" in data[:8192]:
-        raise error(f"{path}: a binary file (NUL bytes), not a {what}; pass the text file")
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as err:
-        raise error(f"{path}: not UTF-8 text (byte {err.start}), not a {what}; save the file "
-                    "as UTF-8") from None
+        raise error(f"{path}: not UTF-8 text (byte {err.start}): a binary file, or not saved as "
+                    f"UTF-8; pass the {what} as UTF-8 text") from None
+    if "\x00" in text:
+        raise error(f"{path}: not UTF-8 text (NUL bytes): a binary file, not a {what}")
     return text[1:] if text.startswith("\ufeff") else text
 
 

@@ -169,7 +169,9 @@ def write_profile_csv(solution: PCCSolution, path: str | Path) -> Path:
     ]
     lines += [f"{a:.6g},{b:.9g},{c:.9g},{d:.9g}"
               for a, b, c, d in zip(solution.s, solution.v, u_dr, u_br)]
-    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    from .files import atomic_write_text
+
+    atomic_write_text(path, "\n".join(lines) + "\n")
     return path
 
 

@@ -304,7 +304,9 @@ def write_route(route: Route, path: str | Path, *, comments: tuple[str, ...] = (
     lines += [f"{a!r},{b!r},{c!r},{d!r}" for a, b, c, d in
               zip(route.s.tolist(), route.elevation.tolist(), route.v_max.tolist(),
                   route.v_min.tolist())]
-    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    from .files import atomic_write_text
+
+    atomic_write_text(path, "\n".join(lines) + "\n")
     return path
 
 

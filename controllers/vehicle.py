@@ -17,17 +17,21 @@ class VehicleParams:
     Attributes
     ----------
     mass : Fraction
-        ``m`` [kg].
+        ``m`` [kg], plausible range ``[100, 200000]`` (a car to a road train).
     effective_mass : Fraction
-        ``m_eff = m + I/R^2`` [kg].
+        ``m_eff = m + I/R^2`` [kg], ``>= mass``, at most ``250000``.
     tire_radius : Fraction
-        ``R`` [m].
+        ``R`` [m], ``[0.1, 2]``.
     rolling_resistance : Fraction
-        ``gamma_r`` [-].
+        ``gamma_r`` [-], ``[0, 0.1]``.
     air_drag : Fraction
-        ``k_air`` [kg/m].
+        ``k_air`` [kg/m], ``[0, 100]``.
     gravity : Fraction
-        ``g`` [m/s^2].
+        ``g`` [m/s^2], ``[1, 30]``.
+
+    Values outside these documented plausible ranges are refused with a
+    :class:`~controllers.errors.ConfigError` (they are typing errors, and extreme values
+    overflow the floating-point paths).
     """
 
     mass: Fraction = Fraction(9000)
@@ -38,14 +42,20 @@ class VehicleParams:
     gravity: Fraction = Fraction(981, 100)
 
     def __post_init__(self) -> None:
-        set_exact(self, "mass", check_positive(self.mass, "mass", "truck mass m, kg"))
+        set_exact(self, "mass", check_positive(self.mass, "mass", "truck mass m, kg",
+                                               at_least=100, at_most=200000))
         set_exact(self, "effective_mass",
-                  check_positive(self.effective_mass, "effective_mass", "m_eff, kg"))
-        set_exact(self, "tire_radius", check_positive(self.tire_radius, "tire_radius", "R, m"))
+                  check_positive(self.effective_mass, "effective_mass", "m_eff, kg",
+                                 at_least=100, at_most=250000))
+        set_exact(self, "tire_radius", check_positive(self.tire_radius, "tire_radius", "R, m",
+                                                      at_least=Fraction(1, 10), at_most=2))
         set_exact(self, "rolling_resistance",
-                  check_nonnegative(self.rolling_resistance, "rolling_resistance", "gamma_r, -"))
-        set_exact(self, "air_drag", check_nonnegative(self.air_drag, "air_drag", "k_air, kg/m"))
-        set_exact(self, "gravity", check_positive(self.gravity, "gravity", "g, m/s^2"))
+                  check_nonnegative(self.rolling_resistance, "rolling_resistance", "gamma_r, -",
+                                    at_most=Fraction(1, 10)))
+        set_exact(self, "air_drag", check_nonnegative(self.air_drag, "air_drag", "k_air, kg/m",
+                                                      at_most=100))
+        set_exact(self, "gravity", check_positive(self.gravity, "gravity", "g, m/s^2",
+                                                  at_least=1, at_most=30))
         if self.effective_mass < self.mass:
             from .errors import ConfigError
 

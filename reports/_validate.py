@@ -47,19 +47,14 @@ def load_result(path: str | Path) -> dict[str, Any]:
     CertificateError
         The file cannot be read, is not JSON, or fails :func:`validate_document`.
     """
+    from controllers.files import read_json_file
+
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
+    if not path.exists():
         raise CertificateError(f"{path}: no such result file; pass the JSON a cbfcert "
-                               "command wrote (e.g. out/<name>/certificate.json)") from None
-    except (OSError, UnicodeDecodeError) as err:
-        raise CertificateError(f"{path}: cannot read the result file ({err})") from None
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as err:
-        raise CertificateError(f"{path}: not valid JSON (line {err.lineno}, column {err.colno}: "
-                               f"{err.msg}); the file is truncated or was edited by hand") from None
+                               "command wrote (e.g. out/<name>/certificate.json)")
+    # guarded: binary files, huge integers, deep nesting, non-objects -> CertificateError
+    doc = read_json_file(path, "result file")
     try:
         validate_document(doc)
     except CertificateError as err:
@@ -284,7 +279,30 @@ def _validate_piece(c: _Checker, path: str, p: Any) -> None:
             raise CertificateError(f"{path}.{key} = {_short(x)}: wrong type {_type_name(x)}")
 
 
+#: Result kinds the tool always writes with a digest and the configuration's hash.
+SEALED_KINDS = ("stress", "experiment")
+
+
 def _validate_generic(c: _Checker) -> None:
+    kind = c.doc.get("kind")
+    if kind in SEALED_KINDS:
+        if "digest" not in c.doc:
+            raise CertificateError(f"digest: missing; cbfcert writes every {kind} result with a "
+                                   "digest; regenerate the file instead of editing it")
+        c.get("config", dict)
+        sha = c.get("config.sha256", str)
+        text = c.get("config.text", str, optional=True)
+        if text is not None and hashlib.sha256(text.encode("utf-8")).hexdigest() != sha:
+            raise CertificateError("config.text does not match config.sha256: the embedded "
+                                   f"configuration was edited; regenerate the {kind} result")
+        if kind == "stress":
+            c.get("violated", bool)
+            for key in ("trials", "scenarios", "left_domain"):
+                c.get(key, int, optional=True)
+            _number_or_null(c, "min_b")
+        else:
+            c.get("ordering_ok", bool)
+            _number_or_null(c, "min_b_filter")
     for key in ("title", "name", "verdict", "summary", "created_utc", "command"):
         c.get(key, str, optional=True)
     c.get("tool", dict, optional=True)
@@ -301,3 +319,9 @@ def _validate_generic(c: _Checker) -> None:
                                    "(or an object with 'path' and 'caption')")
         if isinstance(f, Mapping) and not isinstance(f.get("caption", ""), str):
             raise CertificateError(f"figures[{i}].caption: must be a string")
+
+
+def _number_or_null(c: _Checker, key: str) -> None:
+    x = c.doc.get(key)
+    if x is not None and (isinstance(x, bool) or not isinstance(x, (int, float))):
+        raise CertificateError(f"{key} = {_short(x)}: must be a number or null")

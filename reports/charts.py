@@ -85,13 +85,16 @@ def save_figure(fig: Figure, path: str | Path) -> tuple[Path, Path]:
     hash salt, no date). Returns the two paths."""
     base = Path(path)
     base = base.with_suffix("") if base.suffix.lower() in {".png", ".svg", ".pdf"} else base
-    base.parent.mkdir(parents=True, exist_ok=True)
+    from controllers.files import atomic_output
+
     png, svg = base.with_name(base.name + ".png"), base.with_name(base.name + ".svg")
-    fig.savefig(png, dpi=150, metadata={"Software": None})
+    with atomic_output(png) as tmp:  # temp file + rename: never half a figure
+        fig.savefig(tmp, dpi=150, metadata={"Software": None})
     import matplotlib
 
     with matplotlib.rc_context({"svg.hashsalt": "cbfcert"}):
-        fig.savefig(svg, metadata={"Date": None, "Creator": None})
+        with atomic_output(svg) as tmp:
+            fig.savefig(tmp, metadata={"Date": None, "Creator": None})
     return png, svg
 
 

@@ -54,10 +54,14 @@ def save_png_svg(fig: Figure, stem: Path, *, dpi: int = _DPI) -> tuple[Path, Pat
     """Write ``<stem>.png`` and ``<stem>.svg`` (reproducible SVG: fixed hash salt, no date)."""
     import matplotlib
 
+    from controllers.files import atomic_output
+
     png, svg = stem.with_name(stem.name + ".png"), stem.with_name(stem.name + ".svg")
-    fig.savefig(png, dpi=dpi, metadata={"Software": None})
+    with atomic_output(png) as tmp:
+        fig.savefig(tmp, dpi=dpi, metadata={"Software": None})
     with matplotlib.rc_context({"svg.hashsalt": "cbfcert", "svg.fonttype": "path"}):
-        fig.savefig(svg, metadata={"Date": None, "Creator": None})
+        with atomic_output(svg) as tmp:
+            fig.savefig(tmp, metadata={"Date": None, "Creator": None})
     return png, svg
 
 

@@ -11,6 +11,7 @@ import numpy as np
 from controllers.symbols import v as V, v1 as V1
 
 from .base import AbstractRhoModel, ParamSpec, RhoBranch, _as_arrays, _rat, register_rho_model
+from .ranges import check_plausible_parameters
 
 __all__ = ["QuadraticBraking"]
 
@@ -57,6 +58,7 @@ class QuadraticBraking(AbstractRhoModel):
 
     def __post_init__(self) -> None:
         self._validate_parameters()
+        check_plausible_parameters(self)  # documented ranges: rho_models/ranges.py
 
     def branches(self) -> list[RhoBranch]:
         d0, tau, a_e, a_l = (_rat(x) for x in (self.d0, self.tau, self.a_e, self.a_l))

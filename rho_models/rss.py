@@ -16,6 +16,7 @@ import numpy as np
 from controllers.symbols import v as V, v1 as V1
 
 from .base import AbstractRhoModel, ParamSpec, RhoBranch, _as_arrays, _rat, register_rho_model
+from .ranges import check_plausible_parameters
 
 __all__ = ["RSS"]
 
@@ -66,6 +67,7 @@ class RSS(AbstractRhoModel):
 
     def __post_init__(self) -> None:
         self._validate_parameters()
+        check_plausible_parameters(self)  # documented ranges: rho_models/ranges.py
 
     def bracket(self):
         """The RSS distance before clipping, a sympy polynomial in ``v, v1`` [m]."""

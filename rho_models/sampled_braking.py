@@ -17,6 +17,7 @@ import sympy
 from controllers.symbols import v as V, v1 as V1
 
 from .base import AbstractRhoModel, ParamSpec, RhoBranch, _as_arrays, _rat, register_rho_model
+from .ranges import check_plausible_parameters
 
 __all__ = ["SampledBraking"]
 
@@ -64,6 +65,7 @@ class SampledBraking(AbstractRhoModel):
 
     def __post_init__(self) -> None:
         self._validate_parameters()
+        check_plausible_parameters(self)  # documented ranges: rho_models/ranges.py
 
     def branches(self) -> list[RhoBranch]:
         d0, b, B, A, eps = (_rat(x) for x in (self.d0, self.b, self.B, self.A, self.eps))

@@ -11,6 +11,7 @@ import numpy as np
 from controllers.symbols import v as V
 
 from .base import AbstractRhoModel, ParamSpec, RhoBranch, _as_arrays, _rat, register_rho_model
+from .ranges import check_plausible_parameters
 
 __all__ = ["TimeHeadway"]
 
@@ -46,6 +47,7 @@ class TimeHeadway(AbstractRhoModel):
 
     def __post_init__(self) -> None:
         self._validate_parameters()
+        check_plausible_parameters(self)  # documented ranges: rho_models/ranges.py
 
     def branches(self) -> list[RhoBranch]:
         return [

@@ -61,7 +61,6 @@ import hashlib
 import json
 import math
 import re
-import tomllib
 from dataclasses import dataclass, field, fields
 from fractions import Fraction
 from pathlib import Path
@@ -98,11 +97,13 @@ class PCCSettings:
     Attributes
     ----------
     v_min : Fraction
-        Lowest admissible speed of the optimal profile [m/s], ``>= 0``.
+        Lowest admissible speed of the optimal profile [m/s], ``[0, 100]``.
     u_dr_max : Fraction
-        Largest drive acceleration [m/s^2], ``> 0``.
+        Largest drive acceleration [m/s^2], ``(0, 20]``.
     u_br_max : Fraction
-        Largest braking deceleration [m/s^2] (positive number), ``> 0``.
+        Largest braking deceleration [m/s^2] (positive number), ``(0, 20]``.
+
+    Values outside these documented plausible ranges are refused (ConfigError).
     """
 
     # defaults: tab:NPG_parameters
@@ -111,11 +112,14 @@ class PCCSettings:
     u_br_max: Fraction = Fraction(4)
 
     def __post_init__(self) -> None:
-        set_exact(self, "v_min", check_nonnegative(self.v_min, "v_min", "lowest PCC speed, m/s"))
+        set_exact(self, "v_min", check_nonnegative(self.v_min, "v_min", "lowest PCC speed, m/s",
+                                                   at_most=100))
         set_exact(self, "u_dr_max",
-                  check_positive(self.u_dr_max, "u_dr_max", "largest drive acceleration, m/s^2"))
+                  check_positive(self.u_dr_max, "u_dr_max", "largest drive acceleration, m/s^2",
+                                 at_most=20))
         set_exact(self, "u_br_max",
-                  check_positive(self.u_br_max, "u_br_max", "largest braking deceleration, m/s^2"))
+                  check_positive(self.u_br_max, "u_br_max", "largest braking deceleration, m/s^2",
+                                 at_most=20))
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -144,7 +148,7 @@ class Config:
     domain : Domain
         Verification domain ``[domain]``.
     gamma : Fraction
-        Class-K gain ``alpha_c(b) = gamma b`` [1/s], ``> 0`` (``[cbf] gamma``).
+        Class-K gain ``alpha_c(b) = gamma b`` [1/s], ``(0, 100]`` (``[cbf] gamma``).
     pcc : PCCSettings or None
         ``[pcc]`` settings, ``None`` when the section is absent.
     """
@@ -170,7 +174,7 @@ class Config:
                 f"sha256 = {self.sha256!r}: does not match source_text (expected {digest}); "
                 "leave sha256 empty to compute it"
             )
-        set_exact(self, "gamma", check_positive(self.gamma, "gamma", "class-K gain, 1/s"))
+        set_exact(self, "gamma", check_positive(self.gamma, "gamma", "class-K gain, 1/s", at_most=100))
         if self.path is not None and not isinstance(self.path, Path):
             set_exact(self, "path", Path(self.path))
 
@@ -296,7 +300,12 @@ def _check_keys(section: str, table: Mapping[str, Any], allowed: list[str]) -> N
 def _number(section: str, key: str, value: object, meaning: str) -> object:
     """Type check; returns the raw TOML number (so messages show the file's text) or a Fraction."""
     if isinstance(value, str) and _FRACTION_TEXT.match(value):
-        return to_fraction(value.replace(" ", ""), key)
+        try:
+            return to_fraction(value.replace(" ", ""), key)
+        except ConfigError:  # "1/0"
+            raise ConfigError(
+                f"[{section}] {key} = {_show(value)}: not a number: an exact rational \"p/q\" "
+                f"needs q != 0 ({meaning})") from None
     if is_number(value):
         return value
     spec = _SCHEMA.get(section, {}).get(key)
@@ -402,23 +411,11 @@ def load_config(path: str | Path) -> Config:
     ConfigError
         If the file cannot be read or breaks the schema (the message names the file).
     """
+    from controllers.files import read_text_file
+
     p = Path(path)
     label = str(path)
-    try:
-        raw = p.read_bytes()
-    except IsADirectoryError:
-        raise ConfigError(f"{label}: is a directory, not a parameter file; pass a .toml file") from None
-    except OSError as err:
-        reason = err.strerror or str(err)
-        raise ConfigError(
-            f"{label}: cannot read the parameter file ({reason}); check the path"
-        ) from None
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError as err:
-        raise ConfigError(
-            f"{label}: not UTF-8 text (byte {err.start}); save the file as UTF-8 TOML"
-        ) from None
+    text = read_text_file(p, "parameter file", error=ConfigError)
     return _parse(text, label=label, path=p)
 
 
@@ -448,13 +445,12 @@ def _parse(text: str, *, label: str, path: Path | None) -> Config:
 
 
 def _build(text: str, *, label: str, path: Path | None) -> Config:
+    from controllers.files import parse_toml_text
+
     try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
-        raise ConfigError(
-            f"TOML syntax error: {err}; fix the syntax (https://toml.io: key = value, "
-            "strings in double quotes, sections as [name])"
-        ) from None
+        doc = parse_toml_text(text, "", error=ConfigError)
+    except ConfigError as err:  # the caller prefixes the file name
+        raise ConfigError(str(err).removeprefix(": ")) from None
 
     for key, value in doc.items():
         if key == "name":
@@ -476,6 +472,10 @@ def _build(text: str, *, label: str, path: Path | None) -> Config:
         name = path.stem if path is not None else "unnamed"
     elif not isinstance(name, str):
         raise ConfigError(f"name = {_show(name)}: must be a string; write e.g. name = \"highway\"")
+    else:  # it names the output directory out/<name>: never a path
+        from controllers.files import check_file_name
+
+        check_file_name(name)
 
     # [vehicle]
     table = _section(doc, "vehicle") or {}
@@ -563,7 +563,8 @@ def _build(text: str, *, label: str, path: Path | None) -> Config:
     kw = {}
     _get("cbf", table, kw, "gamma")
     try:
-        gamma = check_positive(kw["gamma"], "gamma", "class-K gain, alpha_c(b) = gamma b, 1/s")
+        gamma = check_positive(kw["gamma"], "gamma", "class-K gain, alpha_c(b) = gamma b, 1/s",
+                               at_most=100)
     except CbfcertError as err:
         raise _in(err, "[cbf]") from None
 

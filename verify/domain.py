@@ -36,7 +36,7 @@ def _show(value: object) -> str:
     return repr(value) if isinstance(value, float) else str(value)
 
 
-def _range(value: object, name: str, meaning: str) -> Range:
+def _range(value: object, name: str, meaning: str, bound: int, low: int) -> Range:
     if not isinstance(value, (list, tuple)) or len(value) != 2:
         raise ConfigError(
             f"{name} = {_show(value)}: must be a range [lo, hi] of two numbers ({meaning})"
@@ -48,6 +48,11 @@ def _range(value: object, name: str, meaning: str) -> Range:
                 f"{name} = {_show(value)}: both ends must be finite numbers ({meaning})"
             )
     lo, hi = to_fraction(lo_raw, name), to_fraction(hi_raw, name)
+    if not (low <= lo and hi <= bound) and not lo < 0 <= low:  # a negative speed: own message
+        raise ConfigError(
+            f"{name} = {_show(value)}: outside the plausible range [{low}, {bound}] ({meaning}); "
+            "values outside it are typing errors (a unit, a missing decimal point)"
+        )
     if not lo < hi:
         raise ConfigError(
             f"{name} = {_show(value)}: empty range, must have lo < hi ({meaning}); "
@@ -63,14 +68,17 @@ class Domain:
     Attributes
     ----------
     v : tuple of Fraction
-        ``(v_min, v_max)`` truck speed range [m/s], ``0 <= v_min < v_max``.
+        ``(v_min, v_max)`` truck speed range [m/s], ``0 <= v_min < v_max <= 100``.
     v1 : tuple of Fraction
-        ``(v1_min, v1_max)`` preceding-vehicle speed range [m/s], ``0 <= v1_min < v1_max``.
+        ``(v1_min, v1_max)`` preceding-vehicle speed range [m/s], ``0 <= v1_min < v1_max <= 100``.
     a1 : tuple of Fraction
         ``(a1_min, a1_max)`` preceding-vehicle acceleration range [m/s^2],
-        ``a1_min <= 0 <= a1_max`` (a lead that may keep its speed).
+        ``-50 <= a1_min <= 0 <= a1_max <= 50`` (a lead that may keep its speed).
     closing_max : Fraction or None
-        Optional bound on ``|v - v1|`` [m/s], ``> 0``; ``None`` (TOML ``inf``) = no bound.
+        Optional bound on ``|v - v1|`` [m/s], ``(0, 200]``; ``None`` (TOML ``inf``) = no bound.
+
+    The upper and lower ends are the documented plausible ranges (100 m/s = 360 km/h,
+    50 m/s^2 = 5 g); values outside them are refused (ConfigError).
     """
 
     v: Range
@@ -79,18 +87,18 @@ class Domain:
     closing_max: Fraction | None = None
 
     def __post_init__(self) -> None:
-        v = _range(self.v, "v", "truck speed range, m/s")
+        v = _range(self.v, "v", "truck speed range, m/s", 100, 0)
         if v[0] < 0:
             raise ConfigError(
                 f"v = {_show(self.v)}: lower end must be >= 0 (truck speed, m/s; "
                 "the truck does not reverse)"
             )
-        v1 = _range(self.v1, "v1", "preceding-vehicle speed range, m/s")
+        v1 = _range(self.v1, "v1", "preceding-vehicle speed range, m/s", 100, 0)
         if v1[0] < 0:
             raise ConfigError(
                 f"v1 = {_show(self.v1)}: lower end must be >= 0 (preceding-vehicle speed, m/s)"
             )
-        a1 = _range(self.a1, "a1", "preceding-vehicle acceleration range, m/s^2")
+        a1 = _range(self.a1, "a1", "preceding-vehicle acceleration range, m/s^2", 50, -50)
         if not a1[0] <= 0 <= a1[1]:
             raise ConfigError(
                 f"a1 = {_show(self.a1)}: must contain 0, i.e. a1_min <= 0 <= a1_max "
@@ -109,6 +117,11 @@ class Domain:
                 raise ConfigError(
                     f"closing_max = {_show(cm)}: must be > 0 (bound on |v - v1|, m/s); "
                     "use inf for no bound"
+                )
+            if cmf > 200:
+                raise ConfigError(
+                    f"closing_max = {_show(cm)}: outside the plausible range (0, 200] (bound on "
+                    "|v - v1|, m/s); use inf for no bound"
                 )
         else:
             cmf = None

@@ -1054,7 +1054,7 @@ def experiment_document(result: ExperimentResult, *, figures: Sequence[str] = ()
     """The ``experiment.json`` document (``"kind": "experiment"``) of a result."""
     import datetime as _dt
 
-    from .certificate import tool_versions
+    from .certificate import canonical_digest, tool_versions
 
     spec, cfg = result.spec, result.config
     names = spec.controller_names
@@ -1096,6 +1096,7 @@ def experiment_document(result: ExperimentResult, *, figures: Sequence[str] = ()
     }
     if command:
         doc["command"] = command
+    doc["digest"] = canonical_digest(doc)  # `cbfcert report` refuses an edited file
     return doc
 
 
@@ -1112,9 +1113,12 @@ def _figure(rows: int, height: float):
 
 
 def _save(fig, path: Path) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    fig.savefig(path.with_suffix(".svg"))
+    from controllers.files import atomic_output
+
+    with atomic_output(path) as tmp:  # an interrupted run leaves no half-written figure
+        fig.savefig(tmp, dpi=110)
+    with atomic_output(path.with_suffix(".svg")) as tmp:
+        fig.savefig(tmp)
     return path
 
 

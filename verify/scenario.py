@@ -874,12 +874,10 @@ def parse_scenario(text: str, *, source: str = "<string>") -> Scenario:
     ScenarioError
         Invalid JSON or a broken rule; the message starts with ``source``.
     """
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as err:
-        raise ScenarioError(
-            f"{source}: not valid JSON: {err.msg} at line {err.lineno} column {err.colno}"
-        ) from None
+    from controllers.files import parse_json_text
+
+    # guarded: huge integers, deep nesting, NaN -> ScenarioError naming the source
+    doc = parse_json_text(text, source, error=ScenarioError, what="scenario file")
     try:
         return scenario_from_dict(doc)
     except ScenarioError as err:
@@ -888,13 +886,10 @@ def parse_scenario(text: str, *, source: str = "<string>") -> Scenario:
 
 def load_scenario(path: str | Path) -> Scenario:
     """Read and validate a scenario file (see ``docs/scenario-format.md``)."""
+    from controllers.files import read_text_file
+
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ScenarioError(f"{p}: no such scenario file") from None
-    except (OSError, UnicodeDecodeError) as err:
-        raise ScenarioError(f"{p}: cannot read the scenario file ({err})") from None
+    text = read_text_file(p, "scenario file", error=ScenarioError)
     return parse_scenario(text, source=str(p))
 
 
@@ -959,7 +954,8 @@ def scenario_to_json(sc: Scenario) -> str:
 
 def save_scenario(sc: Scenario, path: str | Path) -> Path:
     """Write :func:`scenario_to_json` to ``path`` (parents created)."""
+    from controllers.files import atomic_write_text
+
     p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    p.write_text(scenario_to_json(sc), encoding="utf-8")
+    atomic_write_text(p, scenario_to_json(sc))  # temp file + rename: never half a scenario
     return p

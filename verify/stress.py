@@ -451,10 +451,14 @@ def plot_run(config, scenario: Scenario, path: str | Path, *, result: Simulation
     ax[3].legend(loc="best", fontsize=8, title="shading: active controller", title_fontsize=8)
     fig.suptitle(title or f"{config.name}: {scenario.name or 'scenario'}")
     fig.tight_layout()
+    from controllers.files import atomic_output
+
     p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(p, dpi=110)
-    plt.close(fig)
+    try:
+        with atomic_output(p) as tmp:  # an interrupted run leaves no half-written figure
+            fig.savefig(tmp, dpi=110)
+    finally:
+        plt.close(fig)
     return p
 
 

@@ -230,7 +230,7 @@ def _scan(path: Path) -> tuple[list[dict[str, Any]], int]:
             continue
         try:
             rec = json.loads(line)
-        except ValueError:
+        except (ValueError, RecursionError):
             raise CertificateError(
                 f"{path}: line {lineno} is not valid JSON: a sweep file holds one JSON "
                 f"record per line; restore it or remove the line"

@@ -208,7 +208,30 @@ def test_generic_model_tables_everything() -> None:
 
 def test_generic_model_rejects_non_png_figures() -> None:
     with pytest.raises(CertificateError, match="PNG"):
-        reports.validate_document({"kind": "stress", "figures": ["plot.jpg"]})
+        reports.validate_document({"kind": "sweep", "figures": ["plot.jpg"]})
+
+
+def test_stress_and_experiment_results_must_be_sealed() -> None:
+    """stress/experiment results carry the configuration hash and a digest; an edited
+    value (min_b = "x") or a missing digest is refused, not rendered."""
+    import hashlib
+
+    text = "name = 'x'\n"
+    doc = {"kind": "stress", "violated": False, "min_b": 0.5, "trials": 3,
+           "config": {"name": "x", "sha256": hashlib.sha256(text.encode()).hexdigest(), "text": text}}
+    with pytest.raises(CertificateError, match="digest: missing"):
+        reports.validate_document(doc)
+    reports.validate_document(_redigest(doc))
+    edited = dict(doc, min_b="x")
+    with pytest.raises(CertificateError, match="digest mismatch"):
+        reports.validate_document(edited)
+    with pytest.raises(CertificateError, match="min_b = .*must be a number or null"):
+        reports.validate_document(_redigest(edited))
+    with pytest.raises(CertificateError, match="config.text does not match"):
+        reports.validate_document(_redigest(dict(doc, config=dict(doc["config"], text="y"))))
+    exp = _redigest({"kind": "experiment", "ordering_ok": "yes", "config": doc["config"]})
+    with pytest.raises(CertificateError, match="ordering_ok"):
+        reports.validate_document(exp)
 
 
 def test_parse_formats() -> None:

@@ -19,6 +19,11 @@ from controllers.exact import fraction_str, parse_fraction
 __all__ = ["command"]
 
 
+def _holds(value: bool | None) -> str:
+    """A preliminary check in words: holds / fails / undecided (never Python's None)."""
+    return "undecided" if value is None else "holds" if value else "fails"
+
+
 @click.command("certify")
 @click.argument("config", metavar="CONFIG")
 @click.option("--out", "out_dir", default=None, metavar="DIR",
@@ -37,6 +42,8 @@ def command(config: str, out_dir: str | None, as_json: bool, tolerance: str | No
     """Certify the CBF condition for the saturated CCC of CONFIG (a TOML parameter file)."""
     from reports import render_report
 
+    from controllers.files import check_output_dir
+
     from ..certificate import certificate_from_result, write_certificate
     from ..config import load_config
     from ..engine import certify
@@ -47,7 +54,7 @@ def command(config: str, out_dir: str | None, as_json: bool, tolerance: str | No
         eps = parse_fraction(tolerance, "--tolerance")
         if eps <= 0:
             raise ConfigError(f"--tolerance = {tolerance}: must be > 0 (m/s)")
-    out = Path(out_dir) if out_dir else Path("out") / cfg.name
+    out = check_output_dir(Path(out_dir) if out_dir else Path("out") / cfg.name)  # before the work
     t0 = time.perf_counter()
     progress = None
     prog_ctx = None
@@ -86,8 +93,9 @@ def command(config: str, out_dir: str | None, as_json: bool, tolerance: str | No
             "counterexample": None if cx is None else {
                 "h": fraction_str(cx.h), "v": fraction_str(cx.v), "v1": fraction_str(cx.v1),
                 "a1": fraction_str(cx.a1), "margin": fraction_str(cx.margin)},
-            "cbf_valid_under_limits": result.cbf_valid.holds is True,
-            "collision_free_set": result.collision_free.holds is True,
+            # true / false / null (undecided): never an undecided check as false
+            "cbf_valid_under_limits": result.cbf_valid.holds,
+            "collision_free_set": result.collision_free.holds,
             "pieces": len(result.piece_set.pieces),
             "seconds": round(result.seconds, 4),
             "certificate": str(cert_path),
@@ -101,8 +109,8 @@ def command(config: str, out_dir: str | None, as_json: bool, tolerance: str | No
         a1 = result.assumption1
         if a1 is not None:
             click.echo(f"  Assumption 1: {a1.verdict.value}")
-        click.echo(f"  rho valid CBF under limits: {result.cbf_valid.holds}; collision-free set: "
-                   f"{result.collision_free.holds}")
+        click.echo(f"  rho valid CBF under limits: {_holds(result.cbf_valid.holds)}; collision-free set: "
+                   f"{_holds(result.collision_free.holds)}")
         if cx is not None:
             click.echo(f"  counterexample: h = {fraction_str(cx.h)} m, v = {fraction_str(cx.v)} m/s, "
                        f"v1 = {fraction_str(cx.v1)} m/s, a1 = {fraction_str(cx.a1)} m/s^2: "

@@ -53,9 +53,12 @@ def command(config: str, sigma: float, ranges: tuple[str, ...], time_budget: flo
     from ..regions import compute_region, parse_range, point_in_polygon, region_box
     from ..stability import chart_data, plant_stable, string_stable
 
+    from controllers.files import atomic_write_text, check_output_dir
+
     cfg = load_config(config)
     if sigma < 0:
         raise ConfigError(f"--delay = {sigma}: must be >= 0 (s)")
+    out = check_output_dir(Path(out_dir) if out_dir else Path("out") / f"{cfg.name}-chart")
     rng = dict(parse_range(r) for r in ranges)
     for k in rng:
         if k not in ("alpha", "beta"):
@@ -70,8 +73,6 @@ def command(config: str, sigma: float, ranges: tuple[str, ...], time_budget: flo
     box = region_box(("alpha", "beta"), box_ranges)
     region = compute_region(cfg, ("alpha", "beta"), box, tightness=tightness, time_budget=time_budget,
                             workers=workers)
-    out = Path(out_dir) if out_dir else Path("out") / f"{cfg.name}-chart"
-    out.mkdir(parents=True, exist_ok=True)
     doc = region_certificate(region, command=f"cbfcert chart {config} --delay {sigma}")
     write_certificate(doc, out / "region.json")
     inner_ba = [[float(b), float(a)] for a, b in region.inner]
@@ -107,7 +108,7 @@ def command(config: str, sigma: float, ranges: tuple[str, ...], time_budget: flo
         "convention": "points are [beta, alpha] (1/s)",
         "seconds": round(time.perf_counter() - t0, 3),
     }
-    (out / "chart.json").write_text(json.dumps(summary, indent=1, allow_nan=False), encoding="utf-8")
+    atomic_write_text(out / "chart.json", json.dumps(summary, indent=1, allow_nan=False))
     click.echo(f"{config}: chart with delay {sigma:g} s in {summary['seconds']:.1f} s")
     click.echo(f"  configured gains alpha = {float(alpha):g}, beta = {float(beta):g}: plant "
                f"{'stable' if p_stable else 'UNSTABLE'}, string {'stable' if s_stable else 'UNSTABLE'}, {safety}")

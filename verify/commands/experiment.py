@@ -84,12 +84,13 @@ def command(name: str, config: str | None, runs: int, seed: int, dt: float | Non
     from ..experiments import experiment_document, get_experiment, plot_energy, plot_traces, run_experiment
     from .pcc import _resolve_config
 
+    from controllers.files import atomic_write_text, check_output_dir
+
     spec = get_experiment(name)
     cfg = _resolve_config(config if config is not None else spec.preset)
+    out = check_output_dir(Path(out_dir) if out_dir is not None else Path("out") / spec.name / "experiment")
     result = run_experiment(spec, cfg, runs=runs, seed=seed, dt=dt)
 
-    out = Path(out_dir) if out_dir is not None else Path("out") / spec.name / "experiment"
-    out.mkdir(parents=True, exist_ok=True)
     figs = [plot_traces(result, out / "traces.png"), plot_energy(result, out / "energy.png")]
     argv = ["cbfcert", "experiment", spec.name, "--runs", str(runs), "--seed", str(seed)]
     if config is not None:
@@ -99,7 +100,7 @@ def command(name: str, config: str | None, runs: int, seed: int, dt: float | Non
     doc = experiment_document(result, figures=[f.name for f in figs],
                               command=" ".join(shlex.quote(a) for a in argv))
     path = out / "experiment.json"
-    path.write_text(json.dumps(doc, indent=2, allow_nan=False) + "\n", encoding="utf-8")
+    atomic_write_text(path, json.dumps(doc, indent=2, allow_nan=False) + "\n")
 
     written = [path, *figs]
     if pdf:

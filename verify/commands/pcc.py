@@ -116,8 +116,12 @@ def command(route: str, config: str, t_max: float | None, t_max_factor: float | 
         raise ConfigError(f"--t-max-factor = {factor}: must be a finite number > 0 "
                           f"(e.g. {DEFAULT_T_MAX_FACTOR}: 5 % slower than the least time)")
 
+    from controllers.files import atomic_output, atomic_write_text, check_output_dir
+
     rt, route_source = _resolve_route(route)
     cfg = _resolve_config(config)
+    if out_dir is not None:
+        check_output_dir(out_dir)  # before the optimisation
     pcc = cfg.pcc
     u_dr_max = pcc.u_dr_max if pcc is not None else cfg.limits.u_up
     u_br_max = pcc.u_br_max if pcc is not None else cfg.limits.u_low
@@ -142,10 +146,10 @@ def command(route: str, config: str, t_max: float | None, t_max_factor: float | 
     out = Path(out_dir) if out_dir is not None else None
     profile_path: Path | None = None
     if out is not None:
-        out.mkdir(parents=True, exist_ok=True)
         if sol.feasible:
             profile_path = write_profile_csv(sol, out / "profile.csv")
-            _plot(rt, sol, problem, out / "pcc.png")
+            with atomic_output(out / "pcc.png") as tmp:
+                _plot(rt, sol, problem, tmp)
         doc = {
             "route": {"name": rt.name, "source": route_source, "length": rt.length,
                       "points": rt.n_points},
@@ -168,7 +172,7 @@ def command(route: str, config: str, t_max: float | None, t_max_factor: float | 
             "profile": "profile.csv" if profile_path else None,
             "plot": "pcc.png" if sol.feasible else None,
         }
-        (out / "pcc.json").write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
+        atomic_write_text(out / "pcc.json", json.dumps(doc, indent=2) + "\n")
 
     if as_json:
         click.echo(json.dumps({

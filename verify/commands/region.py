@@ -112,7 +112,9 @@ def command(config: str, axes_text: str, ranges: tuple[str, ...], tightness: flo
         raise ConfigError(f"--tightness = {tightness}: must be in (0, 1]")
     if workers < 1:
         raise ConfigError(f"--workers = {workers}: must be >= 1")
-    out = Path(out_dir) if out_dir else Path("out") / f"{cfg.name}-region"
+    from controllers.files import check_output_dir
+
+    out = check_output_dir(Path(out_dir) if out_dir else Path("out") / f"{cfg.name}-region")
     progress = None
     prog = None
     if not as_json and sys.stderr.isatty():

@@ -1,7 +1,7 @@
 """``cbfcert replay SCENARIO``: re-simulate a scenario written by ``cbfcert stress`` exactly.
 
-Exit codes: 0 no violation, 1 violation (b < -tol inside D), 2 bad input or the scenario
-did not reproduce its recorded ``expected.min_b``.
+Exit codes: 0 no violation, 1 violation (b < -tol inside D) or the scenario did not
+reproduce its recorded ``expected.min_b``, 2 bad input.
 """
 
 from __future__ import annotations
@@ -41,6 +41,10 @@ def command(scenario: str, config_path: str | None, out_dir: str | None, as_json
         raise ScenarioError(
             f"{scenario}: no embedded configuration (key config); pass --config CONFIG"
         )
+    if out_dir is not None:
+        from controllers.files import check_output_dir
+
+        check_output_dir(out_dir)  # before the simulation
     res = simulate(cfg, [sc], record=out_dir is not None)
     summary = res.summary(0)
     reproduced = None
@@ -65,5 +69,5 @@ def command(scenario: str, config_path: str | None, out_dir: str | None, as_json
             click.echo(f"NOT reproduced: min_b = {summary['min_b']!r} m, recorded {sc.expected.min_b!r} m",
                        err=True)
     if reproduced is False and config_path is None:
-        return 2
+        return 1  # the scenario's claim (its recorded min_b) fails: FAILED, not bad input
     return 1 if summary["violated"] else 0

@@ -27,8 +27,10 @@ def command(result: str, formats: str, out_dir: str | None) -> int:
 
     fmts = parse_formats(formats)
     path = Path(result)
+    from controllers.files import check_output_dir
+
     doc = load_result(path)
-    out = Path(out_dir) if out_dir else path.parent
+    out = check_output_dir(Path(out_dir) if out_dir else path.parent)
     written = render_report(doc, out, formats=fmts, base_dir=path.parent)
     for key in ("md", "pdf"):
         if key in written:

@@ -38,17 +38,18 @@ def command(scenario: str, config_path: str | None, out_dir: str | None, as_json
         cfg = sc.config.load()
     else:
         raise ScenarioError(f"{scenario}: no embedded configuration; pass --config CONFIG")
+    from controllers.files import atomic_output, atomic_write_text, check_output_dir
+
+    out = check_output_dir(Path(out_dir) if out_dir else Path("out") / cfg.name / "simulate")
     res = simulate(cfg, [sc], record=True)
     summary = res.summary(0)
-    out = Path(out_dir) if out_dir else Path("out") / cfg.name / "simulate"
-    out.mkdir(parents=True, exist_ok=True)
     stem = Path(scenario).stem
     png = plot_run(cfg, sc, out / f"{stem}.png", result=res, title=f"{cfg.name}: {sc.name or stem}")
     tr = res.trace.row(0)
-    np.savez_compressed(out / f"{stem}.npz", **tr)
-    (out / f"{stem}.summary.json").write_text(
-        json.dumps({**summary, "config": cfg.name, "scenario": str(scenario)}, indent=2) + "\n",
-        encoding="utf-8")
+    with atomic_output(out / f"{stem}.npz") as tmp:
+        np.savez_compressed(tmp, **tr)
+    atomic_write_text(out / f"{stem}.summary.json",
+                      json.dumps({**summary, "config": cfg.name, "scenario": str(scenario)}, indent=2) + "\n")
     if as_json:
         click.echo(json.dumps({**summary, "config": cfg.name, "plot": str(png)}))
     else:

@@ -71,8 +71,9 @@ def command(config: str, trials: int, seed: int, dt_c: float | None, lag: float,
         radar_range=math.inf if radar_range is None else radar_range,
         model=TruckModel(model), tol=tol, cut_ins=not no_cut_ins,
     )
-    out = Path(out_dir) if out_dir else Path("out") / cfg.name / "stress"
-    out.mkdir(parents=True, exist_ok=True)
+    from controllers.files import check_output_dir
+
+    out = check_output_dir(Path(out_dir) if out_dir else Path("out") / cfg.name / "stress")
 
     progress = None
     bar = None
@@ -147,7 +148,7 @@ def _write_stress_document(cfg, options, result, out: Path, scenario_path, *, pd
     import dataclasses
     import datetime as _dt
 
-    from ..certificate import tool_versions, write_certificate
+    from ..certificate import canonical_digest, tool_versions, write_certificate
     from ..stress import describe_result, describe_scenario
 
     opts = {k: (v.value if hasattr(v, "value") else (None if isinstance(v, float) and not math.isfinite(v) else v))
@@ -159,7 +160,8 @@ def _write_stress_document(cfg, options, result, out: Path, scenario_path, *, pd
         "created_utc": _dt.datetime.now(_dt.timezone.utc).replace(microsecond=0).isoformat(),
         "command": "cbfcert " + " ".join(sys.argv[1:]),
         "tool": tool_versions(),
-        "config": {"name": cfg.name, "path": None if cfg.path is None else str(cfg.path), "sha256": cfg.sha256},
+        "config": {"name": cfg.name, "path": None if cfg.path is None else str(cfg.path), "sha256": cfg.sha256,
+                   "text": cfg.source_text},
         "verdict": "violated" if result.violated else "no violation found",
         "options": opts,
         "violated": result.violated,
@@ -176,6 +178,7 @@ def _write_stress_document(cfg, options, result, out: Path, scenario_path, *, pd
                   "and looks for b = h - rho < -tol while the state stays in D."),
         "figures": ["scenario.png"] if result.violated else [],
     }
+    doc["digest"] = canonical_digest(doc)  # `cbfcert report` refuses an edited file
     write_certificate(doc, out / "stress.json")
     if pdf:
         from reports import render_report

@@ -135,7 +135,9 @@ def command(config: str, overs: tuple[str, ...], axes_text: str | None, ranges: 
         check_convexity(cfg, axes)
     elif ranges:
         raise ConfigError("--range: only used with --axes (the region box)")
-    out = Path(out_dir) if out_dir else Path("out") / f"{cfg.name}-sweep"
+    from controllers.files import check_output_dir
+
+    out = check_output_dir(Path(out_dir) if out_dir else Path("out") / f"{cfg.name}-sweep")
     path = out / "sweep.jsonl"
     task = functools.partial(sweep_task, config_text=cfg.source_text, axes=axes, box=box,
                              time_budget=time_budget, tightness=tightness)
