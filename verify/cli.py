@@ -82,6 +82,17 @@ def _certificate_gate(callback):
     return gated
 
 
+def _state_rules(cmd: click.Command) -> None:
+    """Append each numeric option's rule (finite, range, unit) to its help text."""
+    from .commands._options import Real, Whole
+
+    for param in cmd.params:
+        if isinstance(param, click.Option) and isinstance(param.type, (Real, Whole)):
+            rule = f"[{param.type.rule()}]"
+            if rule not in (param.help or ""):
+                param.help = f"{param.help} {rule}" if param.help else rule
+
+
 def _add_commands() -> None:
     from . import commands
 
@@ -91,6 +102,7 @@ def _add_commands() -> None:
         mod = importlib.import_module(f"{commands.__name__}.{info.name}")
         cmd = getattr(mod, "command", None)
         if isinstance(cmd, click.Command):
+            _state_rules(cmd)
             epilog = exit_code_epilog(cmd.name)
             cmd.epilog = f"{cmd.epilog}\n\n{epilog}" if cmd.epilog else epilog
             if cmd.name == "verify-certificate" and cmd.callback is not None:

@@ -82,6 +82,7 @@ __all__ = [
     "load_config",
     "parse_config",
     "config_with",
+    "override_names",
     "config_to_dict",
     "config_to_toml",
 ]
@@ -733,6 +734,11 @@ _OVERRIDES: dict[str, tuple[str, str]] = {
     "gamma": ("cbf", "gamma"),
     **{k: ("pcc", k) for k in _SCHEMA["pcc"]},
 }
+
+
+def override_names() -> list[str]:
+    """The parameter names :func:`config_with` (and ``cbfcert sweep --over``) accepts, sorted."""
+    return sorted([*_OVERRIDES, "name", "rho"])
 
 
 def _override_value(value: object) -> Any:

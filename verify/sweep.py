@@ -44,7 +44,9 @@ __all__ = [
     "value_text",
     "load_sweep",
     "read_sweep_records",
+    "read_sweep_header",
     "EXECUTORS",
+    "MAX_POINTS",
 ]
 
 #: The executors :func:`run_sweep` knows.
@@ -170,6 +172,9 @@ def parse_over(text: str) -> tuple[str, list[Fraction]]:
             ) from None
         if count < 1:
             raise ConfigError(f"sweep axis {text!r}: count = {count} must be >= 1; {forms}")
+        if count > MAX_POINTS:
+            raise ConfigError(f"sweep axis {text!r}: count = {count} must be <= {MAX_POINTS} "
+                              "(a sweep has at most that many points)")
         if count == 1:
             if start != stop:
                 raise ConfigError(
@@ -212,6 +217,12 @@ def grid(
             raise ConfigError(f"sweep axis {name}: given twice; give each parameter once")
         axes.append((name, values))
     names = [a[0] for a in axes]
+    size = 1
+    for a in axes:
+        size *= len(a[1])
+    if size > MAX_POINTS:
+        raise ConfigError(f"sweep grid: {size} points ({' x '.join(str(len(a[1])) for a in axes)}), "
+                          f"more than the {MAX_POINTS} a sweep may have; use fewer values per axis")
     return [dict(zip(names, combo)) for combo in itertools.product(*(a[1] for a in axes))]
 
 
@@ -220,11 +231,28 @@ def grid(
 # ---------------------------------------------------------------------------------------
 
 
+#: Most grid points a sweep may have (``--over`` counts multiply).
+MAX_POINTS = 100_000
+
+
 def _scan(path: Path) -> tuple[list[dict[str, Any]], int]:
     """Complete records of a sweep file and the byte length of its complete lines."""
-    data = path.read_bytes()
+    return _scan_with_header(path)[1:]
+
+
+def read_sweep_header(path: str | Path) -> dict[str, Any] | None:
+    """The header of a sweep file (``{"config": ..., "grid": ..., "task": ...}``) or ``None``
+    for a file written without one."""
+    return _scan_with_header(Path(path))[0]
+
+
+def _scan_with_header(path: Path) -> tuple[dict[str, Any] | None, list[dict[str, Any]], int]:
+    from controllers.files import read_bytes_file
+
+    data = read_bytes_file(path, "sweep file", error=CertificateError)
     end = data.rfind(b"\n") + 1  # a line counts once its newline is written
     records = []
+    header = None
     for lineno, line in enumerate(data[:end].split(b"\n")[:-1], start=1):
         if not line.strip():
             continue
@@ -235,12 +263,15 @@ def _scan(path: Path) -> tuple[list[dict[str, Any]], int]:
                 f"{path}: line {lineno} is not valid JSON: a sweep file holds one JSON "
                 f"record per line; restore it or remove the line"
             ) from None
+        if lineno == 1 and isinstance(rec, dict) and set(rec) == {"header"} and isinstance(rec["header"], dict):
+            header = rec["header"]
+            continue
         if not isinstance(rec, dict) or not isinstance(rec.get("key"), str):
             raise CertificateError(
                 f"{path}: line {lineno} has no 'key': not a sweep record; restore it or remove the line"
             )
         records.append(rec)
-    return records, end
+    return header, records, end
 
 
 def read_sweep_records(path: str | Path) -> list[dict[str, Any]]:
@@ -431,6 +462,7 @@ def run_sweep(
     progress: Callable[[int, int, dict[str, Any]], None] | None = None,
     on_error: str = "raise",
     max_in_flight: int | None = None,
+    header: Mapping[str, Any] | None = None,
 ) -> list[dict[str, Any]]:
     """Run ``task_fn`` on every grid point and stream the results to ``out_path`` (JSON lines).
 
@@ -469,6 +501,12 @@ def run_sweep(
         and go on (a resume does not retry it).
     max_in_flight : int, optional
         Tasks submitted ahead of the results (default ``4 * workers``, at least 8).
+    header : mapping, optional
+        What identifies the sweep (JSON-able): ``config`` (``name``, ``sha256``), ``grid``
+        (``[[name, [values]], ...]``) and ``task`` (budgets, axes). Written as the file's
+        first line ``{"header": {...}}``; a resume whose header differs from the file's
+        (or a file without one) is refused with a message saying what differs, so one
+        file never mixes the results of two sweeps.
 
     Returns
     -------
@@ -508,9 +546,14 @@ def run_sweep(
     path = Path(out_path)
     path.parent.mkdir(parents=True, exist_ok=True)
     found: dict[str, dict[str, Any]] = {}
+    head = None if header is None else json.loads(json.dumps(header, sort_keys=True))
+    fresh = True
     if path.exists() and path.stat().st_size > 0:
         if resume:
-            records, end = _scan(path)
+            file_header, records, end = _scan_with_header(path)
+            if head is not None:
+                _check_header(path, file_header, head)
+            fresh = False
             for rec in records:
                 if rec["key"] in found:
                     raise CertificateError(
@@ -529,6 +572,12 @@ def run_sweep(
                 f"{path}: already holds sweep results; pass resume=True to continue it "
                 f"(--resume) or overwrite=True to start again"
             )
+
+    if fresh and head is not None:
+        with path.open("wb") as fh:
+            fh.write((json.dumps({"header": head}, sort_keys=True, separators=(",", ":")) + "\n").encode())
+            fh.flush()
+            os.fsync(fh.fileno())
 
     out: list[dict[str, Any] | None] = [found.get(k) for k in keys]
     tasks = [_Task(k, p, i) for i, (k, p) in enumerate(zip(keys, points)) if k not in found]
@@ -580,3 +629,47 @@ def run_sweep(
             f"before it are in {path}; fix the task and rerun with resume=True"
         ) from exc
     return [r for r in out if r is not None]
+
+
+def _short_value(x: Any) -> str:
+    text = json.dumps(x, sort_keys=True)
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
+def _check_header(path: Path, old: Mapping[str, Any] | None, new: Mapping[str, Any]) -> None:
+    """Refuse to resume ``path`` unless it was written by the same sweep (``new``)."""
+    if old is None:
+        raise ConfigError(
+            f"{path}: holds results but no header (configuration hash and grid), so a resume "
+            "cannot check that they belong to this sweep; start again (overwrite, "
+            "`cbfcert sweep --overwrite`) or choose another output directory")
+    diffs: list[str] = []
+    oc, nc = old.get("config") or {}, new.get("config") or {}
+    if oc.get("sha256") != nc.get("sha256"):
+        diffs.append(f"the configuration differs (the file's: {oc.get('name')!r}, sha256 "
+                     f"{str(oc.get('sha256'))[:12]}...; this sweep's: {nc.get('name')!r}, sha256 "
+                     f"{str(nc.get('sha256'))[:12]}...)")
+    og, ng = old.get("grid"), new.get("grid")
+    if og != ng:
+        o_axes = {a[0]: a[1] for a in og or [] if isinstance(a, list) and len(a) == 2}
+        n_axes = {a[0]: a[1] for a in ng or [] if isinstance(a, list) and len(a) == 2}
+        if set(o_axes) != set(n_axes):
+            diffs.append(f"the grid's parameters differ (the file's: {', '.join(o_axes) or 'none'}; "
+                         f"this sweep's: {', '.join(n_axes)})")
+        else:
+            for name in n_axes:
+                if o_axes[name] != n_axes[name]:
+                    diffs.append(f"the values of {name} differ (the file's: {_short_value(o_axes[name])}; "
+                                 f"this sweep's: {_short_value(n_axes[name])})")
+            if not diffs or all("values of" not in d for d in diffs):
+                diffs.append("the order of the grid's axes differs")
+    ot, nt = old.get("task") or {}, new.get("task") or {}
+    for key in sorted(set(ot) | set(nt)):
+        if ot.get(key) != nt.get(key):
+            diffs.append(f"{key} differs (the file's: {_short_value(ot.get(key))}; this sweep's: "
+                         f"{_short_value(nt.get(key))})")
+    if diffs:
+        raise ConfigError(
+            f"{path}: holds the results of another sweep: " + "; ".join(diffs)
+            + "; resume only the same sweep, or start again (overwrite, `cbfcert sweep --overwrite`) "
+            "or choose another output directory")

@@ -16,6 +16,8 @@ import click
 from controllers.errors import ConfigError
 from controllers.exact import fraction_str, parse_fraction
 
+from ._options import TIGHTNESS, TIME_BUDGET, WORKERS, Real, Whole
+
 __all__ = ["command"]
 
 
@@ -31,7 +33,7 @@ def _holds(value: bool | None) -> str:
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object; no progress display.")
 @click.option("--tolerance", default=None, metavar="EPS",
               help="Allow certified-with-tolerance: prove m >= -EPS [m/s] (exact rational, e.g. 1/1000).")
-@click.option("--time-budget", default=120.0, show_default=True, type=float,
+@click.option("--time-budget", default=120.0, show_default=True, type=TIME_BUDGET,
               help="Wall-clock budget for the provers [s]; undecided pieces make the verdict inconclusive.")
 @click.option("--pdf", is_flag=True, help="Also write report.pdf (typst, offline) next to report.md.")
 @click.option("--cross-check", "cross_check", type=click.Choice(["z3"]), default=None,

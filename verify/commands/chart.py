@@ -20,6 +20,8 @@ from pathlib import Path
 
 import click
 
+from ._options import TIGHTNESS, TIME_BUDGET, WORKERS, Real, Whole
+
 __all__ = ["command"]
 
 
@@ -33,13 +35,14 @@ def _nice_range(lo: float, hi: float) -> tuple[Fraction, Fraction]:
 
 @click.command("chart")
 @click.argument("config", metavar="CONFIG")
-@click.option("--delay", "sigma", default=0.0, show_default=True, type=float,
+@click.option("--delay", "sigma", default=0.0, show_default=True, type=Real(0, 10, unit="s"),
               help="Feedback delay sigma [s] of the stability analysis.")
 @click.option("--range", "ranges", multiple=True, metavar="NAME=LO:HI",
               help="Chart ranges of alpha and beta (default: around the first stability lobe).")
-@click.option("--time-budget", default=60.0, show_default=True, type=float, help="Region budget [s].")
-@click.option("--tightness", default=0.98, show_default=True, type=float)
-@click.option("--workers", default=2, show_default=True, type=int)
+@click.option("--time-budget", default=60.0, show_default=True, type=TIME_BUDGET, help="Region budget [s].")
+@click.option("--tightness", default=0.98, show_default=True, type=TIGHTNESS,
+              help="Refine the safety region until area(inner)/area(outer) reaches this.")
+@click.option("--workers", default=2, show_default=True, type=WORKERS, help="Engine processes.")
 @click.option("--out", "out_dir", default=None, metavar="DIR", help="Default: out/<config name>-chart.")
 def command(config: str, sigma: float, ranges: tuple[str, ...], time_budget: float, tightness: float,
             workers: int, out_dir: str | None) -> int:

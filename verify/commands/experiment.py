@@ -24,6 +24,8 @@ from pathlib import Path
 
 import click
 
+from ._options import TIGHTNESS, TIME_BUDGET, WORKERS, Real, Whole
+
 __all__ = ["command"]
 
 
@@ -65,11 +67,11 @@ def _print_table(result, doc: dict) -> None:
 @click.option("--config", "config", default=None, metavar="CONFIG",
               help="Parameter file (TOML) or preset name; default the experiment's preset "
                    "(track or highway). Needs a [pcc] section.")
-@click.option("--runs", type=int, default=8, show_default=True,
+@click.option("--runs", type=Whole(0, 1000), default=8, show_default=True,
               help="Noisy repetitions per controller (the paper repeated each 8-10 times).")
-@click.option("--seed", type=int, default=0, show_default=True,
+@click.option("--seed", type=Whole(0, 2**32 - 1), default=0, show_default=True,
               help="Seed of the CV-profile variations and the sensor noise.")
-@click.option("--dt", type=float, default=None,
+@click.option("--dt", type=Real(0, 1, lo_open=True, unit="s"), default=None,
               help="Simulation step [s], a divisor of 0.1 (default 0.05).")
 @click.option("--out", "out_dir", default=None, metavar="DIR",
               help="Output directory (default out/<name>/experiment).")

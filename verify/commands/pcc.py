@@ -19,6 +19,8 @@ from pathlib import Path
 
 import click
 
+from ._options import TIGHTNESS, TIME_BUDGET, WORKERS, Real, Whole
+
 __all__ = ["command", "DEFAULT_T_MAX_FACTOR"]
 
 #: Default budget: this factor times the least travel time found on the route.
@@ -91,9 +93,9 @@ def _plot(route, solution, problem, path: Path) -> None:
 @click.option("--t-max-factor", "t_max_factor", type=float, default=None,
               help=f"Budget as a factor of the least travel time found "
                    f"(default {DEFAULT_T_MAX_FACTOR}).")
-@click.option("--v0", type=float, default=None,
+@click.option("--v0", type=Real(0, 100, unit="m/s"), default=None,
               help="Speed at the start [m/s] (default: the lowest permitted speed there).")
-@click.option("--vf", type=float, default=None,
+@click.option("--vf", type=Real(0, 100, unit="m/s"), default=None,
               help="Speed at the end [m/s] (default: the lowest permitted speed there).")
 @click.option("--out", "out_dir", default=None, metavar="DIR",
               help="Write DIR/profile.csv, DIR/pcc.json and DIR/pcc.png.")

@@ -17,6 +17,8 @@ from pathlib import Path
 
 import click
 
+from ._options import TIGHTNESS, TIME_BUDGET, WORKERS, Real, Whole
+
 __all__ = ["command", "region_figure"]
 
 
@@ -82,13 +84,13 @@ def _frac(text: str):
               help="Two of alpha, beta, alpha_cc, gamma; the other gains stay as in CONFIG.")
 @click.option("--range", "ranges", multiple=True, metavar="NAME=LO:HI",
               help="Box of an axis, e.g. --range alpha=0:2 (default alpha, beta, alpha_cc 0:2; gamma 0.05:2).")
-@click.option("--tightness", default=0.98, show_default=True, type=float,
+@click.option("--tightness", default=0.98, show_default=True, type=TIGHTNESS,
               help="Refine until area(inner)/area(outer) reaches this.")
-@click.option("--time-budget", default=60.0, show_default=True, type=float, help="Wall-clock budget [s].")
-@click.option("--min-vertices", default=0, show_default=True, type=int,
+@click.option("--time-budget", default=60.0, show_default=True, type=TIME_BUDGET, help="Wall-clock budget [s].")
+@click.option("--min-vertices", default=0, show_default=True, type=Whole(0, 10000),
               help="Keep refining until the inner polygon has this many certified vertices.")
-@click.option("--workers", default=2, show_default=True, type=int, help="Engine processes (1 = in-process).")
-@click.option("--call-budget", default=10.0, show_default=True, type=float,
+@click.option("--workers", default=2, show_default=True, type=WORKERS, help="Engine processes (1 = in-process).")
+@click.option("--call-budget", default=10.0, show_default=True, type=Real(0, 86400, lo_open=True, unit="s"),
               help="Prover budget per engine call [s].")
 @click.option("--out", "out_dir", default=None, metavar="DIR",
               help="Directory for region.json and region.png (default: out/<config name>-region).")

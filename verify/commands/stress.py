@@ -12,31 +12,35 @@ from pathlib import Path
 
 import click
 
+from ._options import TIGHTNESS, TIME_BUDGET, WORKERS, Real, Whole
+
 __all__ = ["command"]
 
 
 @click.command("stress")
 @click.argument("config", metavar="CONFIG")
-@click.option("--trials", default=200, show_default=True, type=int,
+@click.option("--trials", default=200, show_default=True, type=Whole(1, 1_000_000),
               help="Hypothesis examples to try (each a batch of up to 8 scenarios).")
-@click.option("--seed", default=0, show_default=True, type=int, help="Seed of the search.")
-@click.option("--dt-c", "dt_c", default=None, type=float, metavar="DT",
+@click.option("--seed", default=0, show_default=True, type=Whole(0, 2**32 - 1), help="Seed of the search.")
+@click.option("--dt-c", "dt_c", default=None, type=Real(0, 10, lo_open=True, unit="s"), metavar="DT",
               help="Controller sample period [s] (zero-order hold; a multiple of --dt). Default: every step.")
-@click.option("--lag", default=0.0, show_default=True, type=float, metavar="TAU",
+@click.option("--lag", default=0.0, show_default=True, type=Real(0, 10, unit="s"), metavar="TAU",
               help="First-order actuator lag tau_a [s].")
-@click.option("--v2x-loss", default=0.0, show_default=True, type=float, metavar="P",
+@click.option("--v2x-loss", default=0.0, show_default=True, type=Real(0, 1), metavar="P",
               help="V2X packet-loss probability.")
-@click.option("--v2x-delay", default=0.0, show_default=True, type=float, metavar="D",
+@click.option("--v2x-delay", default=0.0, show_default=True, type=Real(0, 10, unit="s"), metavar="D",
               help="V2X latency [s] (a multiple of --dt).")
-@click.option("--v2x-period", default=0.0, show_default=True, type=float, metavar="T",
+@click.option("--v2x-period", default=0.0, show_default=True, type=Real(0, 10, unit="s"), metavar="T",
               help="V2X packet period [s] (0.1 = the paper's 10 Hz); 0 = every step.")
-@click.option("--radar-range", default=None, type=float, metavar="R",
+@click.option("--radar-range", default=None, type=Real(0, 10000, lo_open=True, unit="m"), metavar="R",
               help="Radar range [m]. Default: unlimited.")
 @click.option("--model", type=click.Choice(["reduced", "full"]), default="reduced", show_default=True,
               help="Truck model: vdot = u, or eq:vehiclemodel2 with a compensating low-level controller.")
-@click.option("--dt", default=0.05, show_default=True, type=float, help="Simulation step [s].")
-@click.option("--duration", default=20.0, show_default=True, type=float, help="Scenario length [s].")
-@click.option("--tol", default=None, type=float,
+@click.option("--dt", default=0.05, show_default=True, type=Real(0, 1, lo_open=True, unit="s"),
+              help="Simulation step [s].")
+@click.option("--duration", default=20.0, show_default=True, type=Real(0, 3600, lo_open=True, unit="s"),
+              help="Scenario length [s].")
+@click.option("--tol", default=None, type=Real(0, 100, unit="m"),
               help="Violation tolerance on b [m]. Default: 0.02 + 2 dt (first-order integration).")
 @click.option("--no-cut-ins", is_flag=True, help="Do not draw nCV cut-ins.")
 @click.option("--out", "out_dir", default=None, metavar="DIR",

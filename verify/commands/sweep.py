@@ -19,6 +19,8 @@ from pathlib import Path
 
 import click
 
+from ._options import TIGHTNESS, TIME_BUDGET, WORKERS, Real, Whole
+
 __all__ = ["command", "sweep_task"]
 
 
@@ -100,10 +102,10 @@ def _heatmap(records: list[dict], axes_names: list[str], values_of, path: Path, 
 @click.option("--range", "ranges", multiple=True, metavar="NAME=LO:HI", help="Region box (with --axes).")
 @click.option("--executor", type=click.Choice(["local", "dask"]), default="local", show_default=True)
 @click.option("--scheduler", default=None, metavar="ADDRESS", help="Dask scheduler address (--executor dask).")
-@click.option("--workers", default=2, show_default=True, type=int, help="Worker processes.")
-@click.option("--time-budget", default=60.0, show_default=True, type=float,
+@click.option("--workers", default=2, show_default=True, type=WORKERS, help="Worker processes.")
+@click.option("--time-budget", default=60.0, show_default=True, type=TIME_BUDGET,
               help="Per point: engine budget, or region budget with --axes [s].")
-@click.option("--tightness", default=0.95, show_default=True, type=float,
+@click.option("--tightness", default=0.95, show_default=True, type=TIGHTNESS,
               help="Region tightness per point (with --axes).")
 @click.option("--out", "out_dir", default=None, metavar="DIR", help="Default: out/<config name>-sweep.")
 @click.option("--resume", is_flag=True, help="Continue the sweep in DIR/sweep.jsonl.")
@@ -115,16 +117,42 @@ def command(config: str, overs: tuple[str, ...], axes_text: str | None, ranges: 
     """Certify CONFIG at every point of a parameter grid; stream results; draw a heat map."""
     from controllers.errors import ConfigError
 
-    from ..config import config_with, load_config
+    import difflib
+
+    from controllers.errors import CbfcertError
+    from controllers.exact import fraction_str
+
+    from ..config import config_with, load_config, override_names
+    from ..exit_codes import Interrupted
     from ..regions import check_convexity, parse_axes, parse_range, region_box
-    from ..sweep import SweepError, grid, parse_over, run_sweep
+    from ..sweep import SweepError, grid, parse_over, run_sweep, value_text
 
     cfg = load_config(config)
+    if resume and overwrite:
+        raise ConfigError("--resume and --overwrite: choose one (continue the sweep, or start again)")
+    if scheduler is not None and executor != "dask":
+        raise ConfigError(f"--scheduler {scheduler}: only used with --executor dask")
+    if executor == "dask":
+        try:
+            import distributed  # noqa: F401
+        except ImportError:
+            raise ConfigError("--executor dask: the 'distributed' package is not installed; "
+                              "pip install 'cbfcert[dask]' or use --executor local") from None
     axes_list = [parse_over(o) for o in overs]
     points = grid(axes_list)
     names = [a[0] for a in axes_list]
-    for name in names:  # a wrong parameter name is bad input, found before any work
-        config_with(cfg, **{name: axes_list[[a[0] for a in axes_list].index(name)][1][0]})
+    sweepable = [n for n in override_names() if n not in ("name", "rho")]
+    for name, values in axes_list:  # bad names and values are bad input, found before any work
+        if name not in sweepable:
+            close = difflib.get_close_matches(name, sweepable, n=3, cutoff=0.7)
+            raise ConfigError(f"--over {name}=...: unknown parameter"
+                              + (f"; did you mean {', '.join(map(repr, close))}?" if close else "")
+                              + f" (parameters: {', '.join(sweepable)})")
+        for value in values:
+            try:
+                config_with(cfg, **{name: value})
+            except CbfcertError as err:
+                raise ConfigError(f"--over {name}={fraction_str(value)}: {err}") from None
     axes = box = None
     if axes_text is not None:
         axes = parse_axes(axes_text)
@@ -139,6 +167,19 @@ def command(config: str, overs: tuple[str, ...], axes_text: str | None, ranges: 
 
     out = check_output_dir(Path(out_dir) if out_dir else Path("out") / f"{cfg.name}-sweep")
     path = out / "sweep.jsonl"
+    if path.exists() and path.stat().st_size > 0 and not (resume or overwrite):
+        raise ConfigError(f"--out {out}: {path} already holds sweep results; pass --resume to "
+                          "continue that sweep or --overwrite to start again")
+    # what identifies this sweep: a --resume of another one is refused, saying what differs
+    header = {
+        "config": {"name": cfg.name, "sha256": cfg.sha256},
+        "grid": [[name, [value_text(x, name) for x in values]] for name, values in axes_list],
+        "task": {"mode": "region" if axes is not None else "verdict",
+                 "axes": None if axes is None else list(axes),
+                 "box": None if box is None else [[fraction_str(x) for x in r] for r in box],
+                 "time_budget": time_budget,
+                 "tightness": tightness if axes is not None else None},
+    }
     task = functools.partial(sweep_task, config_text=cfg.source_text, axes=axes, box=box,
                              time_budget=time_budget, tightness=tightness)
     from rich.console import Console
@@ -157,7 +198,19 @@ def command(config: str, overs: tuple[str, ...], axes_text: str | None, ranges: 
 
         try:
             records = run_sweep(task, points, path, executor=executor, workers=workers, scheduler=scheduler,
-                                resume=resume, overwrite=overwrite, progress=progress)
+                                resume=resume, overwrite=overwrite, progress=progress, header=header)
+        except KeyboardInterrupt as exc:
+            import shlex
+
+            words = ["cbfcert", "sweep", config, *(f"--over={o}" for o in overs)]
+            if axes_text is not None:
+                words += [f"--axes={axes_text}", *(f"--range={r}" for r in ranges), f"--tightness={tightness!r}"]
+            words += [f"--time-budget={time_budget!r}", f"--workers={workers}", f"--executor={executor}",
+                      f"--out={out}", "--resume"]
+            again = " ".join(shlex.quote(w) for w in words)
+            reason = exc.reason if isinstance(exc, Interrupted) else "interrupted"
+            raise Interrupted(reason, hint=f"the finished points are in {path}; continue with: "
+                                           f"{again}") from None
         except SweepError as err:
             click.echo(f"error: {err}", err=True)
             return 1
