@@ -13,6 +13,11 @@ Units: ``s`` distance along the road [m] (strictly increasing), ``elevation`` ``
 (``eq:speedlimit``). Without a ``v_min`` column the route sets no lower limit (``v_min = 0``)
 and the lower limit comes from the controller parameters (``tab:NPG_parameters``).
 
+Files as spreadsheets write them are accepted: a UTF-8 byte-order mark, fields in double
+quotes, and ``;`` (or tab) as the delimiter, in which case a decimal comma (``2,5``) is read
+as a decimal point. A route has at most :data:`MAX_ROUTE_ROWS` data rows (and the file at
+most :data:`MAX_ROUTE_BYTES` bytes); a larger file is refused at once with a message.
+
 The road slope is ``phi(s) = asin(dE/ds)`` (``sec:nominalcontroller``), with ``dE/ds``
 from a smoothed numerical differentiation, see :meth:`Route.grade`.
 """
@@ -28,7 +33,13 @@ import numpy as np
 from .errors import RouteError
 
 __all__ = ["Route", "load_route", "write_route", "DEFAULT_SLOPE_WINDOW", "MAX_GRADE", "REQUIRED_COLUMNS",
-           "OPTIONAL_COLUMNS"]
+           "OPTIONAL_COLUMNS", "MAX_ROUTE_ROWS", "MAX_ROUTE_BYTES"]
+
+#: Most data rows a route file may have (250 km at 2.5 m spacing; the bundled routes
+#: have about 1900). A larger file is refused before it is parsed.
+MAX_ROUTE_ROWS = 100_000
+#: Largest route file [bytes] (32 MiB, far above 100 000 rows of plain numbers).
+MAX_ROUTE_BYTES = 32 * 1024 * 1024
 
 #: Width [m] of the local least-squares window used to differentiate the elevation.
 DEFAULT_SLOPE_WINDOW = 20.0
@@ -224,27 +235,42 @@ def load_route(path: str | Path, *, name: str | None = None) -> Route:
         column, wrong field count, non-number, non-finite, ``s`` not strictly increasing,
         ``v_max <= 0``, ``v_min < 0`` or ``v_min > v_max``, fewer than 2 rows).
     """
+    from .files import read_text_file
+
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
+    if not path.exists():
         raise RouteError(f"{path}: no such route file (give a CSV path or a bundled name: "
-                         "track, highway)") from None
-    except (OSError, UnicodeDecodeError) as err:
-        raise RouteError(f"{path}: cannot read route file ({err})") from None
+                         "track, highway)")
+    # a byte-order mark is dropped; binary and oversized files are refused
+    text = read_text_file(path, "route file (CSV)", error=RouteError, max_bytes=MAX_ROUTE_BYTES)
+    lines = text.splitlines()
+    if len(lines) > 2 * MAX_ROUTE_ROWS + 1000:  # refuse at once, before parsing
+        raise RouteError(f"{path}: {len(lines)} lines, more than the {MAX_ROUTE_ROWS} data rows a "
+                         "route may have; resample the route (e.g. every 2.5 m)")
 
     header: list[str] | None = None
     header_line = 0
+    delimiter = ","
+    decimal_comma = False
     rows: list[tuple[int, list[float]]] = []
-    for lineno, raw in enumerate(text.splitlines(), start=1):
+    for lineno, raw in enumerate(lines, start=1):
         line = raw.strip()
         if not line or line.startswith("#"):
             continue
-        fields_ = [f.strip() for f in line.split(",")]
+        if header is None:  # the header decides the delimiter: ',' or a spreadsheet's ';' / tab
+            for d in (";", "\t"):
+                if d in line and "," not in line:
+                    delimiter, decimal_comma = d, True
+        fields_ = [f.strip().strip('"').strip() for f in line.split(delimiter)]
         if header is None:
             header, header_line = fields_, lineno
             _check_header(path, lineno, header)
             continue
+        if len(rows) >= MAX_ROUTE_ROWS:
+            raise RouteError(f"{path}, line {lineno}: more than {MAX_ROUTE_ROWS} data rows, the most "
+                             "a route may have; resample the route (e.g. every 2.5 m)")
+        if decimal_comma:
+            fields_ = [f.replace(",", ".") for f in fields_]
         if len(fields_) != len(header):
             raise RouteError(f"{path}, line {lineno}: has {len(fields_)} field(s) but the header "
                              f"(line {header_line}) names {len(header)}: {','.join(header)}")
