@@ -210,8 +210,12 @@ def check_file_name(name: str, key: str = "name") -> str:
     return name
 
 
-def check_output_dir(path: str | Path, option: str = "--out") -> Path:
+def check_output_dir(path: str | Path, option: str = "--out", *, create: bool = True) -> Path:
     """Create ``path`` (with parents) and prove it writable, before any computation.
+
+    With ``create=False`` nothing is left behind: a missing ``path`` is probed by creating
+    and removing a temporary directory in its nearest existing ancestor (for commands
+    that write nothing when their input turns out to be bad).
 
     Raises
     ------
@@ -223,6 +227,19 @@ def check_output_dir(path: str | Path, option: str = "--out") -> Path:
     if p.exists() and not p.is_dir():
         raise OutputError(f"{option} {path}: is an existing file, not a directory; pass a "
                           "directory (it is created if missing)")
+    if not create and not p.exists():
+        anchor = p.absolute().parent
+        while not anchor.exists():
+            anchor = anchor.parent
+        if not anchor.is_dir():
+            raise OutputError(f"{option} {path}: {anchor} is an existing file, not a directory; "
+                              "pass another directory")
+        try:
+            os.rmdir(tempfile.mkdtemp(prefix=".cbfcert-probe-", dir=anchor))
+        except OSError as err:
+            raise OutputError(f"{option} {path}: cannot write there ({_reason(err)}); pass a "
+                              "writable directory") from None
+        return p
     try:
         p.mkdir(parents=True, exist_ok=True)
         fd, probe = tempfile.mkstemp(prefix=".cbfcert-probe-", dir=p)

@@ -70,7 +70,7 @@ def test_replay_detects_a_tampered_record(highway_violation, capsys, tmp_path):
     p = tmp_path / "tampered.json"
     p.write_text(json.dumps(doc))
     code, _, err = run(capsys, "replay", str(p))
-    assert code == 2 and "NOT reproduced" in err
+    assert code == 1 and "NOT reproduced" in err  # issue 12: a failed claim, not bad input
     doc["config"]["text"] += "\n# edited"
     p.write_text(json.dumps(doc))
     code, _, err = run(capsys, "replay", str(p))
@@ -98,7 +98,8 @@ def test_stress_certified_configuration_finds_nothing(capsys, tmp_path):
 @pytest.mark.parametrize("args, message", [
     (["--dt-c", "0.07"], "implementation.dt_c = 0.07: must be a whole multiple of dt = 0.05"),
     (["--v2x-delay", "0.03"], "v2x.latency = 0.03: must be a whole multiple of dt = 0.05"),
-    (["--v2x-loss", "1.5"], "v2x.loss = 1.5: must be < 1"),
+    (["--v2x-loss", "1.5"], "--v2x-loss = 1.5: must be a finite number in [0, 1)"),
+    (["--v2x-loss", "nan"], "--v2x-loss = nan: must be a finite number"),
     (["--trials", "0"], "--trials = 0: must be >= 1"),
 ])
 def test_stress_bad_options_exit_2(capsys, tmp_path, args, message):

@@ -18,17 +18,17 @@ def _fmt(x: float | int) -> str:
 
 
 class Real(click.ParamType):
-    """A finite float in ``lo..hi`` (``lo_open``: ``lo`` itself excluded)."""
+    """A finite float in ``lo..hi`` (``lo_open``/``hi_open``: that end itself excluded)."""
 
     name = "number"
 
     def __init__(self, lo: float | None = None, hi: float | None = None, *, lo_open: bool = False,
-                 unit: str = "") -> None:
-        self.lo, self.hi, self.lo_open, self.unit = lo, hi, lo_open, unit
+                 hi_open: bool = False, unit: str = "") -> None:
+        self.lo, self.hi, self.lo_open, self.hi_open, self.unit = lo, hi, lo_open, hi_open, unit
 
     def rule(self) -> str:
         left = "-inf" if self.lo is None else _fmt(self.lo)
-        right = "inf)" if self.hi is None else f"{_fmt(self.hi)}]"
+        right = "inf)" if self.hi is None else f"{_fmt(self.hi)}{')' if self.hi_open else ']'}"
         rule = f"a finite number in {'(' if self.lo_open or self.lo is None else '['}{left}, {right}"
         return rule + (f" ({self.unit})" if self.unit else "")
 
@@ -44,7 +44,7 @@ class Real(click.ParamType):
             self.fail(f"{opt} = {value!s}: must be {self.rule()}", param, ctx)
         if self.lo is not None and (x < self.lo or (self.lo_open and x == self.lo)):
             self.fail(f"{opt} = {value!s}: must be {self.rule()}", param, ctx)
-        if self.hi is not None and x > self.hi:
+        if self.hi is not None and (x > self.hi or (self.hi_open and x == self.hi)):
             self.fail(f"{opt} = {value!s}: must be {self.rule()}", param, ctx)
         return x
 

@@ -30,7 +30,8 @@ def command(result: str, formats: str, out_dir: str | None) -> int:
     from controllers.files import check_output_dir
 
     doc = load_result(path)
-    out = check_output_dir(Path(out_dir) if out_dir else path.parent)
+    # nothing is written for a bad result file: probe the location without creating it
+    out = check_output_dir(Path(out_dir) if out_dir else path.parent, create=False)
     written = render_report(doc, out, formats=fmts, base_dir=path.parent)
     for key in ("md", "pdf"):
         if key in written:

@@ -26,7 +26,7 @@ __all__ = ["command"]
               help="Controller sample period [s] (zero-order hold; a multiple of --dt). Default: every step.")
 @click.option("--lag", default=0.0, show_default=True, type=Real(0, 10, unit="s"), metavar="TAU",
               help="First-order actuator lag tau_a [s].")
-@click.option("--v2x-loss", default=0.0, show_default=True, type=Real(0, 1), metavar="P",
+@click.option("--v2x-loss", default=0.0, show_default=True, type=Real(0, 1, hi_open=True), metavar="P",
               help="V2X packet-loss probability.")
 @click.option("--v2x-delay", default=0.0, show_default=True, type=Real(0, 10, unit="s"), metavar="D",
               help="V2X latency [s] (a multiple of --dt).")
