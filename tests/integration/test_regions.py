@@ -204,8 +204,11 @@ def test_sweep_cli_verdicts(tmp_path):
                                    "--workers", "2", "--out", str(out)], standalone_mode=False)
     assert res.exception is None, res.output
     assert res.return_value == 0
-    lines = [json.loads(x) for x in (out / "sweep.jsonl").read_text().splitlines()]
+    from verify.sweep import read_sweep_header, read_sweep_records
+
+    lines = read_sweep_records(out / "sweep.jsonl")  # the first line is the sweep's header
     assert len(lines) == 4
+    assert read_sweep_header(out / "sweep.jsonl")["grid"] == [["kappa", ["0.3", "0.9"]], ["h_st", ["3", "9"]]]
     verdicts = {x["key"]: x["result"]["verdict"] for x in lines}
     assert verdicts["h_st=9,kappa=0.3"] == "certified" and verdicts["h_st=3,kappa=0.9"] == "falsified"
     assert (out / "sweep.png").exists()
@@ -213,7 +216,7 @@ def test_sweep_cli_verdicts(tmp_path):
     res = CliRunner().invoke(cli, ["sweep", str(cfg), "--over", "kappa=0.3,0.9", "--over", "h_st=3,9",
                                    "--out", str(out), "--resume"], standalone_mode=False)
     assert res.return_value == 0
-    assert len((out / "sweep.jsonl").read_text().splitlines()) == 4
+    assert len((out / "sweep.jsonl").read_text().splitlines()) == 1 + 4
 
 
 def test_chart_cli(tmp_path):
