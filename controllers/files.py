@@ -60,6 +60,8 @@ def read_bytes_file(path: str | Path, what: str, *, error: type[CbfcertError] = 
                     max_bytes: int = MAX_FILE_BYTES) -> bytes:
     """The bytes of a user file, or ``error`` naming the file (missing, directory, too big)."""
     p = Path(path)
+    if "\x00" in str(path):
+        raise error(f"{str(path)!r}: a path cannot contain a NUL character; pass the {what}'s path")
     try:
         if p.is_dir():
             raise error(f"{path}: is a directory, not a {what}; pass a file")
@@ -224,6 +226,9 @@ def check_output_dir(path: str | Path, option: str = "--out", *, create: bool = 
         message names the option and the path.
     """
     p = Path(path)
+    if "\x00" in str(path):
+        raise OutputError(f"{option} {str(path)!r}: a path cannot contain a NUL character; pass "
+                          "a directory")
     if p.exists() and not p.is_dir():
         raise OutputError(f"{option} {path}: is an existing file, not a directory; pass a "
                           "directory (it is created if missing)")

@@ -17,6 +17,8 @@ Files as spreadsheets write them are accepted: a UTF-8 byte-order mark, fields i
 quotes, and ``;`` (or tab) as the delimiter, in which case a decimal comma (``2,5``) is read
 as a decimal point. A route has at most :data:`MAX_ROUTE_ROWS` data rows (and the file at
 most :data:`MAX_ROUTE_BYTES` bytes); a larger file is refused at once with a message.
+Every value must lie in its column's plausible range (:data:`PLAUSIBLE_COLUMNS`: ``|s| <=
+10^7`` m, elevation ``[-500, 9000]`` m, speeds ``[0, 100]`` m/s).
 
 The road slope is ``phi(s) = asin(dE/ds)`` (``sec:nominalcontroller``), with ``dE/ds``
 from a smoothed numerical differentiation, see :meth:`Route.grade`.
@@ -33,13 +35,17 @@ import numpy as np
 from .errors import RouteError
 
 __all__ = ["Route", "load_route", "write_route", "DEFAULT_SLOPE_WINDOW", "MAX_GRADE", "REQUIRED_COLUMNS",
-           "OPTIONAL_COLUMNS", "MAX_ROUTE_ROWS", "MAX_ROUTE_BYTES"]
+           "OPTIONAL_COLUMNS", "MAX_ROUTE_ROWS", "MAX_ROUTE_BYTES", "PLAUSIBLE_COLUMNS"]
 
 #: Most data rows a route file may have (250 km at 2.5 m spacing; the bundled routes
 #: have about 1900). A larger file is refused before it is parsed.
 MAX_ROUTE_ROWS = 100_000
 #: Largest route file [bytes] (32 MiB, far above 100 000 rows of plain numbers).
 MAX_ROUTE_BYTES = 32 * 1024 * 1024
+#: Documented plausible range of each column (inclusive): ``s`` up to 10 000 km,
+#: elevations from the Dead Sea shore to above the highest pass, speeds up to 360 km/h.
+PLAUSIBLE_COLUMNS = {"s": (-1e7, 1e7), "elevation": (-500.0, 9000.0), "v_max": (0.0, 100.0),
+                     "v_min": (0.0, 100.0)}
 
 #: Width [m] of the local least-squares window used to differentiate the elevation.
 DEFAULT_SLOPE_WINDOW = 20.0
@@ -284,6 +290,10 @@ def load_route(path: str | Path, *, name: str | None = None) -> Route:
             if not math.isfinite(x):
                 raise RouteError(f"{path}, line {lineno}: column {col} = {f}: must be a finite number "
                                  f"({_MEANING[col]})")
+            lo, hi = PLAUSIBLE_COLUMNS[col]
+            if not lo <= x <= hi:
+                raise RouteError(f"{path}, line {lineno}: column {col} = {f}: outside the plausible "
+                                 f"range [{lo:g}, {hi:g}] ({_MEANING[col]}); check the unit")
             values.append(x)
         rec = dict(zip(header, values))
         if rows:

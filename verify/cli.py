@@ -126,6 +126,8 @@ def _bad_input_reason(err: BaseException) -> str | None:
         return "an input is too large to hold in memory"
     if isinstance(err, ValueError) and "integer string conversion" in str(err):
         return "an input holds an integer with more than 4300 digits; no parameter needs one"
+    if isinstance(err, ValueError) and "embedded null byte" in str(err):
+        return "a path contains a NUL character; pass an ordinary path"
     return None
 
 

@@ -155,7 +155,7 @@ def json_mutation(draw, doc: dict) -> bytes:
 
 ROUTE = b"s,elevation,v_max\n0,250,20\n100,251,20\n200,250,20\n"
 ODD_OUT = st.sampled_from(["out", "a/b/c", "ü nicode dir", "x" * 300, "/proc/cbfcert-fuzz", "FILE",
-                           "../escape-attempt", "with\x00nul", ""])
+                           "sub/../inside", "with\x00nul", ""])
 
 # ---------------------------------------------------------------------------------------
 # the runner and its invariants

@@ -61,11 +61,11 @@ def command(config: str, sigma: float, ranges: tuple[str, ...], time_budget: flo
     cfg = load_config(config)
     if sigma < 0:
         raise ConfigError(f"--delay = {sigma}: must be >= 0 (s)")
-    out = check_output_dir(Path(out_dir) if out_dir else Path("out") / f"{cfg.name}-chart")
     rng = dict(parse_range(r) for r in ranges)
     for k in rng:
         if k not in ("alpha", "beta"):
             raise ConfigError(f"--range {k}=...: the chart's axes are alpha and beta")
+    out = check_output_dir(Path(out_dir) if out_dir else Path("out") / f"{cfg.name}-chart")  # before the work
     kappa = float(cfg.ccc.kappa)
     a_rng = tuple(float(x) for x in rng["alpha"]) if "alpha" in rng else None
     b_rng = tuple(float(x) for x in rng["beta"]) if "beta" in rng else None

@@ -104,7 +104,7 @@ def command(config: str, axes_text: str, ranges: tuple[str, ...], tightness: flo
     from ..certificate import write_certificate
     from ..config import load_config
     from ..region_certificate import region_certificate
-    from ..regions import compute_region, parse_axes, parse_range, region_box
+    from ..regions import check_convexity, compute_region, parse_axes, parse_range, region_box
 
     cfg = load_config(config)
     axes = parse_axes(axes_text)
@@ -114,6 +114,7 @@ def command(config: str, axes_text: str, ranges: tuple[str, ...], tightness: flo
         raise ConfigError(f"--tightness = {tightness}: must be in (0, 1]")
     if workers < 1:
         raise ConfigError(f"--workers = {workers}: must be >= 1")
+    check_convexity(cfg, axes)  # bad input is reported before the output directory is made
     from controllers.files import check_output_dir
 
     out = check_output_dir(Path(out_dir) if out_dir else Path("out") / f"{cfg.name}-region")
