@@ -71,10 +71,13 @@ class CCCParams:
                                                 at_most=100))
         set_exact(self, "v_max", check_positive(self.v_max, "v_max", "speed limit vbar, m/s",
                                                 at_most=100))
-        set_exact(self, "alpha", check_nonnegative(self.alpha, "alpha", "gain, 1/s", at_most=100))
-        set_exact(self, "beta", check_nonnegative(self.beta, "beta", "gain, 1/s", at_most=100))
+        # gains: region axes, bisected towards 0 (no resolution floor)
+        set_exact(self, "alpha", check_nonnegative(self.alpha, "alpha", "gain, 1/s", at_most=100,
+                                                   resolution=False))
+        set_exact(self, "beta", check_nonnegative(self.beta, "beta", "gain, 1/s", at_most=100,
+                                                  resolution=False))
         set_exact(self, "alpha_cc", check_nonnegative(self.alpha_cc, "alpha_cc", "cruise gain, 1/s",
-                                                      at_most=100))
+                                                      at_most=100, resolution=False))
         set_exact(self, "delta", check_positive(self.delta, "delta", "taper length h_CC - h_go, m",
                                                 at_most=10000))
 

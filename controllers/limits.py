@@ -17,12 +17,12 @@ class InputLimits:
     Attributes
     ----------
     u_low : Fraction or None
-        Maximum deceleration [m/s^2] (positive number), ``(0, 20]``; ``None`` = no limit
+        Maximum deceleration [m/s^2] (positive number), ``[0.01, 20]``; ``None`` = no limit
         (TOML ``inf``). TOML key ``max_decel``.
     u_up : Fraction or None
-        Maximum acceleration [m/s^2], ``(0, 20]``; ``None`` = no limit. TOML key ``max_accel``.
+        Maximum acceleration [m/s^2], ``[0.01, 20]``; ``None`` = no limit. TOML key ``max_accel``.
     max_power : Fraction or None
-        Powertrain power ``P`` [W], ``(0, 10^7]``; ``None`` = no limit. TOML key ``max_power``.
+        Powertrain power ``P`` [W], ``[100, 10^7]``; ``None`` = no limit. TOML key ``max_power``.
     effective_mass : Fraction
         ``m_eff`` [kg], ``[100, 250000]``, for the power term ``P/(m_eff v)``.
 
@@ -35,9 +35,12 @@ class InputLimits:
     effective_mass: Fraction = Fraction(9157)
 
     def __post_init__(self) -> None:
-        set_exact(self, "u_low", check_limit(self.u_low, "max_decel", "u_low, m/s^2", at_most=20))
-        set_exact(self, "u_up", check_limit(self.u_up, "max_accel", "u_up, m/s^2", at_most=20))
-        set_exact(self, "max_power", check_limit(self.max_power, "max_power", "P, W", at_most=10**7))
+        set_exact(self, "u_low", check_limit(self.u_low, "max_decel", "u_low, m/s^2",
+                                             at_least=Fraction(1, 100), at_most=20))
+        set_exact(self, "u_up", check_limit(self.u_up, "max_accel", "u_up, m/s^2",
+                                            at_least=Fraction(1, 100), at_most=20))
+        set_exact(self, "max_power", check_limit(self.max_power, "max_power", "P, W",
+                                                 at_least=100, at_most=10**7))
         set_exact(self, "effective_mass",
                   check_positive(self.effective_mass, "effective_mass", "m_eff, kg",
                                  at_least=100, at_most=250000))

@@ -18,6 +18,8 @@ parameter                 models                      range
 ``a_acc``, ``A``          rss, sampled-braking        ``[0, 50]``
 ``eps`` [s]               sampled-braking             ``[0, 10]``
 ========================  ==========================  ==============
+
+A nonzero value below ``1e-9`` in magnitude is refused too (no parameter is that fine).
 """
 
 from __future__ import annotations
@@ -64,7 +66,7 @@ def check_plausible_parameters(model) -> None:
             continue
         x = getattr(model, spec.name)
         lo, hi = rng
-        if not lo <= x <= hi:
+        if not lo <= x <= hi or (x != 0 and abs(x) < Fraction(1, 10**9)):
             raise ConfigError(
                 f"rho model {model.name!r}: {spec.name} = {_text(x)}: outside the plausible range "
                 f"[{_text(lo)}, {_text(hi)}] ({spec.meaning}, {spec.unit}); values outside it are "

@@ -48,6 +48,12 @@ def _range(value: object, name: str, meaning: str, bound: int, low: int) -> Rang
                 f"{name} = {_show(value)}: both ends must be finite numbers ({meaning})"
             )
     lo, hi = to_fraction(lo_raw, name), to_fraction(hi_raw, name)
+    for x in (lo, hi):
+        if x != 0 and abs(x) < Fraction(1, 10**9):
+            raise ConfigError(
+                f"{name} = {_show(value)}: an end is nonzero but smaller than 1e-09 in magnitude "
+                f"({meaning}); write 0 or a plausible value"
+            )
     if not (low <= lo and hi <= bound) and not lo < 0 <= low:  # a negative speed: own message
         raise ConfigError(
             f"{name} = {_show(value)}: outside the plausible range [{low}, {bound}] ({meaning}); "

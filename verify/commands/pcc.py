@@ -122,8 +122,6 @@ def command(route: str, config: str, t_max: float | None, t_max_factor: float | 
 
     rt, route_source = _resolve_route(route)
     cfg = _resolve_config(config)
-    if out_dir is not None:
-        check_output_dir(out_dir)  # before the optimisation
     pcc = cfg.pcc
     u_dr_max = pcc.u_dr_max if pcc is not None else cfg.limits.u_up
     u_br_max = pcc.u_br_max if pcc is not None else cfg.limits.u_low
@@ -135,6 +133,8 @@ def command(route: str, config: str, t_max: float | None, t_max_factor: float | 
     vf_ = v_loN if vf is None else vf
     problem = PCCProblem(rt, cfg.vehicle, u_dr_max=u_dr_max, u_br_max=u_br_max, p_max=p_max,
                          v0=v0_, vf=vf_, v_min=v_min)
+    if out_dir is not None:
+        check_output_dir(out_dir)  # before the optimisation
     if t_max is None:
         t_least = problem.minimum_time_value()
         # without any profile the budget does not matter: ask for the slowest possible
