@@ -30,6 +30,7 @@ from .errors import CbfcertError as CbfcertError
 from .errors import CertificateError as CertificateError
 from .errors import ConfigError as ConfigError
 from .errors import FormulaError as FormulaError
+from .errors import OutputError as OutputError
 from .errors import RouteError as RouteError
 from .errors import ScenarioError as ScenarioError
 from .errors import SolverError as SolverError
@@ -73,7 +74,7 @@ __all__ = [
     "symbols",
     "CCCParams", "CCCVariant", "InputLimits", "VehicleParams",
     "CbfcertError", "ConfigError", "FormulaError", "UnknownNameError", "CertificateError",
-    "ScenarioError", "RouteError", "SolverError",
+    "ScenarioError", "RouteError", "SolverError", "OutputError",
     "to_fraction", "fraction_str", "parse_fraction", "is_number",
     "range_policy", "speed_policy", "range_policy_exact", "speed_policy_exact",
     "gain_A", "gain_B", "gain_A_exact", "gain_B_exact",
