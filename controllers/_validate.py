@@ -68,6 +68,8 @@ def _num_text(x: Fraction) -> str:
 def _value_text(value: object) -> str:
     if isinstance(value, Fraction):
         return _num_text(value)
+    if isinstance(value, int) and not isinstance(value, bool):
+        return _num_text(Fraction(value))
     return repr(value) if isinstance(value, float) else str(value)
 
 
@@ -79,7 +81,7 @@ def check_positive(value: object, name: str, meaning: str = "", *, at_least: obj
     region search bisects towards 0 and never divides by them)."""
     x = _num(value, name)
     if x <= 0:
-        raise ConfigError(f"{name} = {value}: must be > 0" + (f" ({meaning})" if meaning else ""))
+        raise ConfigError(f"{name} = {_value_text(value)}: must be > 0" + (f" ({meaning})" if meaning else ""))
     return _plausible(x, value, name, meaning, "(0", at_least, at_most, resolution)
 
 
@@ -88,7 +90,7 @@ def check_nonnegative(value: object, name: str, meaning: str = "", *, at_most: o
     """``value >= 0`` exactly, and ``<= at_most`` when given (see :func:`check_positive`)."""
     x = _num(value, name)
     if x < 0:
-        raise ConfigError(f"{name} = {value}: must be >= 0" + (f" ({meaning})" if meaning else ""))
+        raise ConfigError(f"{name} = {_value_text(value)}: must be >= 0" + (f" ({meaning})" if meaning else ""))
     return _plausible(x, value, name, meaning, "[0", None, at_most, resolution)
 
 

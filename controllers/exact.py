@@ -66,11 +66,13 @@ def parse_fraction(text: str, name: str = "value") -> Fraction:
     """Parse ``"63/2"``, ``"-0.25"``, ``"1e-3"`` exactly."""
     from .errors import ConfigError
 
+    shown = text if len(text) <= 40 else text[:37] + "..."
     try:
         out = Fraction(text.strip())
     except (ValueError, ZeroDivisionError):
         raise ConfigError(
-            f"{name} = {text!r}: must be an exact number such as '3/5' or '0.6'"
+            f"{name} = {shown!r}: must be an exact number such as '3/5' or '0.6'"
+            + (" (at most 4300 digits)" if len(text) > 4300 else "")
         ) from None
     return out
 

@@ -258,9 +258,15 @@ def _show(value: object) -> str:
             return "inf" if value > 0 else "-inf"
         return repr(value)
     if isinstance(value, Fraction):
-        return fraction_str(value)
+        text = fraction_str(value)
+        if len(text) > 40:  # never thousands of digits in a message
+            try:
+                return f"{float(value):.6g}"
+            except OverflowError:
+                return "1e+308 or more" if value > 0 else "-1e+308 or less"
+        return text
     if isinstance(value, str):
-        return json.dumps(value, ensure_ascii=False)
+        return json.dumps(value if len(value) <= 200 else value[:197] + "...", ensure_ascii=False)
     if isinstance(value, (list, tuple)):
         return "[" + ", ".join(_show(x) for x in value) + "]"
     if isinstance(value, Mapping):

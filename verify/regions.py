@@ -158,6 +158,20 @@ def parse_range(text: str) -> tuple[str, tuple[Fraction, Fraction]]:
     return name, (lo, hi)
 
 
+#: Largest gain bound of a box [1/s]: the plausible range of alpha, beta, alpha_cc, gamma.
+MAX_GAIN = 100
+
+
+def _short(x: Fraction) -> str:
+    text = fraction_str(x)
+    if len(text) <= 30:
+        return text
+    try:
+        return f"{float(x):.6g}"
+    except OverflowError:
+        return "1e+308 or more"
+
+
 def region_box(axes: tuple[str, str], ranges: dict[str, tuple[object, object]] | None = None) -> Box:
     """The box of the two axes: given ranges or :data:`DEFAULT_RANGES`, validated.
 
@@ -189,6 +203,11 @@ def region_box(axes: tuple[str, str], ranges: dict[str, tuple[object, object]] |
             raise ConfigError(
                 f"--range {ax}={fraction_str(lo)}:{fraction_str(hi)}: gains must be >= 0; "
                 f"use e.g. {ax}=0:{fraction_str(hi)}"
+            )
+        if hi > MAX_GAIN:  # the plausible range of every gain (controllers.CCCParams, [cbf] gamma)
+            raise ConfigError(
+                f"--range {ax}=...: high = {_short(hi)} is outside the plausible range of the gains "
+                f"[0, {MAX_GAIN}] (1/s); use e.g. {ax}=0:2"
             )
         box.append((lo, hi))
     return (box[0], box[1])

@@ -283,10 +283,16 @@ def test_oversized_route_csv_is_refused_quickly(tmp_path) -> None:
     (["stress", TOUCHING, "--seed", "9" * 40], "--seed = 99999999999999999999...: must be"),
     (["pcc", "track", "--config", "track", "--v0", "nan"], "--v0 = nan"),
     (["experiment", "track", "--dt", "-1"], "--dt = -1"),
+    (["chart", TOUCHING, "--range", "alpha=0:1e308"], "high = 1e+308 is outside the plausible range of the gains"),
+    (["region", TOUCHING, "--range", "beta=0:1e308"], "high = 1e+308 is outside the plausible range"),
+    (["sweep", TOUCHING, "--over", "alpha=1e308"], "--over alpha=1e+308: "),
+    (["sweep", TOUCHING, "--over", "alpha=0:1:1000000000"], "must be <= 100000"),
+    (["certify", TOUCHING, "--tolerance", "9" * 5000], "(at most 4300 digits)"),
 ])
 def test_numeric_options_are_finite_and_in_range(capsys, argv, needle) -> None:
     code, _, err = run(capsys, *argv)
     assert code == 2 and needle in err, err
+    assert len(err) < 1000  # never thousands of digits in a message
 
 
 def test_undecided_preliminary_checks_are_not_false(capsys, tmp_path) -> None:

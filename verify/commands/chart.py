@@ -65,6 +65,7 @@ def command(config: str, sigma: float, ranges: tuple[str, ...], time_budget: flo
     for k in rng:
         if k not in ("alpha", "beta"):
             raise ConfigError(f"--range {k}=...: the chart's axes are alpha and beta")
+    region_box(("alpha", "beta"), rng)  # validates the ranges (plausible gains) before any work
     out = check_output_dir(Path(out_dir) if out_dir else Path("out") / f"{cfg.name}-chart")  # before the work
     kappa = float(cfg.ccc.kappa)
     a_rng = tuple(float(x) for x in rng["alpha"]) if "alpha" in rng else None

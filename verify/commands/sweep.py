@@ -152,7 +152,13 @@ def command(config: str, overs: tuple[str, ...], axes_text: str | None, ranges: 
             try:
                 config_with(cfg, **{name: value})
             except CbfcertError as err:
-                raise ConfigError(f"--over {name}={fraction_str(value)}: {err}") from None
+                shown = fraction_str(value)
+                if len(shown) > 30:
+                    try:
+                        shown = f"{float(value):.6g}"
+                    except OverflowError:
+                        shown = "1e+308 or more"
+                raise ConfigError(f"--over {name}={shown}: {err}") from None
     axes = box = None
     if axes_text is not None:
         axes = parse_axes(axes_text)
