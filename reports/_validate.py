@@ -242,7 +242,7 @@ def _validate_certification(c: _Checker) -> None:
     prem = c.get("integration.premises", list)
     for i in range(len(prem)):
         c.get(f"integration.premises.{i}.name", str)
-        c.get(f"integration.premises.{i}.holds", bool)
+        c.get(f"integration.premises.{i}.holds", bool, nullable=True)  # null: undecided
         c.get(f"integration.premises.{i}.statement", str, optional=True)
     der = c.get("integration.derivation", list)
     for i in range(len(der)):

@@ -438,7 +438,8 @@ def _integration_section(doc: Mapping[str, Any]) -> M.Section:
     s.add(M.para(integ["claim"], " ", bold("Established." if integ["established"] else
                                           "Not established.")))
     s.add(M.bullets([["premise ", code(pr["name"]), ": ",
-                      bold("holds" if pr["holds"] else "does not hold"),
+                      bold("undecided" if pr["holds"] is None else "holds" if pr["holds"] else
+                           "does not hold"),
                       f" — {pr.get('statement', '')}"] for pr in integ["premises"]]))
     s.add(M.para("Derivation:"))
     s.add(M.bullets(integ["derivation"]))

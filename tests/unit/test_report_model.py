@@ -297,3 +297,19 @@ def test_worst_margin_matches_dense_sampling_in_b(falsified: dict) -> None:
                                           _a1_ends(setup, vv1)))
     assert np.all(w <= dense + 1e-9)  # never more optimistic than sampling
     assert np.all(w >= dense - 0.05)  # and sampling converges to it
+
+
+def test_undecided_checks_render_as_undecided(certified: dict) -> None:
+    """Preliminary checks and integration premises may be null (undecided): the report says
+    so instead of refusing the document or printing yes/no."""
+    import copy
+
+    doc = copy.deepcopy(certified)
+    for key in ("cbf_valid_under_limits", "collision_free_set"):
+        doc["preliminary"][key]["holds"] = None
+    for pr in doc["integration"]["premises"]:
+        pr["holds"] = None
+    doc["integration"]["established"] = False
+    reports.validate_document(_redigest(doc))
+    md = reports.certification_markdown(doc)
+    assert "rho valid CBF under limits: undecided" in md and ": **undecided**" in md
