@@ -11,7 +11,6 @@ from .config import PCCSettings as PCCSettings
 from .config import config_to_dict as config_to_dict
 from .config import config_to_toml as config_to_toml
 from .config import config_with as config_with
-from .config import override_names as override_names
 from .config import load_config as load_config
 from .config import parse_config as parse_config
 from .domain import Domain as Domain
@@ -34,5 +33,3 @@ from .stability import max_gain as max_gain
 from .stability import plant_stable as plant_stable
 from .stability import string_stable as string_stable
 from .sweep import run_sweep as run_sweep
-from .exit_codes import ExitCode as ExitCode
-from .exit_codes import COMMAND_EXIT_CODES as COMMAND_EXIT_CODES

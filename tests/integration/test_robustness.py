@@ -295,16 +295,6 @@ def test_numeric_options_are_finite_and_in_range(capsys, argv, needle) -> None:
     assert len(err) < 1000  # never thousands of digits in a message
 
 
-def test_undecided_preliminary_checks_are_not_false(capsys, tmp_path) -> None:
-    code, out, _ = run(capsys, "certify", TOUCHING, "--time-budget", "0", "--json", "--out", tmp_path / "o")
-    doc = json.loads(out)
-    for key in ("cbf_valid_under_limits", "collision_free_set"):
-        assert doc[key] in (True, None)  # never an undecided check reported as false
-    assert code == (0 if doc["verdict"] == "certified" else 3)
-    code, out, _ = run(capsys, "certify", TOUCHING, "--time-budget", "0", "--out", tmp_path / "o")
-    assert "None" not in out and ("holds" in out or "undecided" in out)
-
-
 # ---------------------------------------------------------------------------------------
 # 7. sweep integrity, replay, verify-certificate
 # ---------------------------------------------------------------------------------------

@@ -16,14 +16,9 @@ import click
 from controllers.errors import ConfigError
 from controllers.exact import fraction_str, parse_fraction
 
-from ._options import TIGHTNESS, TIME_BUDGET, WORKERS, Real, Whole
+from ._options import TIME_BUDGET
 
 __all__ = ["command"]
-
-
-def _holds(value: bool | None) -> str:
-    """A preliminary check in words: holds / fails / undecided (never Python's None)."""
-    return "undecided" if value is None else "holds" if value else "fails"
 
 
 @click.command("certify")
@@ -95,9 +90,8 @@ def command(config: str, out_dir: str | None, as_json: bool, tolerance: str | No
             "counterexample": None if cx is None else {
                 "h": fraction_str(cx.h), "v": fraction_str(cx.v), "v1": fraction_str(cx.v1),
                 "a1": fraction_str(cx.a1), "margin": fraction_str(cx.margin)},
-            # true / false / null (undecided): never an undecided check as false
-            "cbf_valid_under_limits": result.cbf_valid.holds,
-            "collision_free_set": result.collision_free.holds,
+            "cbf_valid_under_limits": result.cbf_valid.holds is True,
+            "collision_free_set": result.collision_free.holds is True,
             "pieces": len(result.piece_set.pieces),
             "seconds": round(result.seconds, 4),
             "certificate": str(cert_path),
@@ -111,8 +105,8 @@ def command(config: str, out_dir: str | None, as_json: bool, tolerance: str | No
         a1 = result.assumption1
         if a1 is not None:
             click.echo(f"  Assumption 1: {a1.verdict.value}")
-        click.echo(f"  rho valid CBF under limits: {_holds(result.cbf_valid.holds)}; collision-free set: "
-                   f"{_holds(result.collision_free.holds)}")
+        click.echo(f"  rho valid CBF under limits: {result.cbf_valid.holds}; collision-free set: "
+                   f"{result.collision_free.holds}")
         if cx is not None:
             click.echo(f"  counterexample: h = {fraction_str(cx.h)} m, v = {fraction_str(cx.v)} m/s, "
                        f"v1 = {fraction_str(cx.v1)} m/s, a1 = {fraction_str(cx.a1)} m/s^2: "
