@@ -290,10 +290,6 @@ def load_route(path: str | Path, *, name: str | None = None) -> Route:
             if not math.isfinite(x):
                 raise RouteError(f"{path}, line {lineno}: column {col} = {f}: must be a finite number "
                                  f"({_MEANING[col]})")
-            lo, hi = PLAUSIBLE_COLUMNS[col]
-            if not lo <= x <= hi:
-                raise RouteError(f"{path}, line {lineno}: column {col} = {f}: outside the plausible "
-                                 f"range [{lo:g}, {hi:g}] ({_MEANING[col]}); check the unit")
             values.append(x)
         rec = dict(zip(header, values))
         if rows:
@@ -313,6 +309,11 @@ def load_route(path: str | Path, *, name: str | None = None) -> Route:
             if rec["v_min"] > rec["v_max"]:
                 raise RouteError(f"{path}, line {lineno}: column v_min = {rec['v_min']}: must be <= "
                                  f"v_max = {rec['v_max']} on the same row")
+        for col, x in rec.items():  # after the rules above, which say more about their cases
+            lo, hi = PLAUSIBLE_COLUMNS[col]
+            if not lo <= x <= hi:
+                raise RouteError(f"{path}, line {lineno}: column {col} = {x:g}: outside the plausible "
+                                 f"range [{lo:g}, {hi:g}] ({_MEANING[col]}); check the unit")
         rows.append((lineno, values))
     if header is None:
         raise RouteError(f"{path}: empty route file: needs a header line "
