@@ -149,7 +149,7 @@ class Config:
     domain : Domain
         Verification domain ``[domain]``.
     gamma : Fraction
-        Class-K gain ``alpha_c(b) = gamma b`` [1/s], ``(0, 100]`` (``[cbf] gamma``).
+        Class-K gain ``alpha_c(b) = gamma b`` [1/s], ``(0, 1000]`` (``[cbf] gamma``).
     pcc : PCCSettings or None
         ``[pcc]`` settings, ``None`` when the section is absent.
     """
@@ -175,7 +175,7 @@ class Config:
                 f"sha256 = {self.sha256!r}: does not match source_text (expected {digest}); "
                 "leave sha256 empty to compute it"
             )
-        set_exact(self, "gamma", check_positive(self.gamma, "gamma", "class-K gain, 1/s", at_most=100))
+        set_exact(self, "gamma", check_positive(self.gamma, "gamma", "class-K gain, 1/s", at_most=1000))
         if self.path is not None and not isinstance(self.path, Path):
             set_exact(self, "path", Path(self.path))
 
@@ -571,7 +571,7 @@ def _build(text: str, *, label: str, path: Path | None) -> Config:
     _get("cbf", table, kw, "gamma")
     try:
         gamma = check_positive(kw["gamma"], "gamma", "class-K gain, alpha_c(b) = gamma b, 1/s",
-                               at_most=100)
+                               at_most=1000)
     except CbfcertError as err:
         raise _in(err, "[cbf]") from None
 

@@ -158,8 +158,9 @@ def parse_range(text: str) -> tuple[str, tuple[Fraction, Fraction]]:
     return name, (lo, hi)
 
 
-#: Largest gain bound of a box [1/s]: the plausible range of alpha, beta, alpha_cc, gamma.
+#: Largest bound of a box [1/s]: the plausible ranges of alpha, beta, alpha_cc and of gamma.
 MAX_GAIN = 100
+MAX_GAMMA = 1000
 
 
 def _short(x: Fraction) -> str:
@@ -204,10 +205,11 @@ def region_box(axes: tuple[str, str], ranges: dict[str, tuple[object, object]] |
                 f"--range {ax}={fraction_str(lo)}:{fraction_str(hi)}: gains must be >= 0; "
                 f"use e.g. {ax}=0:{fraction_str(hi)}"
             )
-        if hi > MAX_GAIN:  # the plausible range of every gain (controllers.CCCParams, [cbf] gamma)
+        top = MAX_GAMMA if ax == "gamma" else MAX_GAIN
+        if hi > top:  # the plausible range of the gains (controllers.CCCParams, [cbf] gamma)
             raise ConfigError(
-                f"--range {ax}=...: high = {_short(hi)} is outside the plausible range of the gains "
-                f"[0, {MAX_GAIN}] (1/s); use e.g. {ax}=0:2"
+                f"--range {ax}=...: high = {_short(hi)} is outside the plausible range of {ax} "
+                f"[0, {top}] (1/s); use e.g. {ax}=0:2"
             )
         box.append((lo, hi))
     return (box[0], box[1])

@@ -12,6 +12,7 @@ import concurrent.futures as cf
 import contextlib
 import multiprocessing
 import signal
+import threading
 
 __all__ = ["process_pool", "shutdown_pool"]
 
@@ -36,6 +37,11 @@ def shutdown_pool(pool: cf.ProcessPoolExecutor, *, interrupted: bool) -> None:
     if not interrupted:
         pool.shutdown(wait=True, cancel_futures=True)
         return
+    # the executor's manager thread may trip over the workers terminated under it (a broken
+    # pipe, a closed handle) and print a thread traceback: the process is stopping anyway
+    manager = getattr(pool, "_executor_manager_thread", None)
+    if manager is not None:
+        _silence_thread(manager)
     # _processes: the executor has no public way to stop running tasks (Python 3.11-3.13)
     procs = list((getattr(pool, "_processes", None) or {}).values())
     for p in procs:
@@ -49,3 +55,25 @@ def shutdown_pool(pool: cf.ProcessPoolExecutor, *, interrupted: bool) -> None:
             if p.is_alive():
                 p.kill()
                 p.join(timeout=5)
+    if manager is not None:
+        with contextlib.suppress(Exception):
+            manager.join(timeout=5)
+
+
+_SILENCED: set[int] = set()
+
+
+def _silence_thread(thread: threading.Thread) -> None:
+    """Drop an uncaught exception of ``thread`` instead of printing its traceback."""
+    _SILENCED.add(id(thread))
+    previous = threading.excepthook
+    if getattr(previous, "_cbfcert_filter", False):
+        return
+
+    def hook(args: threading.ExceptHookArgs) -> None:
+        if args.thread is not None and id(args.thread) in _SILENCED:
+            return
+        previous(args)
+
+    hook._cbfcert_filter = True  # type: ignore[attr-defined]
+    threading.excepthook = hook
