@@ -37,6 +37,19 @@ def shutdown_pool(pool: cf.ProcessPoolExecutor, *, interrupted: bool) -> None:
     if not interrupted:
         pool.shutdown(wait=True, cancel_futures=True)
         return
+    # a second Ctrl-C / kill while the workers are stopped must not cut the cleanup short
+    held = {}
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        with contextlib.suppress(ValueError):  # not the main thread
+            held[sig] = signal.signal(sig, signal.SIG_IGN)
+    try:
+        _terminate(pool)
+    finally:
+        for sig, handler in held.items():
+            signal.signal(sig, handler)
+
+
+def _terminate(pool: cf.ProcessPoolExecutor) -> None:
     # the executor's manager thread may trip over the workers terminated under it (a broken
     # pipe, a closed handle) and print a thread traceback: the process is stopping anyway
     manager = getattr(pool, "_executor_manager_thread", None)
