@@ -57,4 +57,5 @@ nav:
   - Experiments: experiments.md
   - Reports: reports.md
   - Exit codes: exit-codes.md
+  - Robustness and limits: robustness.md
   - CLI reference: cli.md

@@ -55,21 +55,16 @@ def load_result(path: str | Path) -> dict[str, Any]:
     CertificateError
         The file cannot be read, is not JSON, or fails :func:`validate_document`.
     """
+    from controllers.files import read_json_file
+
     path = Path(path)
     if path.suffix == ".jsonl":
         return _load_sweep(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
+    if not path.exists():
         raise CertificateError(f"{path}: no such result file; pass the JSON a cbfcert "
-                               "command wrote (e.g. out/<name>/certificate.json)") from None
-    except (OSError, UnicodeDecodeError) as err:
-        raise CertificateError(f"{path}: cannot read the result file ({err})") from None
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as err:
-        raise CertificateError(f"{path}: not valid JSON (line {err.lineno}, column {err.colno}: "
-                               f"{err.msg}); the file is truncated or was edited by hand") from None
+                               "command wrote (e.g. out/<name>/certificate.json)")
+    # guarded: binary files, huge integers, deep nesting, non-objects -> CertificateError
+    doc = read_json_file(path, "result file")
     if isinstance(doc, dict) and "kind" not in doc:
         doc = _with_kind(doc, path)
     try:
@@ -104,6 +99,7 @@ def _load_sweep(path: Path) -> dict[str, Any]:
     except (OSError, UnicodeDecodeError) as err:
         raise CertificateError(f"{path}: cannot read the result file ({err})") from None
     records = []
+    header = None
     for i, line in enumerate(lines, 1):
         if not line.strip():
             continue
@@ -113,8 +109,13 @@ def _load_sweep(path: Path) -> dict[str, Any]:
             raise CertificateError(f"{path}: line {i} is not valid JSON ({err.msg}); the sweep was "
                                    "interrupted mid-line or the file was edited; rerun the sweep "
                                    "with --resume") from None
+        if i == 1 and isinstance(rec, dict) and set(rec) == {"header"}:
+            header = rec["header"]  # the sweep's configuration hash and grid (verify.sweep)
+            continue
         records.append(rec)
     doc = {"kind": "sweep", "source_file": path.name, "records": records}
+    if isinstance(header, dict):
+        doc["header"] = header
     try:
         validate_document(doc)
     except CertificateError as err:
@@ -303,7 +304,7 @@ def _validate_certification(c: _Checker) -> None:
     prem = c.get("integration.premises", list)
     for i in range(len(prem)):
         c.get(f"integration.premises.{i}.name", str)
-        c.get(f"integration.premises.{i}.holds", bool, nullable=True)
+        c.get(f"integration.premises.{i}.holds", bool, nullable=True)  # null: undecided
         c.get(f"integration.premises.{i}.statement", str, optional=True)
     der = c.get("integration.derivation", list)
     for i in range(len(der)):
@@ -340,7 +341,30 @@ def _validate_piece(c: _Checker, path: str, p: Any) -> None:
             raise CertificateError(f"{path}.{key} = {_short(x)}: wrong type {_type_name(x)}")
 
 
+#: Result kinds the tool always writes with a digest and the configuration's hash.
+SEALED_KINDS = ("stress", "experiment")
+
+
 def _validate_generic(c: _Checker) -> None:
+    kind = c.doc.get("kind")
+    if kind in SEALED_KINDS:
+        if "digest" not in c.doc:
+            raise CertificateError(f"digest: missing; cbfcert writes every {kind} result with a "
+                                   "digest; regenerate the file instead of editing it")
+        c.get("config", dict)
+        sha = c.get("config.sha256", str)
+        text = c.get("config.text", str, optional=True)
+        if text is not None and hashlib.sha256(text.encode("utf-8")).hexdigest() != sha:
+            raise CertificateError("config.text does not match config.sha256: the embedded "
+                                   f"configuration was edited; regenerate the {kind} result")
+        if kind == "stress":
+            c.get("violated", bool)
+            for key in ("trials", "scenarios", "left_domain"):
+                c.get(key, int, optional=True)
+            _number_or_null(c, "min_b")
+        else:
+            c.get("ordering_ok", bool)
+            _number_or_null(c, "min_b_filter")
     for key in ("title", "name", "verdict", "summary", "created_utc", "command"):
         c.get(key, str, optional=True)
     c.get("tool", dict, optional=True)
@@ -444,3 +468,9 @@ def _check_case(c: _Checker) -> None:
 _KIND_CHECKS = {"region": _check_region, "sweep": _check_sweep, "chart": _check_chart,
                 "stress": _check_stress, "simulation": _check_simulation, "pcc": _check_pcc,
                 "experiment": _check_experiment, "case": _check_case}
+
+
+def _number_or_null(c: _Checker, key: str) -> None:
+    x = c.doc.get(key)
+    if x is not None and (isinstance(x, bool) or not isinstance(x, (int, float))):
+        raise CertificateError(f"{key} = {_short(x)}: must be a number or null")

@@ -62,7 +62,6 @@ import hashlib
 import json
 import math
 import re
-import tomllib
 from dataclasses import dataclass, field, fields
 from fractions import Fraction
 from pathlib import Path
@@ -84,6 +83,7 @@ __all__ = [
     "load_config",
     "parse_config",
     "config_with",
+    "override_names",
     "config_to_dict",
     "config_to_toml",
 ]
@@ -99,11 +99,13 @@ class PCCSettings:
     Attributes
     ----------
     v_min : Fraction
-        Lowest admissible speed of the optimal profile [m/s], ``>= 0``.
+        Lowest admissible speed of the optimal profile [m/s], ``[0, 100]``.
     u_dr_max : Fraction
-        Largest drive acceleration [m/s^2], ``> 0``.
+        Largest drive acceleration [m/s^2], ``(0, 20]``.
     u_br_max : Fraction
-        Largest braking deceleration [m/s^2] (positive number), ``> 0``.
+        Largest braking deceleration [m/s^2] (positive number), ``(0, 20]``.
+
+    Values outside these documented plausible ranges are refused (ConfigError).
     """
 
     # defaults: tab:NPG_parameters
@@ -112,11 +114,14 @@ class PCCSettings:
     u_br_max: Fraction = Fraction(4)
 
     def __post_init__(self) -> None:
-        set_exact(self, "v_min", check_nonnegative(self.v_min, "v_min", "lowest PCC speed, m/s"))
+        set_exact(self, "v_min", check_nonnegative(self.v_min, "v_min", "lowest PCC speed, m/s",
+                                                   at_most=100))
         set_exact(self, "u_dr_max",
-                  check_positive(self.u_dr_max, "u_dr_max", "largest drive acceleration, m/s^2"))
+                  check_positive(self.u_dr_max, "u_dr_max", "largest drive acceleration, m/s^2",
+                                 at_most=20))
         set_exact(self, "u_br_max",
-                  check_positive(self.u_br_max, "u_br_max", "largest braking deceleration, m/s^2"))
+                  check_positive(self.u_br_max, "u_br_max", "largest braking deceleration, m/s^2",
+                                 at_most=20))
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -145,7 +150,7 @@ class Config:
     domain : Domain
         Verification domain ``[domain]``.
     gamma : Fraction
-        Class-K gain ``alpha_c(b) = gamma b`` [1/s], ``> 0`` (``[cbf] gamma``).
+        Class-K gain ``alpha_c(b) = gamma b`` [1/s], ``(0, 1000]`` (``[cbf] gamma``).
     pcc : PCCSettings or None
         ``[pcc]`` settings, ``None`` when the section is absent.
     """
@@ -171,7 +176,7 @@ class Config:
                 f"sha256 = {self.sha256!r}: does not match source_text (expected {digest}); "
                 "leave sha256 empty to compute it"
             )
-        set_exact(self, "gamma", check_positive(self.gamma, "gamma", "class-K gain, 1/s"))
+        set_exact(self, "gamma", check_positive(self.gamma, "gamma", "class-K gain, 1/s", at_most=1000))
         if self.path is not None and not isinstance(self.path, Path):
             set_exact(self, "path", Path(self.path))
         if getattr(self.rho, "user_formula", False):
@@ -275,9 +280,15 @@ def _show(value: object) -> str:
             return "inf" if value > 0 else "-inf"
         return repr(value)
     if isinstance(value, Fraction):
-        return fraction_str(value)
+        text = fraction_str(value)
+        if len(text) > 40:  # never thousands of digits in a message
+            try:
+                return f"{float(value):.6g}"
+            except OverflowError:
+                return "1e+308 or more" if value > 0 else "-1e+308 or less"
+        return text
     if isinstance(value, str):
-        return json.dumps(value, ensure_ascii=False)
+        return json.dumps(value if len(value) <= 200 else value[:197] + "...", ensure_ascii=False)
     if isinstance(value, (list, tuple)):
         return "[" + ", ".join(_show(x) for x in value) + "]"
     if isinstance(value, Mapping):
@@ -318,7 +329,12 @@ def _check_keys(section: str, table: Mapping[str, Any], allowed: list[str]) -> N
 def _number(section: str, key: str, value: object, meaning: str) -> object:
     """Type check; returns the raw TOML number (so messages show the file's text) or a Fraction."""
     if isinstance(value, str) and _FRACTION_TEXT.match(value):
-        return to_fraction(value.replace(" ", ""), key)
+        try:
+            return to_fraction(value.replace(" ", ""), key)
+        except ConfigError:  # "1/0"
+            raise ConfigError(
+                f"[{section}] {key} = {_show(value)}: not a number: an exact rational \"p/q\" "
+                f"needs q != 0 ({meaning})") from None
     if is_number(value):
         return value
     spec = _SCHEMA.get(section, {}).get(key)
@@ -426,27 +442,13 @@ def load_config(path: str | Path) -> Config:
     ConfigError
         If the file cannot be read or breaks the schema (the message names the file).
     """
-    from .shipped import resolve_parameter_file, shipped_files
+    from controllers.files import read_text_file
+
+    from .shipped import resolve_parameter_file
 
     p = resolve_parameter_file(path)
     label = str(path)
-    try:
-        raw = p.read_bytes()
-    except IsADirectoryError:
-        raise ConfigError(f"{label}: is a directory, not a parameter file; pass a .toml file") from None
-    except OSError as err:
-        reason = err.strerror or str(err)
-        names = ", ".join(f.name for f in shipped_files())
-        raise ConfigError(
-            f"{label}: cannot read the parameter file ({reason}); check the path, or give the "
-            f"name of a shipped preset or example ({names}; see cbfcert presets)"
-        ) from None
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError as err:
-        raise ConfigError(
-            f"{label}: not UTF-8 text (byte {err.start}); save the file as UTF-8 TOML"
-        ) from None
+    text = read_text_file(p, "parameter file", error=ConfigError)
     return _parse(text, label=label, path=p)
 
 
@@ -476,13 +478,12 @@ def _parse(text: str, *, label: str, path: Path | None) -> Config:
 
 
 def _build(text: str, *, label: str, path: Path | None) -> Config:
+    from controllers.files import parse_toml_text
+
     try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
-        raise ConfigError(
-            f"TOML syntax error: {err}; fix the syntax (https://toml.io: key = value, "
-            "strings in double quotes, sections as [name])"
-        ) from None
+        doc = parse_toml_text(text, "", error=ConfigError)
+    except ConfigError as err:  # the caller prefixes the file name
+        raise ConfigError(str(err).removeprefix(": ")) from None
 
     for key, value in doc.items():
         if key == "name":
@@ -504,6 +505,10 @@ def _build(text: str, *, label: str, path: Path | None) -> Config:
         name = path.stem if path is not None else "unnamed"
     elif not isinstance(name, str):
         raise ConfigError(f"name = {_show(name)}: must be a string; write e.g. name = \"highway\"")
+    else:  # it names the output directory out/<name>: never a path
+        from controllers.files import check_file_name
+
+        check_file_name(name)
 
     # [vehicle]
     table = _section(doc, "vehicle") or {}
@@ -591,7 +596,8 @@ def _build(text: str, *, label: str, path: Path | None) -> Config:
     kw = {}
     _get("cbf", table, kw, "gamma")
     try:
-        gamma = check_positive(kw["gamma"], "gamma", "class-K gain, alpha_c(b) = gamma b, 1/s")
+        gamma = check_positive(kw["gamma"], "gamma", "class-K gain, alpha_c(b) = gamma b, 1/s",
+                               at_most=1000)
     except CbfcertError as err:
         raise _in(err, "[cbf]") from None
 
@@ -760,6 +766,11 @@ _OVERRIDES: dict[str, tuple[str, str]] = {
     "gamma": ("cbf", "gamma"),
     **{k: ("pcc", k) for k in _SCHEMA["pcc"]},
 }
+
+
+def override_names() -> list[str]:
+    """The parameter names :func:`config_with` (and ``cbfcert sweep --over``) accepts, sorted."""
+    return sorted([*_OVERRIDES, "name", "rho"])
 
 
 def _override_value(value: object) -> Any:

@@ -48,7 +48,6 @@ import dataclasses
 import enum
 import functools
 import math
-import multiprocessing
 import time
 from dataclasses import dataclass, field
 from fractions import Fraction
@@ -159,6 +158,21 @@ def parse_range(text: str) -> tuple[str, tuple[Fraction, Fraction]]:
     return name, (lo, hi)
 
 
+#: Largest bound of a box [1/s]: the plausible ranges of alpha, beta, alpha_cc and of gamma.
+MAX_GAIN = 100
+MAX_GAMMA = 1000
+
+
+def _short(x: Fraction) -> str:
+    text = fraction_str(x)
+    if len(text) <= 30:
+        return text
+    try:
+        return f"{float(x):.6g}"
+    except OverflowError:
+        return "1e+308 or more"
+
+
 def region_box(axes: tuple[str, str], ranges: dict[str, tuple[object, object]] | None = None) -> Box:
     """The box of the two axes: given ranges or :data:`DEFAULT_RANGES`, validated.
 
@@ -190,6 +204,12 @@ def region_box(axes: tuple[str, str], ranges: dict[str, tuple[object, object]] |
             raise ConfigError(
                 f"--range {ax}={fraction_str(lo)}:{fraction_str(hi)}: gains must be >= 0; "
                 f"use e.g. {ax}=0:{fraction_str(hi)}"
+            )
+        top = MAX_GAMMA if ax == "gamma" else MAX_GAIN
+        if hi > top:  # the plausible range of the gains (controllers.CCCParams, [cbf] gamma)
+            raise ConfigError(
+                f"--range {ax}=...: high = {_short(hi)} is outside the plausible range of {ax} "
+                f"[0, {top}] (1/s); use e.g. {ax}=0:2"
             )
         box.append((lo, hi))
     return (box[0], box[1])
@@ -1054,8 +1074,9 @@ class _Search:
             outs = [certify_gains(self.text, self.axes, a, tb) for a in args]
         else:
             if self.pool is None:
-                self.pool = cf.ProcessPoolExecutor(max_workers=self.workers,
-                                                   mp_context=multiprocessing.get_context("spawn"))
+                from .workers import process_pool
+
+                self.pool = process_pool(self.workers)
             futs = [self.pool.submit(certify_gains, self.text, self.axes, a, tb) for a in args]
             outs = [f.result() for f in futs]
         for o in outs:
@@ -1389,9 +1410,11 @@ class _Search:
                 if self.empty_reason:
                     return
 
-    def close(self) -> None:
+    def close(self, *, interrupted: bool = False) -> None:
         if self.pool is not None:
-            self.pool.shutdown(wait=True, cancel_futures=True)
+            from .workers import shutdown_pool
+
+            shutdown_pool(self.pool, interrupted=interrupted)
             self.pool = None
 
     def result(self) -> RegionResult:
@@ -1462,8 +1485,10 @@ def compute_region(config, axes: Sequence[str] | str = ("alpha", "beta"), box: B
     s = _Search(config, axes_t, box, workers=workers, call_budget=call_budget, seed=seed, progress=progress)
     try:
         s.run(tightness=tightness, budget=time_budget, min_vertices=min_vertices)
-    finally:
-        s.close()
+    except BaseException as exc:  # Ctrl-C / SIGTERM: stop the workers now, not after their tasks
+        s.close(interrupted=not isinstance(exc, Exception))
+        raise
+    s.close()
     return s.result()
 
 

@@ -208,7 +208,30 @@ def test_generic_model_tables_everything() -> None:
 
 def test_generic_model_rejects_non_png_figures() -> None:
     with pytest.raises(CertificateError, match="PNG"):
-        reports.validate_document({"kind": "stress", "figures": ["plot.jpg"]})
+        reports.validate_document({"kind": "sweep", "figures": ["plot.jpg"]})
+
+
+def test_stress_and_experiment_results_must_be_sealed() -> None:
+    """stress/experiment results carry the configuration hash and a digest; an edited
+    value (min_b = "x") or a missing digest is refused, not rendered."""
+    import hashlib
+
+    text = "name = 'x'\n"
+    doc = {"kind": "stress", "violated": False, "min_b": 0.5, "trials": 3,
+           "config": {"name": "x", "sha256": hashlib.sha256(text.encode()).hexdigest(), "text": text}}
+    with pytest.raises(CertificateError, match="digest: missing"):
+        reports.validate_document(doc)
+    reports.validate_document(_redigest(doc))
+    edited = dict(doc, min_b="x")
+    with pytest.raises(CertificateError, match="digest mismatch"):
+        reports.validate_document(edited)
+    with pytest.raises(CertificateError, match="min_b = .*must be a number or null"):
+        reports.validate_document(_redigest(edited))
+    with pytest.raises(CertificateError, match="config.text does not match"):
+        reports.validate_document(_redigest(dict(doc, config=dict(doc["config"], text="y"))))
+    exp = _redigest({"kind": "experiment", "ordering_ok": "yes", "config": doc["config"]})
+    with pytest.raises(CertificateError, match="ordering_ok"):
+        reports.validate_document(exp)
 
 
 def test_parse_formats() -> None:
@@ -274,3 +297,19 @@ def test_worst_margin_matches_dense_sampling_in_b(falsified: dict) -> None:
                                           _a1_ends(setup, vv1)))
     assert np.all(w <= dense + 1e-9)  # never more optimistic than sampling
     assert np.all(w >= dense - 0.05)  # and sampling converges to it
+
+
+def test_undecided_checks_render_as_undecided(certified: dict) -> None:
+    """Preliminary checks and integration premises may be null (undecided): the report says
+    so instead of refusing the document or printing yes/no."""
+    import copy
+
+    doc = copy.deepcopy(certified)
+    for key in ("cbf_valid_under_limits", "collision_free_set"):
+        doc["preliminary"][key]["holds"] = None
+    for pr in doc["integration"]["premises"]:
+        pr["holds"] = None
+    doc["integration"]["established"] = False
+    reports.validate_document(_redigest(doc))
+    md = reports.certification_markdown(doc)
+    assert "rho valid CBF under limits: undecided" in md and ": **undecided**" in md

@@ -16,6 +16,8 @@ import click
 from controllers.errors import ConfigError
 from controllers.exact import fraction_str, parse_fraction
 
+from ._options import TIME_BUDGET
+
 __all__ = ["command"]
 
 
@@ -31,7 +33,7 @@ def _three(holds: bool | None) -> str:
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object; no progress display.")
 @click.option("--tolerance", default=None, metavar="EPS",
               help="Allow certified-with-tolerance: prove m >= -EPS [m/s] (exact rational, e.g. 1/1000).")
-@click.option("--time-budget", default=120.0, show_default=True, type=float,
+@click.option("--time-budget", default=120.0, show_default=True, type=TIME_BUDGET,
               help="Wall-clock budget for the provers [s]; undecided pieces make the verdict inconclusive.")
 @click.option("--pdf", is_flag=True, help="Also write report.pdf (typst, offline) next to report.md.")
 @click.option("--cross-check", "cross_check", type=click.Choice(["z3"]), default=None,
@@ -43,6 +45,8 @@ def command(config: str, out_dir: str | None, as_json: bool, tolerance: str | No
     shipped name: cbfcert presets)."""
     from reports import render_report
 
+    from controllers.files import check_output_dir
+
     from ..certificate import certificate_from_result, write_certificate
     from ..config import load_config
     from ..engine import certify
@@ -53,7 +57,7 @@ def command(config: str, out_dir: str | None, as_json: bool, tolerance: str | No
         eps = parse_fraction(tolerance, "--tolerance")
         if eps <= 0:
             raise ConfigError(f"--tolerance = {tolerance}: must be > 0 (m/s)")
-    out = Path(out_dir) if out_dir else Path("out") / cfg.name
+    out = check_output_dir(Path(out_dir) if out_dir else Path("out") / cfg.name)  # before the work
     t0 = time.perf_counter()
     progress = None
     prog_ctx = None

@@ -20,6 +20,8 @@ from pathlib import Path
 
 import click
 
+from ._options import TIGHTNESS, TIME_BUDGET, WORKERS, Real, Whole
+
 __all__ = ["command"]
 
 
@@ -33,13 +35,14 @@ def _nice_range(lo: float, hi: float) -> tuple[Fraction, Fraction]:
 
 @click.command("chart")
 @click.argument("config", metavar="CONFIG")
-@click.option("--delay", "sigma", default=0.0, show_default=True, type=float,
+@click.option("--delay", "sigma", default=0.0, show_default=True, type=Real(0, 10, unit="s"),
               help="Feedback delay sigma [s] of the stability analysis.")
 @click.option("--range", "ranges", multiple=True, metavar="NAME=LO:HI",
               help="Chart ranges of alpha and beta (default: around the first stability lobe).")
-@click.option("--time-budget", default=60.0, show_default=True, type=float, help="Region budget [s].")
-@click.option("--tightness", default=0.98, show_default=True, type=float)
-@click.option("--workers", default=2, show_default=True, type=int)
+@click.option("--time-budget", default=60.0, show_default=True, type=TIME_BUDGET, help="Region budget [s].")
+@click.option("--tightness", default=0.98, show_default=True, type=TIGHTNESS,
+              help="Refine the safety region until area(inner)/area(outer) reaches this.")
+@click.option("--workers", default=2, show_default=True, type=WORKERS, help="Engine processes.")
 @click.option("--out", "out_dir", default=None, metavar="DIR", help="Default: out/<config name>-chart.")
 def command(config: str, sigma: float, ranges: tuple[str, ...], time_budget: float, tightness: float,
             workers: int, out_dir: str | None) -> int:
@@ -53,6 +56,8 @@ def command(config: str, sigma: float, ranges: tuple[str, ...], time_budget: flo
     from ..regions import compute_region, parse_range, point_in_polygon, region_box
     from ..stability import chart_data, plant_stable, string_stable
 
+    from controllers.files import atomic_write_text, check_output_dir
+
     cfg = load_config(config)
     if sigma < 0:
         raise ConfigError(f"--delay = {sigma}: must be >= 0 (s)")
@@ -60,6 +65,8 @@ def command(config: str, sigma: float, ranges: tuple[str, ...], time_budget: flo
     for k in rng:
         if k not in ("alpha", "beta"):
             raise ConfigError(f"--range {k}=...: the chart's axes are alpha and beta")
+    region_box(("alpha", "beta"), rng)  # validates the ranges (plausible gains) before any work
+    out = check_output_dir(Path(out_dir) if out_dir else Path("out") / f"{cfg.name}-chart")  # before the work
     kappa = float(cfg.ccc.kappa)
     a_rng = tuple(float(x) for x in rng["alpha"]) if "alpha" in rng else None
     b_rng = tuple(float(x) for x in rng["beta"]) if "beta" in rng else None
@@ -70,8 +77,6 @@ def command(config: str, sigma: float, ranges: tuple[str, ...], time_budget: flo
     box = region_box(("alpha", "beta"), box_ranges)
     region = compute_region(cfg, ("alpha", "beta"), box, tightness=tightness, time_budget=time_budget,
                             workers=workers)
-    out = Path(out_dir) if out_dir else Path("out") / f"{cfg.name}-chart"
-    out.mkdir(parents=True, exist_ok=True)
     doc = region_certificate(region, command=f"cbfcert chart {config} --delay {sigma}")
     write_certificate(doc, out / "region.json")
     inner_ba = [[float(b), float(a)] for a, b in region.inner]
@@ -107,7 +112,7 @@ def command(config: str, sigma: float, ranges: tuple[str, ...], time_budget: flo
         "convention": "points are [beta, alpha] (1/s)",
         "seconds": round(time.perf_counter() - t0, 3),
     }
-    (out / "chart.json").write_text(json.dumps(summary, indent=1, allow_nan=False), encoding="utf-8")
+    atomic_write_text(out / "chart.json", json.dumps(summary, indent=1, allow_nan=False))
     click.echo(f"{config}: chart with delay {sigma:g} s in {summary['seconds']:.1f} s")
     click.echo(f"  configured gains alpha = {float(alpha):g}, beta = {float(beta):g}: plant "
                f"{'stable' if p_stable else 'UNSTABLE'}, string {'stable' if s_stable else 'UNSTABLE'}, {safety}")

@@ -24,6 +24,8 @@ from pathlib import Path
 
 import click
 
+from ._options import TIGHTNESS, TIME_BUDGET, WORKERS, Real, Whole
+
 __all__ = ["command"]
 
 
@@ -65,11 +67,11 @@ def _print_table(result, doc: dict) -> None:
 @click.option("--config", "config", default=None, metavar="CONFIG",
               help="Parameter file (TOML) or preset name; default the experiment's preset "
                    "(track or highway). Needs a [pcc] section.")
-@click.option("--runs", type=int, default=8, show_default=True,
+@click.option("--runs", type=Whole(0, 1000), default=8, show_default=True,
               help="Noisy repetitions per controller (the paper repeated each 8-10 times).")
-@click.option("--seed", type=int, default=0, show_default=True,
+@click.option("--seed", type=Whole(0, 2**32 - 1), default=0, show_default=True,
               help="Seed of the CV-profile variations and the sensor noise.")
-@click.option("--dt", type=float, default=None,
+@click.option("--dt", type=Real(0, 1, lo_open=True, unit="s"), default=None,
               help="Simulation step [s], a divisor of 0.1 (default 0.05).")
 @click.option("--out", "out_dir", default=None, metavar="DIR",
               help="Output directory (default out/<name>/experiment).")
@@ -84,12 +86,13 @@ def command(name: str, config: str | None, runs: int, seed: int, dt: float | Non
     from ..experiments import experiment_document, get_experiment, plot_energy, plot_traces, run_experiment
     from ..config import load_config
 
+    from controllers.files import atomic_write_text, check_output_dir
+
     spec = get_experiment(name)
     cfg = load_config(config if config is not None else spec.preset)
+    out = check_output_dir(Path(out_dir) if out_dir is not None else Path("out") / spec.name / "experiment")
     result = run_experiment(spec, cfg, runs=runs, seed=seed, dt=dt)
 
-    out = Path(out_dir) if out_dir is not None else Path("out") / spec.name / "experiment"
-    out.mkdir(parents=True, exist_ok=True)
     figs = [plot_traces(result, out / "traces.png"), plot_energy(result, out / "energy.png")]
     argv = ["cbfcert", "experiment", spec.name, "--runs", str(runs), "--seed", str(seed)]
     if config is not None:
@@ -99,7 +102,7 @@ def command(name: str, config: str | None, runs: int, seed: int, dt: float | Non
     doc = experiment_document(result, figures=[f.name for f in figs],
                               command=" ".join(shlex.quote(a) for a in argv))
     path = out / "experiment.json"
-    path.write_text(json.dumps(doc, indent=2, allow_nan=False) + "\n", encoding="utf-8")
+    atomic_write_text(path, json.dumps(doc, indent=2, allow_nan=False) + "\n")
 
     written = [path, *figs]
     if pdf:

@@ -19,6 +19,8 @@ from pathlib import Path
 
 import click
 
+from ._options import TIGHTNESS, TIME_BUDGET, WORKERS, Real, Whole
+
 __all__ = ["command", "DEFAULT_T_MAX_FACTOR"]
 
 #: Default budget: this factor times the least travel time found on the route.
@@ -81,9 +83,9 @@ def _plot(route, solution, problem, path: Path) -> None:
 @click.option("--t-max-factor", "t_max_factor", type=float, default=None,
               help=f"Budget as a factor of the least travel time found "
                    f"(default {DEFAULT_T_MAX_FACTOR}).")
-@click.option("--v0", type=float, default=None,
+@click.option("--v0", type=Real(0, 100, unit="m/s"), default=None,
               help="Speed at the start [m/s] (default: the lowest permitted speed there).")
-@click.option("--vf", type=float, default=None,
+@click.option("--vf", type=Real(0, 100, unit="m/s"), default=None,
               help="Speed at the end [m/s] (default: the lowest permitted speed there).")
 @click.option("--out", "out_dir", default=None, metavar="DIR",
               help="Write DIR/profile.csv, DIR/pcc.json and DIR/pcc.png.")
@@ -106,6 +108,8 @@ def command(route: str, config: str, t_max: float | None, t_max_factor: float | 
         raise ConfigError(f"--t-max-factor = {factor}: must be a finite number > 0 "
                           f"(e.g. {DEFAULT_T_MAX_FACTOR}: 5 % slower than the least time)")
 
+    from controllers.files import atomic_output, atomic_write_text, check_output_dir
+
     rt, route_source = _resolve_route(route)
     from ..config import load_config
 
@@ -121,6 +125,8 @@ def command(route: str, config: str, t_max: float | None, t_max_factor: float | 
     vf_ = v_loN if vf is None else vf
     problem = PCCProblem(rt, cfg.vehicle, u_dr_max=u_dr_max, u_br_max=u_br_max, p_max=p_max,
                          v0=v0_, vf=vf_, v_min=v_min)
+    if out_dir is not None:
+        check_output_dir(out_dir)  # before the optimisation
     if t_max is None:
         t_least = problem.minimum_time_value()
         # without any profile the budget does not matter: ask for the slowest possible
@@ -134,10 +140,10 @@ def command(route: str, config: str, t_max: float | None, t_max_factor: float | 
     out = Path(out_dir) if out_dir is not None else None
     profile_path: Path | None = None
     if out is not None:
-        out.mkdir(parents=True, exist_ok=True)
         if sol.feasible:
             profile_path = write_profile_csv(sol, out / "profile.csv")
-            _plot(rt, sol, problem, out / "pcc.png")
+            with atomic_output(out / "pcc.png") as tmp:
+                _plot(rt, sol, problem, tmp)
         doc = {
             "route": {"name": rt.name, "source": route_source, "length": rt.length,
                       "points": rt.n_points},
@@ -160,7 +166,7 @@ def command(route: str, config: str, t_max: float | None, t_max_factor: float | 
             "profile": "profile.csv" if profile_path else None,
             "plot": "pcc.png" if sol.feasible else None,
         }
-        (out / "pcc.json").write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
+        atomic_write_text(out / "pcc.json", json.dumps(doc, indent=2) + "\n")
 
     if as_json:
         click.echo(json.dumps({

@@ -36,6 +36,8 @@ def command(result: str, formats: str, out_dir: str | None, config_path: str | N
 
     fmts = parse_formats(formats)
     path = Path(result)
+    from controllers.files import check_output_dir
+
     cfg = None
     if config_path is not None:
         cfg = Path(config_path)
@@ -43,7 +45,8 @@ def command(result: str, formats: str, out_dir: str | None, config_path: str | N
             raise ConfigError(f"--config {config_path}: no such file; give the TOML the result "
                               "was computed from")
     doc = load_result(path)
-    out = Path(out_dir) if out_dir else path.parent
+    # nothing is written for a bad result file: probe the location without creating it
+    out = check_output_dir(Path(out_dir) if out_dir else path.parent, create=False)
     written = render_report(doc, out, formats=fmts, base_dir=path.parent, config_path=cfg)
     for key in ("md", "pdf"):
         if key in written:

@@ -12,31 +12,35 @@ from pathlib import Path
 
 import click
 
+from ._options import TIGHTNESS, TIME_BUDGET, WORKERS, Real, Whole
+
 __all__ = ["command"]
 
 
 @click.command("stress")
 @click.argument("config", metavar="CONFIG")
-@click.option("--trials", default=200, show_default=True, type=int,
+@click.option("--trials", default=200, show_default=True, type=Whole(1, 1_000_000),
               help="Hypothesis examples to try (each a batch of up to 8 scenarios).")
-@click.option("--seed", default=0, show_default=True, type=int, help="Seed of the search.")
-@click.option("--dt-c", "dt_c", default=None, type=float, metavar="DT",
+@click.option("--seed", default=0, show_default=True, type=Whole(0, 2**32 - 1), help="Seed of the search.")
+@click.option("--dt-c", "dt_c", default=None, type=Real(0, 10, lo_open=True, unit="s"), metavar="DT",
               help="Controller sample period [s] (zero-order hold; a multiple of --dt). Default: every step.")
-@click.option("--lag", default=0.0, show_default=True, type=float, metavar="TAU",
+@click.option("--lag", default=0.0, show_default=True, type=Real(0, 10, unit="s"), metavar="TAU",
               help="First-order actuator lag tau_a [s].")
-@click.option("--v2x-loss", default=0.0, show_default=True, type=float, metavar="P",
+@click.option("--v2x-loss", default=0.0, show_default=True, type=Real(0, 1, hi_open=True), metavar="P",
               help="V2X packet-loss probability.")
-@click.option("--v2x-delay", default=0.0, show_default=True, type=float, metavar="D",
+@click.option("--v2x-delay", default=0.0, show_default=True, type=Real(0, 10, unit="s"), metavar="D",
               help="V2X latency [s] (a multiple of --dt).")
-@click.option("--v2x-period", default=0.0, show_default=True, type=float, metavar="T",
+@click.option("--v2x-period", default=0.0, show_default=True, type=Real(0, 10, unit="s"), metavar="T",
               help="V2X packet period [s] (0.1 = the paper's 10 Hz); 0 = every step.")
-@click.option("--radar-range", default=None, type=float, metavar="R",
+@click.option("--radar-range", default=None, type=Real(0, 10000, lo_open=True, unit="m"), metavar="R",
               help="Radar range [m]. Default: unlimited.")
 @click.option("--model", type=click.Choice(["reduced", "full"]), default="reduced", show_default=True,
               help="Truck model: vdot = u, or eq:vehiclemodel2 with a compensating low-level controller.")
-@click.option("--dt", default=0.05, show_default=True, type=float, help="Simulation step [s].")
-@click.option("--duration", default=20.0, show_default=True, type=float, help="Scenario length [s].")
-@click.option("--tol", default=None, type=float,
+@click.option("--dt", default=0.05, show_default=True, type=Real(0, 1, lo_open=True, unit="s"),
+              help="Simulation step [s].")
+@click.option("--duration", default=20.0, show_default=True, type=Real(0, 3600, lo_open=True, unit="s"),
+              help="Scenario length [s].")
+@click.option("--tol", default=None, type=Real(0, 100, unit="m"),
               help="Violation tolerance on b [m]. Default: 0.02 + 2 dt (first-order integration).")
 @click.option("--no-cut-ins", is_flag=True, help="Do not draw nCV cut-ins.")
 @click.option("--out", "out_dir", default=None, metavar="DIR",
@@ -71,8 +75,9 @@ def command(config: str, trials: int, seed: int, dt_c: float | None, lag: float,
         radar_range=math.inf if radar_range is None else radar_range,
         model=TruckModel(model), tol=tol, cut_ins=not no_cut_ins,
     )
-    out = Path(out_dir) if out_dir else Path("out") / cfg.name / "stress"
-    out.mkdir(parents=True, exist_ok=True)
+    from controllers.files import check_output_dir
+
+    out = check_output_dir(Path(out_dir) if out_dir else Path("out") / cfg.name / "stress")
 
     progress = None
     bar = None
@@ -147,7 +152,7 @@ def _write_stress_document(cfg, options, result, out: Path, scenario_path, *, pd
     import dataclasses
     import datetime as _dt
 
-    from ..certificate import tool_versions, write_certificate
+    from ..certificate import canonical_digest, tool_versions, write_certificate
     from ..stress import describe_result, describe_scenario
 
     opts = {k: (v.value if hasattr(v, "value") else (None if isinstance(v, float) and not math.isfinite(v) else v))
@@ -159,7 +164,8 @@ def _write_stress_document(cfg, options, result, out: Path, scenario_path, *, pd
         "created_utc": _dt.datetime.now(_dt.timezone.utc).replace(microsecond=0).isoformat(),
         "command": "cbfcert " + " ".join(sys.argv[1:]),
         "tool": tool_versions(),
-        "config": {"name": cfg.name, "path": None if cfg.path is None else str(cfg.path), "sha256": cfg.sha256},
+        "config": {"name": cfg.name, "path": None if cfg.path is None else str(cfg.path), "sha256": cfg.sha256,
+                   "text": cfg.source_text},
         "verdict": "violated" if result.violated else "no violation found",
         "options": opts,
         "violated": result.violated,
@@ -176,6 +182,7 @@ def _write_stress_document(cfg, options, result, out: Path, scenario_path, *, pd
                   "and looks for b = h - rho < -tol while the state stays in D."),
         "figures": ["scenario.png"] if result.violated else [],
     }
+    doc["digest"] = canonical_digest(doc)  # `cbfcert report` refuses an edited file
     write_certificate(doc, out / "stress.json")
     if pdf:
         from reports import render_report
