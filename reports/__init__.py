@@ -20,6 +20,11 @@ from ._validate import validate_document as validate_document
 from .certification import certification_model as certification_model
 from .documents import BUILDERS as BUILDERS
 from .documents._common import file_digest as file_digest
+from .documents._plot import LABEL_PT as LABEL_PT
+from .documents._plot import TEXT_WIDTH_IN as TEXT_WIDTH_IN
+from .documents._plot import TICK_PT as TICK_PT
+from .documents._plot import print_figure as print_figure
+from .documents._plot import style as print_style
 from .documents.case import case_verdict as case_verdict
 from .documents.chart import draw_chart as draw_chart
 from .documents.pcc import draw_pcc as draw_pcc
@@ -44,4 +49,5 @@ __all__ = [
     "certification_markdown", "markdown_from_model", "pdf_from_model",
     "Report", "model", "Setup", "setup_from_parameters", "BUILDERS", "file_digest",
     "case_verdict", "LayoutProblem", "layout_problems", "draw_region", "draw_chart", "draw_pcc",
+    "TEXT_WIDTH_IN", "TICK_PT", "LABEL_PT", "print_figure", "print_style",
 ]

@@ -1102,20 +1102,41 @@ def experiment_document(result: ExperimentResult, *, figures: Sequence[str] = ()
 _COLORS = {"ACC": "tab:purple", "CCC": "tab:red", "PCC": "tab:green"}
 
 
-def _figure(rows: int, height: float):
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+#: Legends beside the axes (never over the data).
+_SIDE = {"loc": "upper left", "bbox_to_anchor": (1.01, 1.0), "frameon": False, "borderaxespad": 0.0}
 
-    fig = Figure(figsize=(10, height), layout="constrained")
+
+def _figure(rows: int, aspect: float):
+    """A figure at print size: the report's text width (:data:`reports.TEXT_WIDTH_IN`), so
+    the tick labels (:data:`reports.TICK_PT`) have their printed size."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    from reports import print_figure
+
+    fig, axs = print_figure(1.0, aspect, rows=rows, sharex=True)
     FigureCanvasAgg(fig)
-    return fig, fig.subplots(rows, 1, sharex=True)
+    for a in axs:
+        a.grid(True, lw=0.3, alpha=0.6)
+    return fig, axs
 
 
 def _save(fig, path: Path) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    fig.savefig(path.with_suffix(".svg"))
+    fig.savefig(path, dpi=200, metadata={"Software": None})
+    fig.savefig(path.with_suffix(".svg"), metadata={"Date": None, "Creator": None})
     return path
+
+
+def _input_axis(cfg, tr: Mapping[str, np.ndarray]) -> tuple[float, float]:
+    """The u axis: the input limits and the real values of ``u`` and ``u_PCC``, padded."""
+    lo = -float(cfg.limits.u_low) if cfg.limits.u_low is not None else -5.0
+    hi = float(cfg.limits.u_up) if cfg.limits.u_up is not None else 3.0
+    for key in ("u", "u_pcc"):
+        x = np.asarray(tr[key])[np.isfinite(tr[key])]
+        if x.size:
+            lo, hi = min(lo, float(x.min())), max(hi, float(x.max()))
+    pad = 0.06 * (hi - lo)
+    return lo - pad, hi + pad
 
 
 def plot_traces(result: ExperimentResult, path: str | Path) -> Path:
@@ -1127,23 +1148,30 @@ def plot_traces(result: ExperimentResult, path: str | Path) -> Path:
     vehicle ``v1``, ``v_PCC(s)``; (d) controller outputs ``u_PCC``, ``u_CCC``, ``u_ACC``
     and the filtered ``u``, with the active controller shaded.
     """
+    from reports import print_style
+
+    with print_style():
+        return _plot_traces(result, Path(path))
+
+
+def _plot_traces(result: ExperimentResult, path: Path) -> Path:
     tr = result.traces["filter"]
     cfg = result.config
     s = tr["s"]
-    fig, ax = _figure(4, 11)
+    fig, ax = _figure(4, 1.12)
     name = result.spec.controller_names.get("filter", "safety filter")
-    ax[0].plot(s, tr["h"], color="tab:blue", lw=1.2, label="h (closest vehicle)")
+    ax[0].plot(s, tr["h"], color="tab:blue", lw=1.2, label="h (closest\nvehicle)")
     if np.any(np.isfinite(tr["h_r"])) and result.spec.radar:
         ax[0].plot(s, tr["h_r"], color="tab:purple", lw=0.8, alpha=0.8, label="h^r (radar)")
     ax[0].plot(s, tr["h_c"], color="tab:cyan", lw=0.8, alpha=0.8, label="h^c (V2X, CV)")
-    ax[0].plot(s, tr["rho"], color="tab:red", ls="--", lw=1, label="rho(v, v1) (critical distance)")
+    ax[0].plot(s, tr["rho"], color="tab:red", ls="--", lw=1, label="rho(v, v1)\n(critical distance)")
     ax[0].plot(s, equilibrium_headway(cfg, tr["v"]), color="tab:orange", ls=":", lw=1.2,
-               label="V^-1(v) (target headway)")
+               label="V^-1(v)\n(target headway)")
     top = float(np.nanpercentile(tr["h"], 98)) * 1.3 + 10
     ax[0].set_ylim(0, top)
     ax[0].set_ylabel("headway [m]")
-    ax[0].legend(loc="upper right", fontsize=8, ncol=2)
-    ax[0].set_title(f"{result.spec.name}: {name} (ideal run), full truck model on the synthetic route")
+    ax[0].legend(**_SIDE)
+    fig.suptitle(f"{result.spec.name}: {name} (ideal run), full truck model, synthetic route")
 
     ax[1].plot(s, tr["b"], color="k", lw=1, label="b = h - rho")
     ax[1].axhline(0.0, color="tab:red", lw=0.8)
@@ -1151,33 +1179,35 @@ def plot_traces(result: ExperimentResult, path: str | Path) -> Path:
     ax[1].plot([s[kmin]], [tr["b"][kmin]], "rv", label=f"min b = {tr['b'][kmin]:.3g} m")
     ax[1].set_ylim(min(-1.0, float(tr["b"][kmin]) - 1), float(np.nanpercentile(tr["b"], 98)) * 1.3 + 5)
     ax[1].set_ylabel("b [m]")
-    ax[1].legend(loc="upper right", fontsize=8)
+    ax[1].legend(**_SIDE)
 
     ax[2].plot(s, tr["v"], color="tab:blue", lw=1.3, label="v (truck)")
     ax[2].plot(s, tr["v1_c"], color="tab:cyan", lw=1, label="v1^c (CV, V2X)")
     if result.spec.cut_ins:
-        ax[2].plot(s, tr["v1"], color="tab:purple", lw=0.8, alpha=0.7, label="v1 (closest vehicle)")
+        ax[2].plot(s, tr["v1"], color="tab:purple", lw=0.8, alpha=0.7, label="v1 (closest\nvehicle)")
     ax[2].plot(s, tr["v_pcc"], color="0.4", ls=":", lw=1.4, label="v_PCC(s)")
     ax[2].plot(result.route.s, result.route.v_max, color="k", ls="--", lw=0.8, label="v_max(s)")
     ax[2].set_ylabel("speed [m/s]")
-    ax[2].legend(loc="lower right", fontsize=8, ncol=3)
+    ax[2].legend(**_SIDE)
 
-    lo = -float(cfg.limits.u_low) - 0.5 if cfg.limits.u_low is not None else -5.0
-    hi = float(cfg.limits.u_up) + 0.5 if cfg.limits.u_up is not None else 3.0
+    lo, hi = _input_axis(cfg, tr)
     for code, (ctrl, color) in enumerate(_COLORS.items()):
         y = tr[f"u_{ctrl.lower()}"]
         if np.any(np.isfinite(y)) and not (ctrl == "ACC" and not result.spec.radar):
-            ax[3].plot(s, np.clip(y, lo, hi), color=color, lw=0.9, label=f"u_{ctrl}")
+            fin = y[np.isfinite(y)]
+            note = (f"\n(cut; min {float(fin.min()):.3g})" if np.any(fin < lo) else "") + \
+                   (f"\n(cut; max {float(fin.max()):.3g})" if np.any(fin > hi) else "")
+            ax[3].plot(s, np.clip(y, lo, hi), color=color, lw=0.9, label=f"u_{ctrl}{note}")
         act = tr["active"] == code
         if act.any():
             ax[3].fill_between(s, lo, hi, where=act, color=color, alpha=0.12, step="post",
                                lw=0, label=f"{ctrl} active")
     ax[3].plot(s, tr["u"], color="k", lw=1.1, label="u = sat(min(...))")
     ax[3].set_ylim(lo, hi)
-    ax[3].set_ylabel("u [m/s^2]")
-    ax[3].set_xlabel("s [m]")
-    ax[3].legend(loc="lower right", fontsize=8, ncol=4)
-    return _save(fig, Path(path))
+    ax[3].set_ylabel("input u [m/s²]")
+    ax[3].set_xlabel("truck position s [m]")
+    ax[3].legend(**_SIDE)
+    return _save(fig, path)
 
 
 def plot_energy(result: ExperimentResult, path: str | Path) -> Path:
@@ -1186,10 +1216,17 @@ def plot_energy(result: ExperimentResult, path: str | Path) -> Path:
     Thick: the ideal runs; thin: the noisy repetitions; dotted grey: the optimal profile's
     own energy ``w*`` (``eq:PCCoptimization``). Top panel: the route's elevation.
     """
-    fig, ax = _figure(2, 7.5)
+    from reports import print_style
+
+    with print_style():
+        return _plot_energy(result, Path(path))
+
+
+def _plot_energy(result: ExperimentResult, path: Path) -> Path:
+    fig, ax = _figure(2, 0.62)
     ax[0].plot(result.route.s, result.route.elevation, color="tab:brown")
     ax[0].set_ylabel("elevation E [m]")
-    ax[0].set_title(f"{result.spec.name}: energy per unit effective mass w(s) (eq:energy)")
+    fig.suptitle(f"{result.spec.name}: energy per unit effective mass w(s) (eq:energy)")
     colors = {"PCC": "tab:green", "CCC": "tab:red", "filter": "tab:blue"}
     for ctrl in CONTROLLERS:
         label = result.spec.controller_names.get(ctrl, ctrl)
@@ -1197,10 +1234,12 @@ def plot_energy(result: ExperimentResult, path: str | Path) -> Path:
             ax[1].plot(s, w, color=colors[ctrl], lw=0.6, alpha=0.35)
         tr = result.traces[ctrl]
         ax[1].plot(tr["s"], tr["w"], color=colors[ctrl], lw=1.8,
-                   ls="--" if ctrl == "filter" else "-", label=f"{label} (ideal run)")
+                   ls="--" if ctrl == "filter" else "-", label=f"{label}\n(ideal run)")
     s, _, w_star = result.pcc_profile
-    ax[1].plot(s, w_star, color="0.4", ls=":", lw=1.6, label="optimal profile w*")
-    ax[1].set_xlabel("s [m]")
-    ax[1].set_ylabel("w [J/kg]")
-    ax[1].legend(loc="upper left", fontsize=8)
-    return _save(fig, Path(path))
+    ax[1].plot(s, w_star, color="0.4", ls=":", lw=1.6, label="optimal\nprofile w*")
+    ax[1].plot([], [], color="0.5", lw=0.6, label="noisy runs\n(thin)")
+    ax[1].set_xlabel("truck position s [m]")
+    ax[1].set_ylabel("energy w [J/kg]")
+    # a figure legend beside both panels keeps their s axes aligned
+    fig.legend(*ax[1].get_legend_handles_labels(), loc="outside right center", frameon=False)
+    return _save(fig, path)

@@ -395,67 +395,100 @@ def plot_run(config, scenario: Scenario, path: str | Path, *, result: Simulation
              title: str | None = None) -> Path:
     """Plot one simulated scenario: headway with ``rho``, ``b``, speeds, controller outputs.
 
-    The active controller is shaded in the last panel (ACC purple, CCC cyan, PCC green).
-    Uses matplotlib's Agg backend (no display needed).
+    Drawn at print size (the report's text width, :data:`reports.TEXT_WIDTH_IN`, tick labels
+    :data:`reports.TICK_PT`), legends beside the axes (never over the data). The active
+    controller is shaded in the last panel (ACC purple, CCC cyan, PCC green). The u axis
+    covers the input limits and the applied ``u`` at its real values; a command beyond it
+    (e.g. the stress search's full-throttle nominal) is cut at the axis and its legend entry
+    gives its real extreme value.
+    Uses matplotlib's Agg canvas (no display needed).
     """
-    import matplotlib
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from reports import print_figure, print_style
 
     if result is None or result.trace is None:
         result = simulate(config, [scenario], record=True)
     tr = result.trace.row(0)
     t = tr["t"]
-    fig, ax = plt.subplots(4, 1, figsize=(9, 10), sharex=True)
-    ax[0].plot(t, tr["h"], color="k", label="h (closest vehicle)")
-    if np.any(np.isfinite(tr["h_r"])):
-        ax[0].plot(t, tr["h_r"], color="tab:purple", lw=0.8, alpha=0.8, label="h_r (radar)")
-    if np.any(np.isfinite(tr["h_c"])):
-        ax[0].plot(t, tr["h_c"], color="tab:cyan", lw=0.8, alpha=0.8, label="h_c (V2X)")
-    ax[0].plot(t, tr["rho"], color="tab:orange", ls="--", label="rho(v, v1) (target)")
-    ax[0].set_ylabel("headway [m]")
-    ax[0].legend(loc="best", fontsize=8)
+    side = {"loc": "upper left", "bbox_to_anchor": (1.01, 1.0), "frameon": False,
+            "borderaxespad": 0.0}
+    with print_style():
+        fig, ax = print_figure(1.0, 1.12, rows=4, sharex=True)
+        FigureCanvasAgg(fig)
+        ax[0].plot(t, tr["h"], color="k", label="h (closest\nvehicle)")
+        if np.any(np.isfinite(tr["h_r"])):
+            ax[0].plot(t, tr["h_r"], color="tab:purple", lw=0.8, alpha=0.8, label="h_r (radar)")
+        if np.any(np.isfinite(tr["h_c"])):
+            ax[0].plot(t, tr["h_c"], color="tab:cyan", lw=0.8, alpha=0.8, label="h_c (V2X)")
+        ax[0].plot(t, tr["rho"], color="tab:orange", ls="--", label="rho(v, v1)\n(target)")
+        ax[0].set_ylabel("headway [m]")
+        ax[0].legend(**side)
 
-    tol = float(result.tol[0])
-    ax[1].plot(t, tr["b"], color="k", label="b = h - rho")
-    ax[1].fill_between(t, np.nanmin(tr["b"]) if np.isfinite(np.nanmin(tr["b"])) else -1, tr["b"].max(),
-                       where=~tr["checked"], color="0.9", step="post", label="not checked (outside D)")
-    ax[1].axhline(0, color="tab:red", lw=0.8)
-    ax[1].axhline(-tol, color="tab:red", ls=":", lw=0.8, label=f"-tol = {-tol:.3g} m")
-    if math.isfinite(float(result.min_b[0])):
-        ax[1].plot([result.t_min_b[0]], [result.min_b[0]], "rv", label=f"min checked b = {result.min_b[0]:.3g} m")
-    ax[1].set_ylabel("b [m]")
-    ax[1].legend(loc="best", fontsize=8)
+        tol = float(result.tol[0])
+        b = tr["b"]
+        b_lo = float(np.nanmin(b)) if np.any(np.isfinite(b)) else -1.0
+        b_hi = float(np.nanmax(b)) if np.any(np.isfinite(b)) else 1.0
+        ax[1].plot(t, b, color="k", label="b = h - rho")
+        if np.any(~tr["checked"]):
+            ax[1].fill_between(t, b_lo, b_hi, where=~tr["checked"], color="0.9", step="post",
+                               label="not checked\n(outside D)")
+        ax[1].axhline(0, color="tab:red", lw=0.8)
+        ax[1].axhline(-tol, color="tab:red", ls=":", lw=0.8, label=f"-tol = {-tol:.3g} m")
+        if math.isfinite(float(result.min_b[0])):
+            ax[1].plot([result.t_min_b[0]], [result.min_b[0]], "rv",
+                       label=f"min checked b\n= {result.min_b[0]:.3g} m")
+        ax[1].set_ylabel("b [m]")
+        ax[1].legend(**side)
 
-    ax[2].plot(t, tr["v"], color="tab:blue", label="v (truck)")
-    ax[2].plot(t, tr["v1"], color="k", label="v1 (closest vehicle)")
-    if np.any(np.isfinite(tr["v_pcc"])):
-        ax[2].plot(t, tr["v_pcc"], color="tab:green", ls=":", label="v_PCC(s)")
-    ax[2].set_ylabel("speed [m/s]")
-    ax[2].legend(loc="best", fontsize=8)
+        ax[2].plot(t, tr["v"], color="tab:blue", label="v (truck)")
+        ax[2].plot(t, tr["v1"], color="k", label="v1 (closest\nvehicle)")
+        if np.any(np.isfinite(tr["v_pcc"])):
+            ax[2].plot(t, tr["v_pcc"], color="tab:green", ls=":", label="v_PCC(s)")
+        ax[2].set_ylabel("speed [m/s]")
+        ax[2].legend(**side)
 
-    lo = -(float(config.limits.u_low) if config.limits.u_low is not None else 10.0) - 1
-    hi = (float(config.limits.u_up) if config.limits.u_up is not None else 10.0) + 1
-    for name, color in _COLORS.items():
-        y = np.clip(tr[f"u_{name.lower()}"], lo, hi)
-        if np.any(np.isfinite(tr[f"u_{name.lower()}"])):
-            ax[3].plot(t, y, color=color, lw=0.9, label=f"u_{name}")
-    ax[3].plot(t, tr["u"], color="k", lw=1.4, label="u (filtered, saturated)")
-    act = tr["active"]
-    for code, (name, color) in enumerate(_COLORS.items()):
-        ax[3].fill_between(t, lo, hi, where=act == code, color=color, alpha=0.12, step="post")
-    ax[3].set_ylim(lo - 0.3, hi + 0.3)  # commands beyond the limits are drawn at lo / hi
-    ax[3].set_ylabel("u [m/s^2]")
-    ax[3].set_xlabel("t [s]")
-    ax[3].legend(loc="best", fontsize=8, title="shading: active controller", title_fontsize=8)
-    fig.suptitle(title or f"{config.name}: {scenario.name or 'scenario'}")
-    fig.tight_layout()
-    p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(p, dpi=110)
-    plt.close(fig)
+        lo, hi = _input_range(config, tr)
+        for name, color in _COLORS.items():
+            u = tr[f"u_{name.lower()}"]
+            if not np.any(np.isfinite(u)):
+                continue
+            fin = u[np.isfinite(u)]
+            note = ""
+            if np.any(fin > hi):
+                note += f"\n(cut; max {float(fin.max()):.4g})"
+            if np.any(fin < lo):
+                note += f"\n(cut; min {float(fin.min()):.4g})"
+            ax[3].plot(t, np.clip(u, lo, hi), color=color, lw=0.9, label=f"u_{name}{note}")
+        ax[3].plot(t, tr["u"], color="k", lw=1.4, label="u (filtered,\nsaturated)")
+        act = tr["active"]
+        for code, (name, color) in enumerate(_COLORS.items()):
+            if np.any(act == code):
+                ax[3].fill_between(t, lo, hi, where=act == code, color=color, alpha=0.12,
+                                   step="post", label=f"{name} active")
+        ax[3].set_ylim(lo, hi)
+        ax[3].set_ylabel("input u [m/s²]")
+        ax[3].set_xlabel("time t [s]")
+        ax[3].legend(**side)
+        for a in ax:
+            a.grid(True, lw=0.3, alpha=0.6)
+        fig.suptitle(title or f"{config.name}: {scenario.name or 'scenario'}")
+        p = Path(path)
+        p.parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(p, dpi=200, metadata={"Software": None})
     return p
+
+
+def _input_range(config, tr: dict) -> tuple[float, float]:
+    """The u axis: the input limits and the real values of the applied ``u``, padded."""
+    lo = -(float(config.limits.u_low) if config.limits.u_low is not None else 10.0)
+    hi = float(config.limits.u_up) if config.limits.u_up is not None else 10.0
+    for key in ("u",):
+        x = tr[key][np.isfinite(tr[key])]
+        if x.size:
+            lo, hi = min(lo, float(x.min())), max(hi, float(x.max()))
+    pad = 0.06 * (hi - lo)
+    return lo - pad, hi + pad
 
 
 def write_outputs(config, scenario: Scenario, out_dir: str | Path, *, stem: str = "scenario",
