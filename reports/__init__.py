@@ -28,7 +28,9 @@ from .documents._plot import style as print_style
 from .documents.case import case_verdict as case_verdict
 from .documents.chart import draw_chart as draw_chart
 from .documents.pcc import draw_pcc as draw_pcc
+from .documents.region import configured_gains as configured_gains
 from .documents.region import draw_region as draw_region
+from .documents.region import region_axes as region_axes
 from .layout import LayoutProblem as LayoutProblem
 from .layout import layout_problems as layout_problems
 from .certification import explain_counterexample as explain_counterexample
@@ -49,5 +51,5 @@ __all__ = [
     "certification_markdown", "markdown_from_model", "pdf_from_model",
     "Report", "model", "Setup", "setup_from_parameters", "BUILDERS", "file_digest",
     "case_verdict", "LayoutProblem", "layout_problems", "draw_region", "draw_chart", "draw_pcc",
-    "TEXT_WIDTH_IN", "TICK_PT", "LABEL_PT", "print_figure", "print_style",
+    "configured_gains", "region_axes", "TEXT_WIDTH_IN", "TICK_PT", "LABEL_PT", "print_figure", "print_style",
 ]

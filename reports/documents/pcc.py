@@ -76,8 +76,10 @@ def draw_pcc(prof: Mapping[str, list[float]], route: Any, v_min: float | None,
         ax = axs[i]
         if route is not None:
             ax.plot(route.s, route.v_max, "k--", lw=1.0, label="speed limit v_max(s)")
-            lo = route.v_min if route.v_min is not None else (
-                np.full(len(route.s), v_min) if v_min is not None else None)
+            # the problem's lower bound: the route's v_min and the configuration's, the larger
+            lo = route.v_min
+            if v_min is not None:
+                lo = np.full(len(route.s), float(v_min)) if lo is None else np.maximum(lo, float(v_min))
             if lo is not None:
                 ax.plot(route.s, lo, "k:", lw=1.0, label="lowest speed v_min")
         ax.plot(s, prof["v"], color="#1f77b4", lw=1.5, label="v_PCC (optimal)")

@@ -38,36 +38,17 @@ def _num(x: float | None) -> float | None:
     return None if x is None or not math.isfinite(x) else float(x)
 
 
-def _plot(route, solution, problem, path: Path) -> None:
-    """Three panels: elevation, speed with limits, u_dr/u_br (Agg canvas, no pyplot)."""
+def _plot(route, solution, v_min: float | None, path: Path) -> None:
+    """``DIR/pcc.png`` (+ ``.svg``): the report's figure (:func:`reports.draw_pcc`, print
+    size, legends beside the axes, ``u_PCC = u_dr + u_br`` at its real values)."""
     import numpy as np
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(9, 8), layout="constrained")
-    FigureCanvasAgg(fig)
-    ax_e, ax_v, ax_u = fig.subplots(3, 1, sharex=True)
-    s = route.s
-    ax_e.plot(s, route.elevation, color="tab:brown")
-    ax_e.set_ylabel("elevation E [m]")
-    ax_e.set_title(f"route {route.name}: optimal-in-energy speed profile (eq:PCCoptimization)")
-    ax_v.plot(s, problem.v_hi, "k--", lw=1, label="v_max")
-    ax_v.plot(s, problem.v_lo, "k:", lw=1, label="v_min")
-    ax_v.plot(s, solution.v, color="tab:blue", label="v_PCC")
-    ax_v.set_ylabel("speed [m/s]")
-    ax_v.legend(loc="best", fontsize="small")
-    edges = np.append(s[:-1], s[-1])
-    u_dr = np.append(solution.u_dr, solution.u_dr[-1])
-    u_br = np.append(solution.u_br, solution.u_br[-1])
-    ax_u.step(edges, u_dr, where="post", color="tab:green", label="u_dr")
-    ax_u.step(edges, u_br, where="post", color="tab:red", label="u_br")
-    ax_u.set_ylabel("scaled torque [m/s^2]")
-    ax_u.set_xlabel("s [m]")
-    ax_u.legend(loc="best", fontsize="small")
-    ax_u.text(0.01, 0.04, f"energy {solution.energy:.5g} J/kg, travel time "
-              f"{solution.travel_time:.5g} s (t_max {solution.t_max:.5g} s)",
-              transform=ax_u.transAxes, fontsize="small")
-    fig.savefig(path, dpi=110)
+    from reports import draw_pcc
+
+    prof = {"s": [float(x) for x in solution.s], "v": [float(x) for x in solution.v],
+            "u_dr": [float(x) for x in np.append(solution.u_dr, solution.u_dr[-1])],
+            "u_br": [float(x) for x in np.append(solution.u_br, solution.u_br[-1])]}
+    draw_pcc(prof, route, v_min, path.with_suffix(""))
 
 
 @click.command("pcc")
@@ -137,7 +118,7 @@ def command(route: str, config: str, t_max: float | None, t_max_factor: float | 
         out.mkdir(parents=True, exist_ok=True)
         if sol.feasible:
             profile_path = write_profile_csv(sol, out / "profile.csv")
-            _plot(rt, sol, problem, out / "pcc.png")
+            _plot(rt, sol, v_min, out / "pcc.png")
         doc = {
             "route": {"name": rt.name, "source": route_source, "length": rt.length,
                       "points": rt.n_points},

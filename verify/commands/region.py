@@ -21,53 +21,16 @@ __all__ = ["command", "region_figure"]
 
 
 def region_figure(doc: dict, path: Path) -> tuple[Path, Path]:
-    """Draw a region certificate document: inner polygon (filled), outer polygon (dashed),
-    certified vertices, falsified gains, the configured gains. Writes ``.png`` and ``.svg``."""
-    from matplotlib.figure import Figure
-    from matplotlib.patches import Polygon
+    """Draw a region certificate document in the chart's axes (beta on x, alpha on y, as
+    ``cbfcert chart``): the report's figure :func:`reports.draw_region` at print size, with
+    the certified polygon, the outer bound, the falsified gains and the configuration's own
+    gains. Writes ``<path>.png`` and ``<path>.svg``."""
+    from reports import configured_gains, draw_region, region_axes
 
-    from reports.charts import save_figure
-
-    axes = doc["axes"]
-
-    def pts(items):
-        return [[float(_frac(d[axes[0]])), float(_frac(d[axes[1]]))] for d in items]
-
-    fig = Figure(figsize=(6.4, 5.0), layout="constrained")
-    ax = fig.add_subplot()
-    inner, outer = pts(doc["inner"]["vertices"]), pts(doc["outer"]["vertices"])
-    if len(outer) >= 3:
-        ax.add_patch(Polygon(outer, closed=True, fill=False, edgecolor="#54278f", linestyle="--",
-                             linewidth=1.3, label="outer bound (cuts)", zorder=3))
-    if len(inner) >= 3:
-        ax.add_patch(Polygon(inner, closed=True, facecolor="#fd8d3c", alpha=0.5, edgecolor="#a63603",
-                             linewidth=1.3, label="certified (inner)", zorder=2))
-    if inner:
-        ax.plot([p[0] for p in inner], [p[1] for p in inner], "o", color="#a63603", markersize=3.5,
-                label=f"certified vertices ({len(inner)})", zorder=4)
-    fals = pts(doc.get("falsified_gains", []))
-    if fals:
-        ax.plot([p[0] for p in fals], [p[1] for p in fals], "x", color="#d73027", markersize=4,
-                label=f"falsified gains ({len(fals)})", zorder=4)
-    (x0, x1), (y0, y1) = ([float(_frac(t)) for t in doc["box"][a]] for a in axes)
-    ax.set_xlim(x0, x1)
-    ax.set_ylim(y0, y1)
-    ax.set_xlabel(f"{axes[0]} [1/s]")
-    ax.set_ylabel(f"{axes[1]} [1/s]")
-    title = f"{doc['config']['name']}: CBF-certified gains"
-    if doc["status"] == "empty":
-        title += " (empty)"
-    else:
-        title += f", tightness {doc['tightness']:.4f}"
-    ax.set_title(title, fontsize="medium")
-    ax.grid(True, linewidth=0.4, alpha=0.5)
-    if ax.get_legend_handles_labels()[0]:
-        ax.legend(loc="best", fontsize="small")
-    else:
-        ax.text(0.5, 0.5, "no certified gains" + (f":\n{doc.get('empty_reason') or ''}"[:160] if doc.get("empty_reason")
-                                                   else ""), ha="center", va="center", wrap=True,
-                transform=ax.transAxes, fontsize="small")
-    return save_figure(fig, path)
+    x, y = region_axes(doc["axes"])
+    gains = configured_gains(doc)
+    point = (float(gains[x]), float(gains[y])) if x in gains and y in gains else None
+    return draw_region(doc, Path(path), point=point)
 
 
 def _frac(text: str):
