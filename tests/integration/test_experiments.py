@@ -181,9 +181,14 @@ def test_cli_json_files_and_report(capsys: pytest.CaptureFixture[str], tmp_path:
     assert full["kind"] == "experiment" and full["name"] == "track"
     assert full["rows"] == doc["rows"]
     assert full["figures"] == ["traces.png", "energy.png"]
+    from reports import TEXT_WIDTH_IN
+
     for f in full["figures"]:
         assert (out_dir / f).stat().st_size > 10_000
         assert (out_dir / f).with_suffix(".svg").is_file()
+        # drawn at print size: as wide as the report's text (200 dpi), so ticks print at 8.5 pt
+        head = (out_dir / f).read_bytes()[:24]
+        assert int.from_bytes(head[16:20], "big") / 200 == pytest.approx(TEXT_WIDTH_IN, rel=0.01)
     assert full["table"][0]["paper saving [%]"] == "23 ± 4"
     assert "--seed 3" in full["command"]
     from reports import validate_document
