@@ -19,8 +19,10 @@ and stops (``fig:NPG_ACC``), below the road's speed limit. Highway: the CV slows
 that the truck catches up (Sec. A, B, C of ``fig:Kentucky_INT``), accelerates uphill at the
 start of both climbs (energy-adverse), and non-connected vehicles (nCVs) cut in between
 the truck and the CV (faster ones the ACC ignores, and a slower one it engages). On the
-synthetic highway the climbs start at about 3 km and 11 km; the paper's road has its
-uphill accelerations at 3 km and 14.5 km, where ours runs downhill.
+synthetic highway (15.6 km, its length chosen so that the paper's finish times of 577 to
+583 s are drivable by the paper's 93 kW truck, see ``controllers/routes/_generate.py``) the
+climbs start at about 3 km and 11 km; the paper's road has its uphill accelerations at
+3 km and 14.5 km, where ours runs downhill.
 
 The CV profile is a target speed along the CV's position (cruise speed capped by the road
 limit, slowdowns and stops) smoothed by forward/backward passes with the CV's acceleration
@@ -534,14 +536,16 @@ _HIGHWAY = ExperimentSpec(
     v0=26.0,
     vf=26.0,
     cv=CVDesign(
+        # cruise speeds: the paper's CV design ("a similar finish time as the PCC run") on
+        # the 15.6 km route: 0.7 m/s above the 19 km route's design, so the ACC/CCC run
+        # finishes in about 579 s (tab:Kentucky_results: 577 s; PCC 579 s)
         cruise=(
-            (0.0, 26.5),
-            (3000.0, 27.5),    # uphill acceleration on the first climb (energy-adverse)
-            (5400.0, 25.6),    # slower on the descent
-            (8200.0, 26.5),
-            (11000.0, 27.5),   # uphill acceleration on the second climb
-            (13300.0, 25.6),   # slower on the descent
-            (16500.0, 26.5),
+            (0.0, 27.2),
+            (3000.0, 28.2),    # uphill acceleration on the first climb (energy-adverse)
+            (5400.0, 26.3),    # slower on the descent
+            (8200.0, 27.2),
+            (11000.0, 28.2),   # uphill acceleration on the second climb
+            (13300.0, 26.3),   # slower on the descent, to the end
         ),
         events=(
             SpeedEvent(s=2100.0, v=25.2, label="Sec. A"),   # the truck catches up and engages

@@ -82,7 +82,13 @@ def test_filter_keeps_b_nonnegative_in_the_ideal_run(fast) -> None:
 def test_finish_times_similar_to_the_pcc_run(fast) -> None:
     ideal = {r["controller"]: r["ideal"] for r in fast.rows}
     assert ideal["CCC"]["finish_time"] == pytest.approx(ideal["PCC"]["finish_time"], rel=0.03)
-    assert fast.t_max == pytest.approx(fast.t_ccc_estimate)
+    # the PCC budget is the CCC run's expected finish, raised to 1.01 x the least feasible
+    # time where that is later (on the 15.6 km highway the least time is 572.4 s)
+    assert fast.t_max >= fast.t_ccc_estimate
+    assert fast.t_max == pytest.approx(fast.t_ccc_estimate, rel=0.01)
+    if fast.spec.name == "highway":  # the paper's finish times (tab:Kentucky_results)
+        for ctrl, paper in (("PCC", 579.0), ("CCC", 577.0), ("filter", 583.0)):
+            assert ideal[ctrl]["finish_time"] == pytest.approx(paper, abs=6.0), ctrl
 
 
 def test_rows_carry_the_papers_values(fast) -> None:

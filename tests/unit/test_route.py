@@ -172,7 +172,7 @@ def test_track_shape() -> None:
 
 def test_highway_shape() -> None:
     r = load_bundled_route("highway")
-    assert r.length == 19000.0
+    assert r.length == 15600.0  # the paper's finish times are drivable (controllers/routes/_generate.py)
     np.testing.assert_allclose(np.diff(r.s), 10.0)
     np.testing.assert_array_equal(r.v_max, 32.0)
     np.testing.assert_array_equal(r.v_min, 25.0)
