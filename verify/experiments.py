@@ -439,8 +439,9 @@ class ExperimentSpec:
         ``"track"`` or ``"highway"`` (also the preset and route name).
     title : str
         One line for tables and reports.
-    route : str
-        Bundled route name (:func:`controllers.routes.route_path`).
+    route : str or controllers.route.Route
+        Bundled route name (:func:`controllers.routes.route_path`), or a route (a variation
+        of the experiment, e.g. the track with its elevation flattened).
     preset : str
         Parameter preset (:func:`controllers.presets.preset_path`).
     v0, vf : float
@@ -459,11 +460,19 @@ class ExperimentSpec:
         Table labels of the three runs.
     dt : float
         Simulation step [s].
+    t_max : float or None
+        PCC travel-time budget [s]; ``None``: the CCC run's expected finish (at least 1.01 x
+        the least feasible time), like the paper's budget from a benchmark run.
+    findings : tuple of str
+        Why this experiment's numbers differ from the paper's, as measured with
+        ``examples/experiment_variations.py`` (one variation at a time); written to the
+        experiment document and shown in its report. Measurements of the bundled design,
+        not of the run at hand: the script re-measures them.
     """
 
     name: str
     title: str
-    route: str
+    route: Any
     preset: str
     v0: float
     vf: float
@@ -475,14 +484,24 @@ class ExperimentSpec:
     controller_names: Mapping[str, str] = field(default_factory=lambda: {
         "PCC": "PCC", "CCC": "CCC", "filter": "safety filter"})
     dt: float = 0.05
+    t_max: float | None = None
+    findings: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
+        from controllers.route import Route
+
+        if not isinstance(self.route, (str, Route)):
+            raise ConfigError(f"route = {self.route!r}: must be a bundled route name or a Route")
+        if self.t_max is not None:
+            object.__setattr__(self, "t_max", _check(self.t_max, "t_max",
+                                                     "PCC travel-time budget, s", lo=0, strict=True))
         for key, meaning in (("v0", "truck speed at the start, m/s"),
                              ("vf", "truck speed at the end, m/s"), ("dt", "simulation step, s")):
             object.__setattr__(self, key, _check(getattr(self, key), key, meaning, lo=0, strict=True))
         if not float(self.radar_range) > 0:
             raise ConfigError(f"radar_range = {self.radar_range}: must be > 0 (m; inf = unlimited)")
         object.__setattr__(self, "cut_ins", tuple(self.cut_ins))
+        object.__setattr__(self, "findings", tuple(str(f) for f in self.findings))
         for ctrl in CONTROLLERS:
             if ctrl not in self.controller_names:
                 raise ConfigError(f"controller_names: missing {ctrl!r} (table labels of the three runs)")
@@ -502,6 +521,27 @@ PAPER_VALUES: dict[str, dict[str, dict[str, Any]]] = {
         "filter": {"energy": 6350.0, "saving": 4.3, "finish_time": 583.0},
     },
 }
+
+#: Measured with ``python examples/experiment_variations.py --runs 4 --dt 0.1`` (seed 0),
+#: one change at a time; the table is in docs/experiments.md.
+_TRACK_FINDINGS = (
+    "The PCC's travel-time budget sets most of the gap. The experiment gives PCC the CCC run's "
+    "finish time, t_max = 379 s = 1.44 x the least time of the track (262.7 s), and PCC saves "
+    "52.5 ± 0.3 %. With t_max = 1.05 / 1.08 / 1.1 / 1.15 / 1.2 / 1.3 x the least time it saves "
+    "8.0 / 17.4 / 22.5 / 32.4 / 39.4 / 47.5 %: the paper's 23 ± 4 % corresponds to a budget of "
+    "about 1.1 x the least time (289 s). The paper takes its budget from an expert driver's "
+    "benchmark run and reports neither it nor the track finish times.",
+    "No single budget gives both of the paper's savings with this CV: at 1.1 x the PCC profile is "
+    "faster than the CV, the filter follows the CV with CCC and saves 1.4 ± 0.4 % (paper 18 ± 3 %); "
+    "at 1.2 x PCC saves 39.4 % and the filter 21.0 %. Without the CV's two stops and with "
+    "t_max = 1.2 x the least time: PCC 32.9 ± 0.6 %, filter 23.0 ± 2.2 %.",
+    "The CV profile sets the CCC energy: without the two stops CCC uses 510 instead of 564 J/kg "
+    "and PCC saves 40.9 %; with the stops turned into slowdowns to 4 m/s 47.2 %; with no events "
+    "at all 30.4 %; with gentler CV accelerations (0.3 / 0.5 m/s²) 51.7 %. The paper's recorded "
+    "CV profile (fig:NPG_ACC) is not published as data.",
+    "The grade hardly matters on the track: with the elevation flattened PCC saves 53.6 ± 0.4 % "
+    "and the filter 42.4 ± 0.4 % (bundled: 52.5 % and 43.3 %).",
+)
 
 _TRACK = ExperimentSpec(
     name="track",
@@ -525,6 +565,23 @@ _TRACK = ExperimentSpec(
     ),
     radar=False,  # sec:NPG: closed track without nCVs, CCC on V2X only
     controller_names={"PCC": "PCC", "CCC": "CCC", "filter": "safety filter"},
+    findings=_TRACK_FINDINGS,
+)
+
+#: Measured with 4 noisy repetitions, dt = 0.1 s, seed 0 (docs/experiments.md).
+_HIGHWAY_FINDINGS = (
+    "Finish times: on the 15.6 km route (its length chosen so that the paper's 577 to 583 s are "
+    "drivable by the 93 kW truck: the least time is 572.4 s) the runs finish in 579 / 579 / 584 s "
+    "(PCC / ACC/CCC / filter; paper 579 / 577 / 583 s).",
+    "Energies: the model's energy is almost all the work against drag and rolling resistance, "
+    "(k_air v²/m_eff + g gamma m/m_eff) x 15.6 km = 5636 J/kg at the average speed of 26.9 m/s; "
+    "the runs use 5620 / 5730 / 5567 J/kg. The paper's 6396 / 6635 / 6350 J/kg are 14 to 16 % "
+    "higher; without the paper's measured road and torques this part of the gap is not attributed "
+    "further here.",
+    "Savings (1.9 / 2.8 % against the paper's 3.6 / 4.3 %) come from the hills and the CV's "
+    "energy-adverse accelerations: with the elevation flattened they fall to 1.2 / 1.6 %, without "
+    "the nCV cut-ins they are 1.6 / 2.0 %. The synthetic climbs (from about 3 km and 11 km) are "
+    "not the paper's (uphill accelerations at 3 km and 14.5 km).",
 )
 
 _HIGHWAY = ExperimentSpec(
@@ -568,6 +625,7 @@ _HIGHWAY = ExperimentSpec(
     # energy by more than the saving being measured
     perturbation=Perturbation(speed_rel=0.005, position_std=20.0),
     controller_names={"PCC": "PCC", "CCC": "ACC/CCC", "filter": "safety filter"},
+    findings=_HIGHWAY_FINDINGS,
 )
 
 _EXPERIMENTS = {"track": _TRACK, "highway": _HIGHWAY}
@@ -654,7 +712,7 @@ def _plan(spec: ExperimentSpec, config) -> _Plan:
     from controllers.pcc_solver import PCCProblem
     from controllers.routes import load_bundled_route
 
-    route = load_bundled_route(spec.route)
+    route = load_bundled_route(spec.route) if isinstance(spec.route, str) else spec.route
     phi = np.asarray(route.slope(), dtype=float)
     h0 = float(equilibrium_headway(config, spec.v0))
     cv = _cv_for(spec, config, route, h0, spec.cv)
@@ -674,7 +732,7 @@ def _plan(spec: ExperimentSpec, config) -> _Plan:
         raise ConfigError(f"route {route.name!r}: no speed profile meets the PCC limits of "
                           f"{config.name!r}; check [pcc] and the route's v_min/v_max")
     # the budget from the benchmark (CCC) run, never tighter than 1 % above the least time
-    t_max = max(t_ccc, 1.01 * t_least)
+    t_max = max(t_ccc, 1.01 * t_least) if spec.t_max is None else float(spec.t_max)
     sol = problem.solve(t_max)
     if not sol.feasible:
         raise ConfigError(f"PCC profile on {route.name!r} with t_max = {t_max:.1f} s: {sol.message}")
@@ -1097,6 +1155,7 @@ def experiment_document(result: ExperimentResult, *, figures: Sequence[str] = ()
                   for c, d in PAPER_VALUES.get(spec.name, {}).items()},
         "runs": [m.to_json() for m in result.metrics],
         "figures": [str(f) for f in figures],
+        "differences": list(spec.findings),
     }
     if command:
         doc["command"] = command

@@ -193,6 +193,12 @@ def experiment_model(doc: Mapping[str, Any], ctx: C.Context) -> M.Report:
                       align="llrrr", widths=(0.17, 0.22, 0.2, 0.2, 0.21), small=True))
         s.add(M.Heading(text="Why the numbers differ", level=2))
         why: list[M.Inline] = []
+        measured = [str(x) for x in (doc.get("differences") or [])]
+        if measured:
+            s.add(M.para("Measured by re-running the experiment with one thing changed at a time "
+                         "(examples/experiment_variations.py; docs/experiments.md has the table):"))
+            s.add(M.bullets(measured))
+            s.add(M.para("Besides:"))
         if route.get("synthetic"):
             why.append(f"The route is the bundled synthetic route ({route.get('name')}, "
                        f"{C.dec(route.get('length'), 6)} m), not the measured profile of the paper's "

@@ -201,6 +201,10 @@ def test_cli_json_files_and_report(capsys: pytest.CaptureFixture[str], tmp_path:
 
     validate_document(full)
     assert (out_dir / "report.md").is_file() and (out_dir / "report.pdf").stat().st_size > 1000
+    # the measured explanations of the gap to the paper travel with the document and the report
+    assert full["differences"] == list(get_experiment("track").findings)
+    md = (out_dir / "report.md").read_text(encoding="utf-8")
+    assert "Measured by re-running the experiment" in md and "travel-time budget" in md
 
 
 def test_cli_unknown_experiment_and_bad_runs(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
@@ -210,6 +214,39 @@ def test_cli_unknown_experiment_and_bad_runs(capsys: pytest.CaptureFixture[str],
     assert code == 2 and "runs = 0" in err
     code, _, err = run(capsys, "track", "--dt", "0.03", "--out", str(tmp_path))
     assert code == 2 and "must divide" in err
+
+
+def test_pcc_budget_and_route_variations() -> None:
+    from dataclasses import replace
+
+    base = get_experiment("track")
+    tight = run_experiment(replace(base, t_max=290.0), runs=1, dt=0.1)
+    assert tight.t_max == 290.0
+    ideal = {r["controller"]: r["ideal"] for r in tight.rows}
+    assert ideal["PCC"]["finish_time"] == pytest.approx(290.0, rel=0.02)
+    # a budget near the least time (262.7 s) leaves PCC far less to save than the CCC run's
+    # finish (about 379 s, saving about 52 %): docs/experiments.md, measured
+    assert 10.0 < ideal["PCC"]["saving"] < 35.0
+    with pytest.raises(ConfigError, match="t_max"):
+        replace(base, t_max=0.0)
+    with pytest.raises(ConfigError, match="route"):
+        replace(base, route=3)
+    with pytest.raises(ConfigError, match="t_max = 100"):
+        run_experiment(replace(base, t_max=100.0), runs=1, dt=0.1)  # below the least time
+    # a Route object instead of a bundled name: the flattened track
+    from controllers.route import Route
+
+    tr = load_bundled_route("track")
+    flat = Route(name="flat", s=tr.s, elevation=np.full(tr.s.size, 250.0), v_max=tr.v_max,
+                 v_min=tr.v_min)
+    res = run_experiment(replace(base, route=flat), runs=1, dt=0.1)
+    assert res.route.name == "flat" and res.ordering_ok
+
+
+def test_findings_are_present_for_both_experiments() -> None:
+    for name in EXPERIMENT_NAMES:
+        f = get_experiment(name).findings
+        assert f and all(isinstance(x, str) and len(x) > 40 for x in f)
 
 
 @pytest.mark.slow
