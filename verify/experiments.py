@@ -32,7 +32,9 @@ sequence of constant accelerations (:class:`verify.scenario.LeadProfile`).
 Finish times: like the paper's PCC travel-time budget taken from a benchmark run
 (``sec:nominalcontroller``), the PCC budget ``t_max`` is the finish time the CCC run is
 expected to have behind the nominal CV (the CV's time to reach ``s_f`` plus the
-equilibrium headway of the range policy), so PCC and CCC finish at similar times.
+equilibrium headway of the range policy), so PCC and CCC finish at similar times; where
+that is tighter than 1.01 x the least feasible time (the highway: 575.9 s against
+1.01 x 572.4 s), the budget is the latter. ``ExperimentSpec.t_max`` overrides it.
 
 Repetitions: ``runs`` noisy repetitions (the paper repeated each configuration 8-10
 times) differ by seeded small variations of the CV profile (speeds, event positions,
@@ -697,6 +699,7 @@ class _Plan:
     h0: float
     duration: float
     cv_nominal: CVProfile
+    t_max_rule: str = ""
 
 
 def _cv_for(spec: ExperimentSpec, config, route, h0: float, design: CVDesign) -> CVProfile:
@@ -732,13 +735,20 @@ def _plan(spec: ExperimentSpec, config) -> _Plan:
         raise ConfigError(f"route {route.name!r}: no speed profile meets the PCC limits of "
                           f"{config.name!r}; check [pcc] and the route's v_min/v_max")
     # the budget from the benchmark (CCC) run, never tighter than 1 % above the least time
-    t_max = max(t_ccc, 1.01 * t_least) if spec.t_max is None else float(spec.t_max)
+    if spec.t_max is not None:
+        t_max, rule = float(spec.t_max), "given by the experiment's t_max"
+    elif t_ccc >= 1.01 * t_least:
+        t_max, rule = t_ccc, "the expected CCC finish time behind the nominal CV"
+    else:
+        t_max, rule = 1.01 * t_least, (f"1.01 x the least feasible time {t_least:.1f} s; the "
+                                       f"expected CCC finish {t_ccc:.1f} s is tighter")
     sol = problem.solve(t_max)
     if not sol.feasible:
         raise ConfigError(f"PCC profile on {route.name!r} with t_max = {t_max:.1f} s: {sol.message}")
     duration = math.ceil((1.5 * max(t_ccc, t_max) + 120.0) / 10.0) * 10.0
     return _Plan(spec=spec, config=config, route=route, phi=phi, pcc=sol, t_max=t_max,
-                 t_ccc_estimate=t_ccc, h0=h0, duration=duration, cv_nominal=cv)
+                 t_ccc_estimate=t_ccc, h0=h0, duration=duration, cv_nominal=cv,
+                 t_max_rule=rule)
 
 
 def _cut_ins(plan: _Plan, cv: CVProfile) -> tuple[CutIn, ...]:
@@ -900,6 +910,8 @@ class ExperimentResult:
         PCC travel-time budget [s].
     t_ccc_estimate : float
         Expected finish time of the CCC run behind the nominal CV [s].
+    t_max_rule : str
+        Where ``t_max`` comes from, in words.
     pcc_energy, pcc_travel_time : float
         Optimal energy [J/kg] and travel time [s] of the PCC profile (eq:PCCoptimization).
     metrics : tuple of RunMetrics
@@ -942,6 +954,7 @@ class ExperimentResult:
     pcc_profile: tuple[np.ndarray, np.ndarray, np.ndarray]
     route: Any
     cv_events: tuple[SpeedEvent, ...] = ()
+    t_max_rule: str = ""
 
 
 def run_experiment(spec: ExperimentSpec | str, config=None, *, runs: int = 8, seed: int = 0,
@@ -1037,7 +1050,7 @@ def run_experiment(spec: ExperimentSpec | str, config=None, *, runs: int = 8, se
         ordering_ok=ordering_ok, min_b_filter=min_b_filter,
         seconds=time.perf_counter() - start, traces=traces, energy_curves=curves,
         pcc_profile=(np.asarray(sol.s), np.asarray(sol.v), w_star), route=plan.route,
-        cv_events=spec.cv.events)
+        cv_events=spec.cv.events, t_max_rule=plan.t_max_rule)
 
 
 def _rows(spec: ExperimentSpec, metrics: Sequence[RunMetrics]) -> list[dict[str, Any]]:
@@ -1142,7 +1155,8 @@ def experiment_document(result: ExperimentResult, *, figures: Sequence[str] = ()
         "route": {"name": result.route.name, "length": result.route.length,
                   "points": result.route.n_points, "synthetic": True},
         "settings": {"runs": result.runs, "seed": result.seed, "dt": spec.dt,
-                     "t_max": result.t_max, "t_ccc_estimate": result.t_ccc_estimate,
+                     "t_max": result.t_max, "t_max_rule": result.t_max_rule,
+                     "t_ccc_estimate": result.t_ccc_estimate,
                      "pcc_energy": result.pcc_energy, "pcc_travel_time": result.pcc_travel_time,
                      "v0": spec.v0, "vf": spec.vf, "radar": spec.radar,
                      "radar_range": _fin(spec.radar_range), "b_tol": B_TOL},

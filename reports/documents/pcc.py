@@ -40,21 +40,32 @@ def read_profile(path: Path) -> dict[str, list[float]]:
 
 
 def _route(doc: Mapping[str, Any], ctx: C.Context):
-    """The route named in ``pcc.json`` (bundled or a CSV next to it), or ``None``."""
-    src = str((doc.get("route") or {}).get("source") or "")
+    """The route named in ``pcc.json`` (bundled or a CSV next to it), or ``None`` -- also
+    when it is no longer the route of the result (another length or number of points, e.g.
+    a bundled route changed since the run): its elevation would not match the profile."""
+    info = doc.get("route") or {}
+    src = str(info.get("source") or "")
+    rt = None
     try:
         if src.startswith("bundled:"):
             from controllers.routes import load_bundled_route
 
-            return load_bundled_route(src.split(":", 1)[1])
-        p = C.resolve(ctx, src)
-        if p is not None and p.is_file():
-            from controllers.route import load_route
+            rt = load_bundled_route(src.split(":", 1)[1])
+        else:
+            p = C.resolve(ctx, src)
+            if p is not None and p.is_file():
+                from controllers.route import load_route
 
-            return load_route(p)
+                rt = load_route(p)
     except (CbfcertError, OSError, ValueError):
         return None
-    return None
+    if rt is None:
+        return None
+    length, points = info.get("length"), info.get("points")
+    if (isinstance(length, (int, float)) and abs(float(length) - float(rt.length)) > 1e-6) or \
+            (isinstance(points, int) and points != rt.n_points):
+        return None
+    return rt
 
 
 def draw_pcc(prof: Mapping[str, list[float]], route: Any, v_min: float | None,

@@ -86,6 +86,7 @@ def test_finish_times_similar_to_the_pcc_run(fast) -> None:
     # time where that is later (on the 15.6 km highway the least time is 572.4 s)
     assert fast.t_max >= fast.t_ccc_estimate
     assert fast.t_max == pytest.approx(fast.t_ccc_estimate, rel=0.01)
+    assert ("1.01 x the least" in fast.t_max_rule) == (fast.t_max > fast.t_ccc_estimate)
     if fast.spec.name == "highway":  # the paper's finish times (tab:Kentucky_results)
         for ctrl, paper in (("PCC", 579.0), ("CCC", 577.0), ("filter", 583.0)):
             assert ideal[ctrl]["finish_time"] == pytest.approx(paper, abs=6.0), ctrl
@@ -221,7 +222,7 @@ def test_pcc_budget_and_route_variations() -> None:
 
     base = get_experiment("track")
     tight = run_experiment(replace(base, t_max=290.0), runs=1, dt=0.1)
-    assert tight.t_max == 290.0
+    assert tight.t_max == 290.0 and "given" in tight.t_max_rule
     ideal = {r["controller"]: r["ideal"] for r in tight.rows}
     assert ideal["PCC"]["finish_time"] == pytest.approx(290.0, rel=0.02)
     # a budget near the least time (262.7 s) leaves PCC far less to save than the CCC run's

@@ -97,3 +97,24 @@ def test_pcc_figure_is_the_reports_figure(tmp_path: Path) -> None:
     _plot(route, Sol(), 8.0, tmp_path / "pcc.png")
     assert (tmp_path / "pcc.svg").is_file()
     assert _png_size_in(tmp_path / "pcc.png")[0] == pytest.approx(TEXT_WIDTH_IN, rel=0.01)
+
+
+def test_pcc_report_skips_a_route_that_changed_since_the_run(tmp_path: Path) -> None:
+    """A pcc.json of an older bundled route (another length) is drawn without the route's
+    elevation and limits: they would not match the profile."""
+    from reports import load_result, markdown_from_model
+    from reports.render import build_model
+    from verify.cli import main
+
+    out = tmp_path / "pcc"
+    with pytest.raises(SystemExit) as exc:
+        main(["pcc", "track", "--config", "track", "--out", str(out)])
+    assert exc.value.code == 0
+    doc = load_result(out / "pcc.json")
+    (tmp_path / "w1").mkdir()
+    (tmp_path / "w2").mkdir()
+    fresh = markdown_from_model(build_model(doc, tmp_path / "w1", base_dir=out))
+    assert "elevation, speed v_PCC" in fresh
+    doc["route"]["length"] = 19000.0  # as written by an earlier version of the route
+    stale = markdown_from_model(build_model(doc, tmp_path / "w2", base_dir=out))
+    assert "elevation, speed v_PCC" not in stale and "speed v_PCC" in stale

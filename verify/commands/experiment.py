@@ -53,8 +53,8 @@ def _print_table(result, doc: dict) -> None:
             txt += f", saving {i['saving']:.1f} %"
         parts.append(txt)
     console.print("ideal run: " + "; ".join(parts))
-    console.print(f"PCC budget t_max = {result.t_max:.1f} s (the expected CCC finish time behind "
-                  f"the nominal CV); optimal profile w* = {result.pcc_energy:.0f} J/kg")
+    console.print(f"PCC budget t_max = {result.t_max:.1f} s ({result.t_max_rule}); "
+                  f"optimal profile w* = {result.pcc_energy:.0f} J/kg")
     verdict = "[green]holds[/green]" if result.ordering_ok else "[red]does NOT hold[/red]"
     console.print(f"ordering of the paper (PCC, filter < {names['CCC']}; ideal filter min b = "
                   f"{result.min_b_filter:.3g} m >= 0): {verdict}")
