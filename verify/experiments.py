@@ -467,7 +467,7 @@ class ExperimentSpec:
         the least feasible time), like the paper's budget from a benchmark run.
     findings : tuple of str
         Why this experiment's numbers differ from the paper's, as measured with
-        ``examples/experiment_variations.py`` (one variation at a time); written to the
+        ``tests/benchmarks/experiment_variations.py`` (one variation at a time); written to the
         experiment document and shown in its report. Measurements of the bundled design,
         not of the run at hand: the script re-measures them.
     """
@@ -524,7 +524,7 @@ PAPER_VALUES: dict[str, dict[str, dict[str, Any]]] = {
     },
 }
 
-#: Measured with ``python examples/experiment_variations.py --runs 4 --dt 0.1`` (seed 0),
+#: Measured with ``python tests/benchmarks/experiment_variations.py --runs 4 --dt 0.1`` (seed 0),
 #: one change at a time; the table is in docs/experiments.md.
 _TRACK_FINDINGS = (
     "The PCC's travel-time budget sets most of the gap. The experiment gives PCC the CCC run's "

@@ -196,7 +196,7 @@ def experiment_model(doc: Mapping[str, Any], ctx: C.Context) -> M.Report:
         measured = [str(x) for x in (doc.get("differences") or [])]
         if measured:
             s.add(M.para("Measured by re-running the experiment with one thing changed at a time "
-                         "(examples/experiment_variations.py; docs/experiments.md has the table):"))
+                         "(tests/benchmarks/experiment_variations.py; docs/experiments.md has the table):"))
             s.add(M.bullets(measured))
             s.add(M.para("Besides:"))
         if route.get("synthetic"):

@@ -7,7 +7,7 @@ with variations of the three things that set the saving -- the lead (CV) profile
 road grade and the PCC's travel-time budget -- and prints one Markdown table row per
 variation (docs/experiments.md quotes the table)::
 
-    python examples/experiment_variations.py [--runs 4] [--dt 0.1] [--experiment highway]
+    python tests/benchmarks/experiment_variations.py [--runs 4] [--dt 0.1] [--experiment highway]
 
 Each row: energies of the three runs (mean over the noisy repetitions, J/kg), the savings
 (mean +- std over the repetitions, %), the finish times (s) and the PCC budget t_max (s).
@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
 from controllers.route import Route  # noqa: E402
 from controllers.routes import load_bundled_route  # noqa: E402
