@@ -19,8 +19,10 @@ and stops (``fig:NPG_ACC``), below the road's speed limit. Highway: the CV slows
 that the truck catches up (Sec. A, B, C of ``fig:Kentucky_INT``), accelerates uphill at the
 start of both climbs (energy-adverse), and non-connected vehicles (nCVs) cut in between
 the truck and the CV (faster ones the ACC ignores, and a slower one it engages). On the
-synthetic highway the climbs start at about 3 km and 11 km; the paper's road has its
-uphill accelerations at 3 km and 14.5 km, where ours runs downhill.
+synthetic highway (15.6 km, its length chosen so that the paper's finish times of 577 to
+583 s are drivable by the paper's 93 kW truck, see ``controllers/routes/_generate.py``) the
+climbs start at about 3 km and 11 km; the paper's road has its uphill accelerations at
+3 km and 14.5 km, where ours runs downhill.
 
 The CV profile is a target speed along the CV's position (cruise speed capped by the road
 limit, slowdowns and stops) smoothed by forward/backward passes with the CV's acceleration
@@ -30,7 +32,9 @@ sequence of constant accelerations (:class:`verify.scenario.LeadProfile`).
 Finish times: like the paper's PCC travel-time budget taken from a benchmark run
 (``sec:nominalcontroller``), the PCC budget ``t_max`` is the finish time the CCC run is
 expected to have behind the nominal CV (the CV's time to reach ``s_f`` plus the
-equilibrium headway of the range policy), so PCC and CCC finish at similar times.
+equilibrium headway of the range policy), so PCC and CCC finish at similar times; where
+that is tighter than 1.01 x the least feasible time (the highway: 575.9 s against
+1.01 x 572.4 s), the budget is the latter. ``ExperimentSpec.t_max`` overrides it.
 
 Repetitions: ``runs`` noisy repetitions (the paper repeated each configuration 8-10
 times) differ by seeded small variations of the CV profile (speeds, event positions,
@@ -437,8 +441,9 @@ class ExperimentSpec:
         ``"track"`` or ``"highway"`` (also the preset and route name).
     title : str
         One line for tables and reports.
-    route : str
-        Bundled route name (:func:`controllers.routes.route_path`).
+    route : str or controllers.route.Route
+        Bundled route name (:func:`controllers.routes.route_path`), or a route (a variation
+        of the experiment, e.g. the track with its elevation flattened).
     preset : str
         Parameter preset (:func:`controllers.presets.preset_path`).
     v0, vf : float
@@ -457,11 +462,19 @@ class ExperimentSpec:
         Table labels of the three runs.
     dt : float
         Simulation step [s].
+    t_max : float or None
+        PCC travel-time budget [s]; ``None``: the CCC run's expected finish (at least 1.01 x
+        the least feasible time), like the paper's budget from a benchmark run.
+    findings : tuple of str
+        Why this experiment's numbers differ from the paper's, as measured with
+        ``tests/benchmarks/experiment_variations.py`` (one variation at a time); written to the
+        experiment document and shown in its report. Measurements of the bundled design,
+        not of the run at hand: the script re-measures them.
     """
 
     name: str
     title: str
-    route: str
+    route: Any
     preset: str
     v0: float
     vf: float
@@ -473,14 +486,24 @@ class ExperimentSpec:
     controller_names: Mapping[str, str] = field(default_factory=lambda: {
         "PCC": "PCC", "CCC": "CCC", "filter": "safety filter"})
     dt: float = 0.05
+    t_max: float | None = None
+    findings: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
+        from controllers.route import Route
+
+        if not isinstance(self.route, (str, Route)):
+            raise ConfigError(f"route = {self.route!r}: must be a bundled route name or a Route")
+        if self.t_max is not None:
+            object.__setattr__(self, "t_max", _check(self.t_max, "t_max",
+                                                     "PCC travel-time budget, s", lo=0, strict=True))
         for key, meaning in (("v0", "truck speed at the start, m/s"),
                              ("vf", "truck speed at the end, m/s"), ("dt", "simulation step, s")):
             object.__setattr__(self, key, _check(getattr(self, key), key, meaning, lo=0, strict=True))
         if not float(self.radar_range) > 0:
             raise ConfigError(f"radar_range = {self.radar_range}: must be > 0 (m; inf = unlimited)")
         object.__setattr__(self, "cut_ins", tuple(self.cut_ins))
+        object.__setattr__(self, "findings", tuple(str(f) for f in self.findings))
         for ctrl in CONTROLLERS:
             if ctrl not in self.controller_names:
                 raise ConfigError(f"controller_names: missing {ctrl!r} (table labels of the three runs)")
@@ -500,6 +523,27 @@ PAPER_VALUES: dict[str, dict[str, dict[str, Any]]] = {
         "filter": {"energy": 6350.0, "saving": 4.3, "finish_time": 583.0},
     },
 }
+
+#: Measured with ``python tests/benchmarks/experiment_variations.py --runs 4 --dt 0.1`` (seed 0),
+#: one change at a time; the table is in docs/experiments.md.
+_TRACK_FINDINGS = (
+    "The PCC's travel-time budget sets most of the gap. The experiment gives PCC the CCC run's "
+    "finish time, t_max = 379 s = 1.44 x the least time of the track (262.7 s), and PCC saves "
+    "52.5 ± 0.3 %. With t_max = 1.05 / 1.08 / 1.1 / 1.15 / 1.2 / 1.3 x the least time it saves "
+    "8.0 / 17.4 / 22.5 / 32.4 / 39.4 / 47.5 %: the paper's 23 ± 4 % corresponds to a budget of "
+    "about 1.1 x the least time (289 s). The paper takes its budget from an expert driver's "
+    "benchmark run and reports neither it nor the track finish times.",
+    "No single budget gives both of the paper's savings with this CV: at 1.1 x the PCC profile is "
+    "faster than the CV, the filter follows the CV with CCC and saves 1.4 ± 0.4 % (paper 18 ± 3 %); "
+    "at 1.2 x PCC saves 39.4 % and the filter 21.0 %. Without the CV's two stops and with "
+    "t_max = 1.2 x the least time: PCC 32.9 ± 0.6 %, filter 23.0 ± 2.2 %.",
+    "The CV profile sets the CCC energy: without the two stops CCC uses 510 instead of 564 J/kg "
+    "and PCC saves 40.9 %; with the stops turned into slowdowns to 4 m/s 47.2 %; with no events "
+    "at all 30.4 %; with gentler CV accelerations (0.3 / 0.5 m/s²) 51.7 %. The paper's recorded "
+    "CV profile (fig:NPG_ACC) is not published as data.",
+    "The grade hardly matters on the track: with the elevation flattened PCC saves 53.6 ± 0.4 % "
+    "and the filter 42.4 ± 0.4 % (bundled: 52.5 % and 43.3 %).",
+)
 
 _TRACK = ExperimentSpec(
     name="track",
@@ -523,6 +567,23 @@ _TRACK = ExperimentSpec(
     ),
     radar=False,  # sec:NPG: closed track without nCVs, CCC on V2X only
     controller_names={"PCC": "PCC", "CCC": "CCC", "filter": "safety filter"},
+    findings=_TRACK_FINDINGS,
+)
+
+#: Measured with 4 noisy repetitions, dt = 0.1 s, seed 0 (docs/experiments.md).
+_HIGHWAY_FINDINGS = (
+    "Finish times: on the 15.6 km route (its length chosen so that the paper's 577 to 583 s are "
+    "drivable by the 93 kW truck: the least time is 572.4 s) the runs finish in 579 / 579 / 584 s "
+    "(PCC / ACC/CCC / filter; paper 579 / 577 / 583 s).",
+    "Energies: the model's energy is almost all the work against drag and rolling resistance, "
+    "(k_air v²/m_eff + g gamma m/m_eff) x 15.6 km = 5636 J/kg at the average speed of 26.9 m/s; "
+    "the runs use 5620 / 5730 / 5567 J/kg. The paper's 6396 / 6635 / 6350 J/kg are 14 to 16 % "
+    "higher; without the paper's measured road and torques this part of the gap is not attributed "
+    "further here.",
+    "Savings (1.9 / 2.8 % against the paper's 3.6 / 4.3 %) come from the hills and the CV's "
+    "energy-adverse accelerations: with the elevation flattened they fall to 1.2 / 1.6 %, without "
+    "the nCV cut-ins they are 1.6 / 2.0 %. The synthetic climbs (from about 3 km and 11 km) are "
+    "not the paper's (uphill accelerations at 3 km and 14.5 km).",
 )
 
 _HIGHWAY = ExperimentSpec(
@@ -534,14 +595,16 @@ _HIGHWAY = ExperimentSpec(
     v0=26.0,
     vf=26.0,
     cv=CVDesign(
+        # cruise speeds: the paper's CV design ("a similar finish time as the PCC run") on
+        # the 15.6 km route: 0.7 m/s above the 19 km route's design, so the ACC/CCC run
+        # finishes in about 579 s (tab:Kentucky_results: 577 s; PCC 579 s)
         cruise=(
-            (0.0, 26.5),
-            (3000.0, 27.5),    # uphill acceleration on the first climb (energy-adverse)
-            (5400.0, 25.6),    # slower on the descent
-            (8200.0, 26.5),
-            (11000.0, 27.5),   # uphill acceleration on the second climb
-            (13300.0, 25.6),   # slower on the descent
-            (16500.0, 26.5),
+            (0.0, 27.2),
+            (3000.0, 28.2),    # uphill acceleration on the first climb (energy-adverse)
+            (5400.0, 26.3),    # slower on the descent
+            (8200.0, 27.2),
+            (11000.0, 28.2),   # uphill acceleration on the second climb
+            (13300.0, 26.3),   # slower on the descent, to the end
         ),
         events=(
             SpeedEvent(s=2100.0, v=25.2, label="Sec. A"),   # the truck catches up and engages
@@ -564,6 +627,7 @@ _HIGHWAY = ExperimentSpec(
     # energy by more than the saving being measured
     perturbation=Perturbation(speed_rel=0.005, position_std=20.0),
     controller_names={"PCC": "PCC", "CCC": "ACC/CCC", "filter": "safety filter"},
+    findings=_HIGHWAY_FINDINGS,
 )
 
 _EXPERIMENTS = {"track": _TRACK, "highway": _HIGHWAY}
@@ -635,6 +699,7 @@ class _Plan:
     h0: float
     duration: float
     cv_nominal: CVProfile
+    t_max_rule: str = ""
 
 
 def _cv_for(spec: ExperimentSpec, config, route, h0: float, design: CVDesign) -> CVProfile:
@@ -650,7 +715,7 @@ def _plan(spec: ExperimentSpec, config) -> _Plan:
     from controllers.pcc_solver import PCCProblem
     from controllers.routes import load_bundled_route
 
-    route = load_bundled_route(spec.route)
+    route = load_bundled_route(spec.route) if isinstance(spec.route, str) else spec.route
     phi = np.asarray(route.slope(), dtype=float)
     h0 = float(equilibrium_headway(config, spec.v0))
     cv = _cv_for(spec, config, route, h0, spec.cv)
@@ -670,13 +735,20 @@ def _plan(spec: ExperimentSpec, config) -> _Plan:
         raise ConfigError(f"route {route.name!r}: no speed profile meets the PCC limits of "
                           f"{config.name!r}; check [pcc] and the route's v_min/v_max")
     # the budget from the benchmark (CCC) run, never tighter than 1 % above the least time
-    t_max = max(t_ccc, 1.01 * t_least)
+    if spec.t_max is not None:
+        t_max, rule = float(spec.t_max), "given by the experiment's t_max"
+    elif t_ccc >= 1.01 * t_least:
+        t_max, rule = t_ccc, "the expected CCC finish time behind the nominal CV"
+    else:
+        t_max, rule = 1.01 * t_least, (f"1.01 x the least feasible time {t_least:.1f} s; the "
+                                       f"expected CCC finish {t_ccc:.1f} s is tighter")
     sol = problem.solve(t_max)
     if not sol.feasible:
         raise ConfigError(f"PCC profile on {route.name!r} with t_max = {t_max:.1f} s: {sol.message}")
     duration = math.ceil((1.5 * max(t_ccc, t_max) + 120.0) / 10.0) * 10.0
     return _Plan(spec=spec, config=config, route=route, phi=phi, pcc=sol, t_max=t_max,
-                 t_ccc_estimate=t_ccc, h0=h0, duration=duration, cv_nominal=cv)
+                 t_ccc_estimate=t_ccc, h0=h0, duration=duration, cv_nominal=cv,
+                 t_max_rule=rule)
 
 
 def _cut_ins(plan: _Plan, cv: CVProfile) -> tuple[CutIn, ...]:
@@ -838,6 +910,8 @@ class ExperimentResult:
         PCC travel-time budget [s].
     t_ccc_estimate : float
         Expected finish time of the CCC run behind the nominal CV [s].
+    t_max_rule : str
+        Where ``t_max`` comes from, in words.
     pcc_energy, pcc_travel_time : float
         Optimal energy [J/kg] and travel time [s] of the PCC profile (eq:PCCoptimization).
     metrics : tuple of RunMetrics
@@ -880,6 +954,7 @@ class ExperimentResult:
     pcc_profile: tuple[np.ndarray, np.ndarray, np.ndarray]
     route: Any
     cv_events: tuple[SpeedEvent, ...] = ()
+    t_max_rule: str = ""
 
 
 def run_experiment(spec: ExperimentSpec | str, config=None, *, runs: int = 8, seed: int = 0,
@@ -975,7 +1050,7 @@ def run_experiment(spec: ExperimentSpec | str, config=None, *, runs: int = 8, se
         ordering_ok=ordering_ok, min_b_filter=min_b_filter,
         seconds=time.perf_counter() - start, traces=traces, energy_curves=curves,
         pcc_profile=(np.asarray(sol.s), np.asarray(sol.v), w_star), route=plan.route,
-        cv_events=spec.cv.events)
+        cv_events=spec.cv.events, t_max_rule=plan.t_max_rule)
 
 
 def _rows(spec: ExperimentSpec, metrics: Sequence[RunMetrics]) -> list[dict[str, Any]]:
@@ -1080,7 +1155,8 @@ def experiment_document(result: ExperimentResult, *, figures: Sequence[str] = ()
         "route": {"name": result.route.name, "length": result.route.length,
                   "points": result.route.n_points, "synthetic": True},
         "settings": {"runs": result.runs, "seed": result.seed, "dt": spec.dt,
-                     "t_max": result.t_max, "t_ccc_estimate": result.t_ccc_estimate,
+                     "t_max": result.t_max, "t_max_rule": result.t_max_rule,
+                     "t_ccc_estimate": result.t_ccc_estimate,
                      "pcc_energy": result.pcc_energy, "pcc_travel_time": result.pcc_travel_time,
                      "v0": spec.v0, "vf": spec.vf, "radar": spec.radar,
                      "radar_range": _fin(spec.radar_range), "b_tol": B_TOL},
@@ -1093,6 +1169,7 @@ def experiment_document(result: ExperimentResult, *, figures: Sequence[str] = ()
                   for c, d in PAPER_VALUES.get(spec.name, {}).items()},
         "runs": [m.to_json() for m in result.metrics],
         "figures": [str(f) for f in figures],
+        "differences": list(spec.findings),
     }
     if command:
         doc["command"] = command
@@ -1103,23 +1180,45 @@ def experiment_document(result: ExperimentResult, *, figures: Sequence[str] = ()
 _COLORS = {"ACC": "tab:purple", "CCC": "tab:red", "PCC": "tab:green"}
 
 
-def _figure(rows: int, height: float):
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+#: Legends beside the axes (never over the data).
+_SIDE = {"loc": "upper left", "bbox_to_anchor": (1.01, 1.0), "frameon": False, "borderaxespad": 0.0}
 
-    fig = Figure(figsize=(10, height), layout="constrained")
+
+def _figure(rows: int, aspect: float):
+    """A figure at print size: the report's text width (:data:`reports.TEXT_WIDTH_IN`), so
+    the tick labels (:data:`reports.TICK_PT`) have their printed size."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    from reports import print_figure
+
+    fig, axs = print_figure(1.0, aspect, rows=rows, sharex=True)
     FigureCanvasAgg(fig)
-    return fig, fig.subplots(rows, 1, sharex=True)
+    for a in axs:
+        a.grid(True, lw=0.3, alpha=0.6)
+    return fig, axs
 
 
 def _save(fig, path: Path) -> Path:
     from controllers.files import atomic_output
 
+    path.parent.mkdir(parents=True, exist_ok=True)
     with atomic_output(path) as tmp:  # an interrupted run leaves no half-written figure
-        fig.savefig(tmp, dpi=110)
+        fig.savefig(tmp, dpi=200, format="png", metadata={"Software": None})
     with atomic_output(path.with_suffix(".svg")) as tmp:
-        fig.savefig(tmp)
+        fig.savefig(tmp, format="svg", metadata={"Date": None, "Creator": None})
     return path
+
+
+def _input_axis(cfg, tr: Mapping[str, np.ndarray]) -> tuple[float, float]:
+    """The u axis: the input limits and the real values of ``u`` and ``u_PCC``, padded."""
+    lo = -float(cfg.limits.u_low) if cfg.limits.u_low is not None else -5.0
+    hi = float(cfg.limits.u_up) if cfg.limits.u_up is not None else 3.0
+    for key in ("u", "u_pcc"):
+        x = np.asarray(tr[key])[np.isfinite(tr[key])]
+        if x.size:
+            lo, hi = min(lo, float(x.min())), max(hi, float(x.max()))
+    pad = 0.06 * (hi - lo)
+    return lo - pad, hi + pad
 
 
 def plot_traces(result: ExperimentResult, path: str | Path) -> Path:
@@ -1131,23 +1230,30 @@ def plot_traces(result: ExperimentResult, path: str | Path) -> Path:
     vehicle ``v1``, ``v_PCC(s)``; (d) controller outputs ``u_PCC``, ``u_CCC``, ``u_ACC``
     and the filtered ``u``, with the active controller shaded.
     """
+    from reports import print_style
+
+    with print_style():
+        return _plot_traces(result, Path(path))
+
+
+def _plot_traces(result: ExperimentResult, path: Path) -> Path:
     tr = result.traces["filter"]
     cfg = result.config
     s = tr["s"]
-    fig, ax = _figure(4, 11)
+    fig, ax = _figure(4, 1.12)
     name = result.spec.controller_names.get("filter", "safety filter")
-    ax[0].plot(s, tr["h"], color="tab:blue", lw=1.2, label="h (closest vehicle)")
+    ax[0].plot(s, tr["h"], color="tab:blue", lw=1.2, label="h (closest\nvehicle)")
     if np.any(np.isfinite(tr["h_r"])) and result.spec.radar:
         ax[0].plot(s, tr["h_r"], color="tab:purple", lw=0.8, alpha=0.8, label="h^r (radar)")
     ax[0].plot(s, tr["h_c"], color="tab:cyan", lw=0.8, alpha=0.8, label="h^c (V2X, CV)")
-    ax[0].plot(s, tr["rho"], color="tab:red", ls="--", lw=1, label="rho(v, v1) (critical distance)")
+    ax[0].plot(s, tr["rho"], color="tab:red", ls="--", lw=1, label="rho(v, v1)\n(critical distance)")
     ax[0].plot(s, equilibrium_headway(cfg, tr["v"]), color="tab:orange", ls=":", lw=1.2,
-               label="V^-1(v) (target headway)")
+               label="V^-1(v)\n(target headway)")
     top = float(np.nanpercentile(tr["h"], 98)) * 1.3 + 10
     ax[0].set_ylim(0, top)
     ax[0].set_ylabel("headway [m]")
-    ax[0].legend(loc="upper right", fontsize=8, ncol=2)
-    ax[0].set_title(f"{result.spec.name}: {name} (ideal run), full truck model on the synthetic route")
+    ax[0].legend(**_SIDE)
+    fig.suptitle(f"{result.spec.name}: {name} (ideal run), full truck model, synthetic route")
 
     ax[1].plot(s, tr["b"], color="k", lw=1, label="b = h - rho")
     ax[1].axhline(0.0, color="tab:red", lw=0.8)
@@ -1155,33 +1261,35 @@ def plot_traces(result: ExperimentResult, path: str | Path) -> Path:
     ax[1].plot([s[kmin]], [tr["b"][kmin]], "rv", label=f"min b = {tr['b'][kmin]:.3g} m")
     ax[1].set_ylim(min(-1.0, float(tr["b"][kmin]) - 1), float(np.nanpercentile(tr["b"], 98)) * 1.3 + 5)
     ax[1].set_ylabel("b [m]")
-    ax[1].legend(loc="upper right", fontsize=8)
+    ax[1].legend(**_SIDE)
 
     ax[2].plot(s, tr["v"], color="tab:blue", lw=1.3, label="v (truck)")
     ax[2].plot(s, tr["v1_c"], color="tab:cyan", lw=1, label="v1^c (CV, V2X)")
     if result.spec.cut_ins:
-        ax[2].plot(s, tr["v1"], color="tab:purple", lw=0.8, alpha=0.7, label="v1 (closest vehicle)")
+        ax[2].plot(s, tr["v1"], color="tab:purple", lw=0.8, alpha=0.7, label="v1 (closest\nvehicle)")
     ax[2].plot(s, tr["v_pcc"], color="0.4", ls=":", lw=1.4, label="v_PCC(s)")
     ax[2].plot(result.route.s, result.route.v_max, color="k", ls="--", lw=0.8, label="v_max(s)")
     ax[2].set_ylabel("speed [m/s]")
-    ax[2].legend(loc="lower right", fontsize=8, ncol=3)
+    ax[2].legend(**_SIDE)
 
-    lo = -float(cfg.limits.u_low) - 0.5 if cfg.limits.u_low is not None else -5.0
-    hi = float(cfg.limits.u_up) + 0.5 if cfg.limits.u_up is not None else 3.0
+    lo, hi = _input_axis(cfg, tr)
     for code, (ctrl, color) in enumerate(_COLORS.items()):
         y = tr[f"u_{ctrl.lower()}"]
         if np.any(np.isfinite(y)) and not (ctrl == "ACC" and not result.spec.radar):
-            ax[3].plot(s, np.clip(y, lo, hi), color=color, lw=0.9, label=f"u_{ctrl}")
+            fin = y[np.isfinite(y)]
+            note = (f"\n(cut; min {float(fin.min()):.3g})" if np.any(fin < lo) else "") + \
+                   (f"\n(cut; max {float(fin.max()):.3g})" if np.any(fin > hi) else "")
+            ax[3].plot(s, np.clip(y, lo, hi), color=color, lw=0.9, label=f"u_{ctrl}{note}")
         act = tr["active"] == code
         if act.any():
             ax[3].fill_between(s, lo, hi, where=act, color=color, alpha=0.12, step="post",
                                lw=0, label=f"{ctrl} active")
     ax[3].plot(s, tr["u"], color="k", lw=1.1, label="u = sat(min(...))")
     ax[3].set_ylim(lo, hi)
-    ax[3].set_ylabel("u [m/s^2]")
-    ax[3].set_xlabel("s [m]")
-    ax[3].legend(loc="lower right", fontsize=8, ncol=4)
-    return _save(fig, Path(path))
+    ax[3].set_ylabel("input u [m/s²]")
+    ax[3].set_xlabel("truck position s [m]")
+    ax[3].legend(**_SIDE)
+    return _save(fig, path)
 
 
 def plot_energy(result: ExperimentResult, path: str | Path) -> Path:
@@ -1190,10 +1298,17 @@ def plot_energy(result: ExperimentResult, path: str | Path) -> Path:
     Thick: the ideal runs; thin: the noisy repetitions; dotted grey: the optimal profile's
     own energy ``w*`` (``eq:PCCoptimization``). Top panel: the route's elevation.
     """
-    fig, ax = _figure(2, 7.5)
+    from reports import print_style
+
+    with print_style():
+        return _plot_energy(result, Path(path))
+
+
+def _plot_energy(result: ExperimentResult, path: Path) -> Path:
+    fig, ax = _figure(2, 0.62)
     ax[0].plot(result.route.s, result.route.elevation, color="tab:brown")
     ax[0].set_ylabel("elevation E [m]")
-    ax[0].set_title(f"{result.spec.name}: energy per unit effective mass w(s) (eq:energy)")
+    fig.suptitle(f"{result.spec.name}: energy per unit effective mass w(s) (eq:energy)")
     colors = {"PCC": "tab:green", "CCC": "tab:red", "filter": "tab:blue"}
     for ctrl in CONTROLLERS:
         label = result.spec.controller_names.get(ctrl, ctrl)
@@ -1201,10 +1316,12 @@ def plot_energy(result: ExperimentResult, path: str | Path) -> Path:
             ax[1].plot(s, w, color=colors[ctrl], lw=0.6, alpha=0.35)
         tr = result.traces[ctrl]
         ax[1].plot(tr["s"], tr["w"], color=colors[ctrl], lw=1.8,
-                   ls="--" if ctrl == "filter" else "-", label=f"{label} (ideal run)")
+                   ls="--" if ctrl == "filter" else "-", label=f"{label}\n(ideal run)")
     s, _, w_star = result.pcc_profile
-    ax[1].plot(s, w_star, color="0.4", ls=":", lw=1.6, label="optimal profile w*")
-    ax[1].set_xlabel("s [m]")
-    ax[1].set_ylabel("w [J/kg]")
-    ax[1].legend(loc="upper left", fontsize=8)
-    return _save(fig, Path(path))
+    ax[1].plot(s, w_star, color="0.4", ls=":", lw=1.6, label="optimal\nprofile w*")
+    ax[1].plot([], [], color="0.5", lw=0.6, label="noisy runs\n(thin)")
+    ax[1].set_xlabel("truck position s [m]")
+    ax[1].set_ylabel("energy w [J/kg]")
+    # a figure legend beside both panels keeps their s axes aligned
+    fig.legend(*ax[1].get_legend_handles_labels(), loc="outside right center", frameon=False)
+    return _save(fig, path)

@@ -82,7 +82,14 @@ def test_filter_keeps_b_nonnegative_in_the_ideal_run(fast) -> None:
 def test_finish_times_similar_to_the_pcc_run(fast) -> None:
     ideal = {r["controller"]: r["ideal"] for r in fast.rows}
     assert ideal["CCC"]["finish_time"] == pytest.approx(ideal["PCC"]["finish_time"], rel=0.03)
-    assert fast.t_max == pytest.approx(fast.t_ccc_estimate)
+    # the PCC budget is the CCC run's expected finish, raised to 1.01 x the least feasible
+    # time where that is later (on the 15.6 km highway the least time is 572.4 s)
+    assert fast.t_max >= fast.t_ccc_estimate
+    assert fast.t_max == pytest.approx(fast.t_ccc_estimate, rel=0.01)
+    assert ("1.01 x the least" in fast.t_max_rule) == (fast.t_max > fast.t_ccc_estimate)
+    if fast.spec.name == "highway":  # the paper's finish times (tab:Kentucky_results)
+        for ctrl, paper in (("PCC", 579.0), ("CCC", 577.0), ("filter", 583.0)):
+            assert ideal[ctrl]["finish_time"] == pytest.approx(paper, abs=6.0), ctrl
 
 
 def test_rows_carry_the_papers_values(fast) -> None:
@@ -181,15 +188,24 @@ def test_cli_json_files_and_report(capsys: pytest.CaptureFixture[str], tmp_path:
     assert full["kind"] == "experiment" and full["name"] == "track"
     assert full["rows"] == doc["rows"]
     assert full["figures"] == ["traces.png", "energy.png"]
+    from reports import TEXT_WIDTH_IN
+
     for f in full["figures"]:
         assert (out_dir / f).stat().st_size > 10_000
         assert (out_dir / f).with_suffix(".svg").is_file()
+        # drawn at print size: as wide as the report's text (200 dpi), so ticks print at 8.5 pt
+        head = (out_dir / f).read_bytes()[:24]
+        assert int.from_bytes(head[16:20], "big") / 200 == pytest.approx(TEXT_WIDTH_IN, rel=0.01)
     assert full["table"][0]["paper saving [%]"] == "23 ± 4"
     assert "--seed 3" in full["command"]
     from reports import validate_document
 
     validate_document(full)
     assert (out_dir / "report.md").is_file() and (out_dir / "report.pdf").stat().st_size > 1000
+    # the measured explanations of the gap to the paper travel with the document and the report
+    assert full["differences"] == list(get_experiment("track").findings)
+    md = (out_dir / "report.md").read_text(encoding="utf-8")
+    assert "Measured by re-running the experiment" in md and "travel-time budget" in md
 
 
 def test_cli_unknown_experiment_and_bad_runs(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
@@ -199,6 +215,39 @@ def test_cli_unknown_experiment_and_bad_runs(capsys: pytest.CaptureFixture[str],
     assert code == 2 and "runs = 0" in err
     code, _, err = run(capsys, "track", "--dt", "0.03", "--out", str(tmp_path))
     assert code == 2 and "must divide" in err
+
+
+def test_pcc_budget_and_route_variations() -> None:
+    from dataclasses import replace
+
+    base = get_experiment("track")
+    tight = run_experiment(replace(base, t_max=290.0), runs=1, dt=0.1)
+    assert tight.t_max == 290.0 and "given" in tight.t_max_rule
+    ideal = {r["controller"]: r["ideal"] for r in tight.rows}
+    assert ideal["PCC"]["finish_time"] == pytest.approx(290.0, rel=0.02)
+    # a budget near the least time (262.7 s) leaves PCC far less to save than the CCC run's
+    # finish (about 379 s, saving about 52 %): docs/experiments.md, measured
+    assert 10.0 < ideal["PCC"]["saving"] < 35.0
+    with pytest.raises(ConfigError, match="t_max"):
+        replace(base, t_max=0.0)
+    with pytest.raises(ConfigError, match="route"):
+        replace(base, route=3)
+    with pytest.raises(ConfigError, match="t_max = 100"):
+        run_experiment(replace(base, t_max=100.0), runs=1, dt=0.1)  # below the least time
+    # a Route object instead of a bundled name: the flattened track
+    from controllers.route import Route
+
+    tr = load_bundled_route("track")
+    flat = Route(name="flat", s=tr.s, elevation=np.full(tr.s.size, 250.0), v_max=tr.v_max,
+                 v_min=tr.v_min)
+    res = run_experiment(replace(base, route=flat), runs=1, dt=0.1)
+    assert res.route.name == "flat" and res.ordering_ok
+
+
+def test_findings_are_present_for_both_experiments() -> None:
+    for name in EXPERIMENT_NAMES:
+        f = get_experiment(name).findings
+        assert f and all(isinstance(x, str) and len(x) > 40 for x in f)
 
 
 @pytest.mark.slow
