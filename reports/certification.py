@@ -600,6 +600,19 @@ def _verdict_box(doc: Mapping[str, Any]) -> M.VerdictBox:
     return M.VerdictBox(verdict=v, label=VERDICT_LABELS[v], lines=tuple(lines))
 
 
+def _certified_name(cfg: Mapping[str, Any]) -> str:
+    """The configuration's name as the certified text states it (``name = ...`` in the embedded
+    TOML): ``config.name`` and ``config.path`` are informational labels anyone can edit."""
+    import tomllib
+
+    try:
+        name = tomllib.loads(cfg.get("text", "")).get("name")
+    except (tomllib.TOMLDecodeError, TypeError):
+        name = None
+    return name if isinstance(name, str) and name else "(unnamed configuration, SHA-256 " + \
+        str(cfg.get("sha256", ""))[:12] + "...)"
+
+
 def certification_model(doc: Mapping[str, Any], *,
                         figures: Mapping[str, tuple[str, str | None]] | None = None,
                         render_versions: Mapping[str, str] | None = None,
@@ -622,11 +635,12 @@ def certification_model(doc: Mapping[str, Any], *,
     cfg = doc["config"]
     created = doc.get("created_utc") or ""
     head = M.TitleBlock(
-        title=f"Safety certificate report: {cfg['name']}",
+        title=f"Safety certificate report: {_certified_name(cfg)}",
         subtitle=(f"CBF condition for the saturated {doc['parameters']['ccc']['variant']} CCC with "
                   f"the {setup.rho.name} critical distance (cbfcert)"),
         facts=(
-            ("Configuration", M.spans([code(cfg["name"])] + ([f" ({cfg['path']})"] if cfg.get("path") else []))),
+            ("Configuration", M.spans([code(_certified_name(cfg))] + ([f" (label {cfg['name']!r}, file {cfg['path']})"
+                                                                       if cfg.get("path") else []))),
             ("Date", M.spans(created.replace("T", " ").replace("+00:00", " UTC") or "unknown")),
             ("Tool", M.spans(f"cbfcert {doc['tool'].get('cbfcert')} (Python {doc['tool'].get('python')})")),
             ("Configuration SHA-256", M.spans(code(cfg["sha256"]))),

@@ -195,24 +195,18 @@ def certificate_from_result(result, *, command: str = "") -> dict:
 
 
 def write_certificate(doc: dict, path: Path) -> None:
-    """Write atomically (temp file + rename) so a failure never leaves half a file."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(doc, indent=1, ensure_ascii=False))
-    tmp.replace(path)
+    """Write atomically (temporary file in the same directory + rename): a failure or an
+    interrupt never leaves half a certificate."""
+    from controllers.files import atomic_write_text
+
+    atomic_write_text(Path(path), json.dumps(doc, indent=1, ensure_ascii=False))
 
 
 def load_certificate(path: Path) -> dict:
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except OSError as err:
-        raise CertificateError(f"{path}: cannot read the certificate ({err.strerror})") from None
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as err:
-        raise CertificateError(f"{path}: not valid JSON (line {err.lineno}, column {err.colno}: {err.msg})") from None
-    if not isinstance(data, dict):
-        raise CertificateError(f"{path}: a certificate must be a JSON object")
-    return data
+    """Read a certificate file: a JSON object (guarded against binary files, huge integers and
+    deep nesting by :func:`controllers.files.read_json_file`)."""
+    from controllers.files import read_json_file
+
+    return read_json_file(Path(path), "certificate", error=CertificateError)
 
 

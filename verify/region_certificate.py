@@ -116,10 +116,7 @@ def region_certificate(result: RegionResult, *, command: str = "") -> dict:
             "witness": {"gains": _pt(axes, ct.witness), "margin": fraction_str(ct.witness_margin)},
             "source": ct.source,
         } for ct in result.cuts],
-        "cut_words": ("a cut from state x: for the gains beyond it the CCC command exceeds the largest input "
-                      "y = ((v1 - v) - rho_v1 a1 + gamma b)/rho_v the CBF condition allows there while y lies "
-                      "between the input limits, so sat(u) > y and the margin at x is negative (kind "
-                      "input-bound); or gamma b < rho_v lo - c, so even the lowest input fails (braking-limit)"),
+        "cut_words": _CUT_WORDS,
         "tightness": float(result.tightness),
         "tightness_exact": fraction_str(result.tightness),
         "falsified_gains": [_pt(axes, p) for p in result.falsified],
@@ -331,6 +328,11 @@ def verify_region_certificate(data: dict, *, recheck_vertices: bool = True) -> V
             line = lines[i] if i < len(lines) else None
             if line is not None:
                 ct["inequality"] = _inequality_text(axes, line)
+        expected["cut_words"] = _CUT_WORDS
+        # only the fields the writer produces: anything added is a difference
+        for k in list(expected):
+            if k not in _REGION_FIELDS and k != "digest":
+                expected.pop(k)
         diffs = [d for d in differences(data, expected) if not _region_informational(d)]
     except (CbfcertError, KeyError, TypeError, ValueError, IndexError) as err:
         diffs = [f"unreadable ({err})"]
@@ -339,6 +341,17 @@ def verify_region_certificate(data: dict, *, recheck_vertices: bool = True) -> V
             + ", ".join(diffs[:6]))
     return rep
 
+
+_CUT_WORDS = ("a cut from state x: for the gains beyond it the CCC command exceeds the largest input "
+              "y = ((v1 - v) - rho_v1 a1 + gamma b)/rho_v the CBF condition allows there while y lies "
+              "between the input limits, so sat(u) > y and the margin at x is negative (kind "
+              "input-bound); or gamma b < rho_v lo - c, so even the lowest input fails (braking-limit)")
+
+#: every top-level field :func:`region_certificate` writes
+_REGION_FIELDS = ("schema", "schema_version", "kind", "created_utc", "command", "tool", "config", "axes", "box",
+                  "fixed", "status", "verdict", "claim", "empty_reason", "empty_state", "inner", "vertices",
+                  "outer", "cuts", "cut_words", "tightness", "tightness_exact", "falsified_gains",
+                  "inconclusive_gains", "certified_points", "stats", "seconds", "notes", "figures")
 
 #: region-certificate fields that are not evidence (search records, timings, labels)
 REGION_INFORMATIONAL = ("created_utc", "command", "tool", "config.name", "config.path", "vertices.*.method",

@@ -45,6 +45,20 @@ def command(result: str, formats: str, out_dir: str | None, config_path: str | N
             raise ConfigError(f"--config {config_path}: no such file; give the TOML the result "
                               "was computed from")
     doc = load_result(path)
+    if doc.get("kind") in ("certification", "region"):
+        # a digest anyone can recompute is not evidence: a certificate is rendered only after
+        # the same exact re-check verify-certificate runs
+        if doc["kind"] == "certification":
+            from ..checker import verify_certificate as recheck
+        else:
+            from ..region_certificate import verify_region_certificate as recheck
+        rep = recheck(doc)
+        if not rep.ok:
+            from controllers.errors import CertificateError
+
+            failed = "; ".join(f"{n}: {m}" for n, m in rep.failures()[:2])
+            raise CertificateError(f"{path}: the certificate fails verify-certificate ({failed}); a report is "
+                                   "rendered only for a certificate that re-checks")
     # nothing is written for a bad result file: probe the location without creating it
     out = check_output_dir(Path(out_dir) if out_dir else path.parent, create=False)
     written = render_report(doc, out, formats=fmts, base_dir=path.parent, config_path=cfg)
