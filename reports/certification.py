@@ -639,8 +639,8 @@ def certification_model(doc: Mapping[str, Any], *,
         subtitle=(f"CBF condition for the saturated {doc['parameters']['ccc']['variant']} CCC with "
                   f"the {setup.rho.name} critical distance (cbfcert)"),
         facts=(
-            ("Configuration", M.spans([code(_certified_name(cfg))] + ([f" (label {cfg['name']!r}, file {cfg['path']})"
-                                                                       if cfg.get("path") else []))),
+            ("Configuration", M.spans([code(_certified_name(cfg))]
+                                      + ([f" (label {cfg['name']!r}, file {cfg['path']})"] if cfg.get("path") else []))),
             ("Date", M.spans(created.replace("T", " ").replace("+00:00", " UTC") or "unknown")),
             ("Tool", M.spans(f"cbfcert {doc['tool'].get('cbfcert')} (Python {doc['tool'].get('python')})")),
             ("Configuration SHA-256", M.spans(code(cfg["sha256"]))),
