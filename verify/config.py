@@ -446,8 +446,14 @@ def load_config(path: str | Path) -> Config:
 
     from .shipped import resolve_parameter_file
 
+    from .shipped import shipped_files
+
     p = resolve_parameter_file(path)
     label = str(path)
+    if not p.exists():
+        names = ", ".join(f.name for f in shipped_files())
+        raise ConfigError(f"{label}: cannot read the parameter file (no such file); check the path, or give the "
+                          f"name of a shipped preset or example ({names}; see cbfcert presets)")
     text = read_text_file(p, "parameter file", error=ConfigError)
     return _parse(text, label=label, path=p)
 

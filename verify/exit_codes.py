@@ -70,6 +70,12 @@ COMMAND_EXIT_CODES: dict[str, dict[int, str]] = {
             3: "no profile found, infeasibility not proven"},
     "experiment": {0: "the paper's energy ordering holds", 1: "it does not"},
     "models": {0: "listed"},
+    "presets": {0: "listed"},
+    "envelope": {0: "a certified value exists on the range", 1: "the search proves none does on the range",
+                 3: "undecided"},
+    "repair": {0: "a certified parameter set was found", 1: "proven that none exists along these parameters",
+               3: "undecided (none found, none proven impossible)"},
+    "case": {0: "every check of the safety case passes", 1: "a check fails"},
 }
 
 

@@ -161,7 +161,7 @@ def test_f2_no_braking_limit_valid_cbf_not_claimed(tmp_path, capsys):
     does not reverse) gives m = -1/2 - u_eff < 0, so rho is NOT a valid CBF under the limits.
     With max_decel = 1000 the tool says 'fails' (witness on the stopped face); with
     max_decel = inf it must not say 'holds'."""
-    p = write(tmp_path, "b1000", NOBRAKE.replace("LOW", "1000.0"))
+    p = write(tmp_path, "b1000", NOBRAKE.replace("LOW", "20.0"))  # (1000 is now outside the plausible range)
     code, out, err = run(["certify", str(p), "--out", str(tmp_path / "o1")], capsys)
     assert "rho valid CBF under limits: fails" in out
     p = write(tmp_path, "binf", NOBRAKE.replace("LOW", "inf"))

@@ -71,7 +71,7 @@ def _braking_case(draw, relation):
     if relation == "ae<=al":
         a_l = a_e + draw(st.one_of(st.just(F(0)), rationals(0, 8, 20)))
     else:
-        a_l = a_e - draw(rationals(F(1, 20), a_e - F(1, 20), 20))  # 0 < a_l < a_e
+        a_l = a_e - draw(rationals(F(1, 20), a_e - F(1, 10), 20))  # 1/10 <= a_l < a_e (plausible range)
     tau = draw(st.one_of(st.just(F(0)), rationals(0, 1, 20)))
     v = draw(st.one_of(st.just(F(0)), rationals(0, 40, 16)))
     w = max(v - a_e * tau, F(0))

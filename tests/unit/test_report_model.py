@@ -217,7 +217,7 @@ def test_stress_and_experiment_results_must_be_sealed() -> None:
     import hashlib
 
     text = "name = 'x'\n"
-    doc = {"kind": "stress", "violated": False, "min_b": 0.5, "trials": 3,
+    doc = {"kind": "stress", "violated": False, "min_b": 0.5, "trials": 3, "verdict": "no violation", "options": {},
            "config": {"name": "x", "sha256": hashlib.sha256(text.encode()).hexdigest(), "text": text}}
     with pytest.raises(CertificateError, match="digest: missing"):
         reports.validate_document(doc)
