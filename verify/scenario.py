@@ -607,9 +607,11 @@ class Scenario:
         _set(self, "dt", _pos(self.dt, "dt", "integration step, s"))
         if self.dt > self.duration:
             raise ScenarioError(f"dt = {_show(self.dt)}: must be <= duration = {_show(self.duration)} (s)")
-        if self.duration / self.dt > 10_000_000:
+        if self.duration / self.dt > MAX_STEPS:
+            # a bound on the work one scenario file can ask for (the paper's runs need ~12 000 steps)
             raise ScenarioError(
-                f"duration / dt = {self.duration / self.dt:.3g}: more than 1e7 steps; use a larger dt"
+                f"duration / dt = {self.duration / self.dt:.3g}: more than {MAX_STEPS} steps; use a larger dt "
+                "or a shorter duration"
             )
         _set(self, "cut_ins", tuple(self.cut_ins))
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
@@ -669,6 +671,10 @@ class Scenario:
 def _bool(value: object, name: str) -> None:
     if not isinstance(value, bool):
         raise ScenarioError(f"{name} = {_show(value)}: must be true or false")
+
+
+#: the most integration steps one scenario may ask for (duration / dt)
+MAX_STEPS = 100_000
 
 
 def _multiple(value: float, dt: float, name: str, *, allow_zero: bool) -> None:
