@@ -10,7 +10,7 @@ from dataclasses import fields
 from fractions import Fraction
 
 from .errors import ConfigError
-from .exact import to_fraction
+from .exact import short_number_text, to_fraction
 
 __all__ = ["check_positive", "check_nonnegative", "check_limit", "check_resolution", "set_exact",
            "cached_field_hash", "RESOLUTION"]
@@ -56,13 +56,7 @@ def _plausible(x: Fraction, value: object, name: str, meaning: str, low: str,
 
 def _num_text(x: Fraction) -> str:
     """Short text of a bound or value for messages (never thousands of digits)."""
-    if x.denominator == 1 and abs(x.numerator) < 10**15:
-        return str(x.numerator)
-    try:
-        f = float(x)
-    except OverflowError:
-        return ("-" if x < 0 else "") + "1e+308 or more"
-    return repr(f) if Fraction(repr(f)) == x else f"{f:.6g}"
+    return short_number_text(x)
 
 
 def _value_text(value: object) -> str:

@@ -81,3 +81,15 @@ def fraction_str(x: Fraction | int) -> str:
     """Exact text of a rational: ``"63/2"``, ``"-3"``."""
     x = Fraction(x)
     return str(x.numerator) if x.denominator == 1 else f"{x.numerator}/{x.denominator}"
+
+
+def short_number_text(x: Fraction) -> str:
+    """Short text of an exact number for messages: never thousands of digits
+    (an integer below 10^15 exactly, else the float that equals it, else 6 significant digits)."""
+    if x.denominator == 1 and abs(x.numerator) < 10**15:
+        return str(x.numerator)
+    try:
+        f = float(x)
+    except OverflowError:
+        return ("-" if x < 0 else "") + "1e+308 or more"
+    return repr(f) if Fraction(repr(f)) == x else f"{f:.6g}"

@@ -27,7 +27,7 @@ from __future__ import annotations
 from fractions import Fraction
 
 from controllers.errors import ConfigError
-from controllers.exact import fraction_str
+from controllers.exact import short_number_text
 
 __all__ = ["PLAUSIBLE", "check_plausible_parameters"]
 
@@ -46,17 +46,6 @@ PLAUSIBLE: dict[str, tuple[Fraction, Fraction]] = {
 }
 
 
-def _text(x: Fraction) -> str:
-    """Short exact-ish text of a parameter for messages (never thousands of digits)."""
-    if x.denominator == 1 and abs(x.numerator) < 10**15:
-        return str(x.numerator)
-    try:
-        f = float(x)
-    except OverflowError:
-        return ("-" if x < 0 else "") + "1e+308 or more"
-    return repr(f) if Fraction(repr(f)) == x else f"{f:.6g}"
-
-
 def check_plausible_parameters(model) -> None:
     """Refuse a parameter of ``model`` (already exact, after ``_validate_parameters``)
     outside :data:`PLAUSIBLE`."""
@@ -68,6 +57,6 @@ def check_plausible_parameters(model) -> None:
         lo, hi = rng
         if not lo <= x <= hi or (x != 0 and abs(x) < Fraction(1, 10**9)):
             raise ConfigError(
-                f"rho model {model.name!r}: {spec.name} = {_text(x)}: outside the plausible range "
-                f"[{_text(lo)}, {_text(hi)}] ({spec.meaning}, {spec.unit}); values outside it are "
+                f"rho model {model.name!r}: {spec.name} = {short_number_text(x)}: outside the plausible range "
+                f"[{short_number_text(lo)}, {short_number_text(hi)}] ({spec.meaning}, {spec.unit}); values outside it are "
                 "typing errors (a unit, a missing decimal point)")

@@ -299,3 +299,23 @@ def test_sqrt_rho_preliminary_checks_proven_by_interval_bounds_and_forgery_rejec
     rep = verify_certificate(_edit(doc, forge))
     assert not rep.ok
     assert "non-polynomial piece not proven" in dict(rep.failures())["collision_free_set"]
+
+
+def test_domain_view_of_rho_regains_its_branches_when_the_domain_grows():
+    """The Config verifies over the branches that matter on its D (a branch with no point in D is
+    set aside). Changing the domain must re-analyse the full formula: a branch set aside on
+    v <= 10 applies on v <= 32 and must be back, or its states would never be checked."""
+    from verify.config import config_with
+
+    text = with_rho(TOUCHING, '[rho]\nmodel = "expression"\n'
+                    'formula = "d0 + T*v + c*(v - 20) if v > 20 else d0 + T*v"\n'
+                    'params = {d0 = 2, T = 2.25, c = 1}\n',
+                    '[domain]\nv = [0.0, 10.0]\nv1 = [0.0, 10.0]\na1 = [-3.0, 2.0]\nclosing_max = 2.0\n')
+    small = parse_config(text)
+    assert len(small.rho.branches()) == 1  # v > 20 never holds on v <= 10
+    big = config_with(small, v=[0, 32], v1=[0, 32])
+    assert len(big.rho.branches()) == 2
+    assert any("v > 20" in br.meaning for br in big.rho.branches())
+    # and at a state only the regained branch covers, rho and rho_v are that branch's
+    rho, rv, _ = big.rho.exact(Fraction(30), Fraction(29))
+    assert rho == 2 + Fraction(9, 4) * 30 + 10 and rv == Fraction(13, 4)
