@@ -17,7 +17,7 @@ import sympy
 from controllers.symbols import as_expr, v as V_SYM, v1 as V1_SYM
 
 __all__ = ["Interval", "Box", "IPoly", "ipoly_from_sympy", "ipoly_bounds", "ipoly_eval_exact",
-           "ipoly_is_exact", "ipoly_shift_exact", "ipoly_text"]
+           "ipoly_is_exact", "ipoly_shift_exact", "ipoly_text", "tighten_linear"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -209,3 +209,32 @@ def ipoly_text(p: IPoly, x: str = "v", y: str = "v1") -> str:
     e = sum((sympy.Rational(c.lo.numerator, c.lo.denominator) * xs ** i * ys ** j
              for (i, j), c in p.items()), sympy.Integer(0))
     return sympy.sstr(e)
+
+
+def tighten_linear(v: tuple[Fraction, Fraction], v1: tuple[Fraction, Fraction],
+                   linear) -> tuple[tuple[Fraction, Fraction], tuple[Fraction, Fraction]] | None:
+    """Shrink the box ``v x v1`` with linear constraints ``c_v v + c_w v1 + k >= 0``.
+
+    ``linear`` yields exact ``(c_v, c_w, k)``. Only one-variable constraints move a bound (a
+    two-variable one is left to the caller's branch-and-bound); a constant ``k < 0`` makes the
+    set empty. Returns the shrunk ``(v, v1)`` or ``None`` when the set is provably empty.
+    """
+    (vlo, vhi), (wlo, whi) = v, v1
+    for c_v, c_w, k in linear:
+        if c_v != 0 and c_w == 0:
+            x = -k / c_v
+            if c_v > 0:
+                vlo = max(vlo, x)
+            else:
+                vhi = min(vhi, x)
+        elif c_w != 0 and c_v == 0:
+            x = -k / c_w
+            if c_w > 0:
+                wlo = max(wlo, x)
+            else:
+                whi = min(whi, x)
+        elif c_v == 0 and c_w == 0 and k < 0:
+            return None
+    if vlo > vhi or wlo > whi:
+        return None
+    return (vlo, vhi), (wlo, whi)

@@ -45,6 +45,7 @@ from ._interval import (
     ipoly_from_sympy,
     ipoly_is_exact,
     ipoly_shift_exact,
+    tighten_linear,
 )
 from .domain import Domain
 
@@ -170,31 +171,11 @@ def _signed_corner_proof(d: IPoly, box: Box) -> str | None:
 
 def _tightened(box: Box, cons: list[IPoly]) -> Box | None:
     """Shrink the box with one-variable linear constraints ``c x + k >= 0``; ``None`` if empty."""
-    vlo, vhi = box.v
-    wlo, whi = box.v1
-    for g in cons:
-        if not ipoly_is_exact(g) or any(i + j > 1 for (i, j) in g):
-            continue
-        c_v = g.get((1, 0), Interval.point(0)).lo
-        c_w = g.get((0, 1), Interval.point(0)).lo
-        k = g.get((0, 0), Interval.point(0)).lo
-        if c_v != 0 and c_w == 0:
-            x = -k / c_v
-            if c_v > 0:
-                vlo = max(vlo, x)
-            else:
-                vhi = min(vhi, x)
-        elif c_w != 0 and c_v == 0:
-            x = -k / c_w
-            if c_w > 0:
-                wlo = max(wlo, x)
-            else:
-                whi = min(whi, x)
-        elif c_v == 0 and c_w == 0 and k < 0:
-            return None
-    if vlo > vhi or wlo > whi:
-        return None
-    return Box((vlo, vhi), (wlo, whi))
+    zero = Interval.point(0)
+    linear = ((g.get((1, 0), zero).lo, g.get((0, 1), zero).lo, g.get((0, 0), zero).lo)
+              for g in cons if ipoly_is_exact(g) and not any(i + j > 1 for (i, j) in g))
+    out = tighten_linear(box.v, box.v1, linear)
+    return None if out is None else Box(*out)
 
 
 def _sign_region(cv: Fraction, cv1: Fraction) -> str:

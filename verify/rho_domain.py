@@ -37,7 +37,7 @@ from controllers.errors import FormulaError
 from controllers.exact import fraction_str
 from controllers.symbols import v as V, v1 as V1
 
-from ._interval import Interval
+from ._interval import Interval, tighten_linear
 from .enclosure import Undefined, decide_sign, enclose
 
 __all__ = ["RhoOnDomain", "analyse_rho_on_domain", "positive_on"]
@@ -95,31 +95,18 @@ def _is_poly(g: sympy.Expr) -> bool:
 
 def _tighten(box, cons: Sequence[sympy.Expr]):
     """Shrink the box with one-variable linear constraints; ``None`` if it becomes empty."""
-    (vlo, vhi), (wlo, whi) = box
-    for g in cons:
-        if not _is_poly(g):
-            continue
-        P = sympy.Poly(g, V, V1)
-        if P.total_degree() != 1:
-            continue
-        cv, cw = P.coeff_monomial(V), P.coeff_monomial(V1)
-        k = P.coeff_monomial(1)
-        cv, cw, k = (Fraction(int(x.p), int(x.q)) for x in (cv, cw, k))
-        if cv != 0 and cw == 0:
-            x = -k / cv
-            if cv > 0:
-                vlo = max(vlo, x)
-            else:
-                vhi = min(vhi, x)
-        elif cw != 0 and cv == 0:
-            x = -k / cw
-            if cw > 0:
-                wlo = max(wlo, x)
-            else:
-                whi = min(whi, x)
-    if vlo > vhi or wlo > whi:
-        return None
-    return ((vlo, vhi), (wlo, whi))
+
+    def linear():
+        for g in cons:
+            if not _is_poly(g):
+                continue
+            P = sympy.Poly(g, V, V1)
+            if P.total_degree() > 1:
+                continue
+            yield tuple(Fraction(int(x.p), int(x.q)) for x in
+                        (P.coeff_monomial(V), P.coeff_monomial(V1), P.coeff_monomial(1)))
+
+    return tighten_linear(box[0], box[1], linear())
 
 
 def _holds(g: sympy.Expr, pv: Fraction, pw: Fraction) -> bool | None:
