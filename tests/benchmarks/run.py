@@ -117,17 +117,30 @@ def _cell(x) -> str:
         if x != x:
             return "nan"
         return f"{x:.4g}" if (abs(x) >= 1e-3 or x == 0) and abs(x) < 1e6 else f"{x:.3e}"
-    if isinstance(x, (dict, list)):
-        s = json.dumps(x)
+    if isinstance(x, dict):
+        # a flat dict reads as "key: value"; anything deeper stays in the JSON file
+        s = "; ".join(f"{k}: {_cell(v)}" for k, v in x.items()) if _is_flat(x) else _NESTED
+    elif isinstance(x, list):
+        s = ", ".join(_cell(v) for v in x) if _is_flat(x) and len(x) <= 8 else _NESTED
     else:
         s = str(x)
     return s.replace("|", "\\|").replace("\n", " ")
+
+
+_NESTED = "(in the JSON file)"
+
+
+def _is_flat(x) -> bool:
+    vals = x.values() if isinstance(x, dict) else x
+    return all(_is_scalar(v) for v in vals)
 
 
 def _table(rows: list[dict]) -> list[str]:
     cols: list[str] = []
     for r in rows:
         cols += [k for k in r if k not in cols]
+    # columns that hold only nested data (raw runs and the like) are left to the JSON file
+    cols = [c for c in cols if any(_cell(r.get(c)) != _NESTED for r in rows)]
     out = ["| " + " | ".join(cols) + " |", "|" + "|".join("---" for _ in cols) + "|"]
     for r in rows:
         out.append("| " + " | ".join(_cell(r.get(c)) for c in cols) + " |")
@@ -155,7 +168,7 @@ def render_generic(doc) -> list[str]:
             sub = render_generic(v)
             lines += sub
         return lines
-    return ["```json", json.dumps(doc, indent=2)[:20000], "```"]
+    return [_cell(doc)]
 
 
 def render_result(path: Path) -> list[str]:
@@ -173,7 +186,7 @@ def render_result(path: Path) -> list[str]:
             lines += [""] + render_generic(extra)
         if doc.get("notes"):
             notes = doc["notes"]
-            lines += ["", notes if isinstance(notes, str) else json.dumps(notes)]
+            lines += ["", notes if isinstance(notes, str) else _cell(notes)]
     else:
         lines += render_generic(doc)
     return lines + [""]
