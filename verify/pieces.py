@@ -373,16 +373,30 @@ def build_pieces(config, *, b_lo: Fraction = Fraction(0)) -> PieceSet:
 
 def make_piece(pid, words, variables, box, p, mult, region, a1, polynomial) -> Piece | None:
     """One piece ``p >= 0`` on ``box ∩ {g >= 0}`` from sympy data (``None`` if its region is empty
-    or a face a neighbour covers); axis-aligned linear constraints become box bounds."""
+    or a face a neighbour covers); axis-aligned linear constraints become box bounds.
+
+    Every polynomial is converted once to exact coefficients (:func:`poly_from_sympy`, memoised)
+    and the constant / axis-aligned tests read those coefficients; a constraint that is not a
+    polynomial in ``variables`` (a ``sqrt`` branch region) keeps the sympy tests.
+    """
     box = [list(x) for x in box]
-    cons: list[tuple[sympy.Expr, str]] = []
+    cons: list[tuple[sympy.Expr, Poly | None, str]] = []
+    n = len(variables)
     for g, w in region:
-        g = sympy.expand(g)
-        if g.is_number:
-            if g < 0:
-                return None  # empty region
-            continue
-        ab = _axis_bound(g, variables)
+        gp = _poly_or_none(g, variables)
+        if gp is None:
+            g = sympy.expand(g)
+            if g.is_number:
+                if g < 0:
+                    return None  # empty region
+                continue
+            ab = _axis_bound(g, variables)
+        else:
+            if all(not any(e) for e in gp):  # a constant
+                if gp.get((0,) * n, 0) < 0:
+                    return None  # empty region
+                continue
+            ab = _axis_bound_poly(gp)
         if ab is not None:
             i, side, val = ab
             if side == "lo":
@@ -390,7 +404,7 @@ def make_piece(pid, words, variables, box, p, mult, region, a1, polynomial) -> P
             else:
                 box[i][1] = min(box[i][1], val)
             continue
-        cons.append((g, w))
+        cons.append((g, gp, w))
     for lo, hi in box:
         if lo >= hi:  # empty, or a face covered by a neighbour (see module docstring)
             return None
@@ -398,13 +412,15 @@ def make_piece(pid, words, variables, box, p, mult, region, a1, polynomial) -> P
         # no polynomial to prove: the piece states its margin and is undecided unless falsified
         return Piece(id=pid, meaning=words, variables=tuple(str(x) for x in variables),
                      box=tuple((lo, hi) for lo, hi in box), p={}, multiplier={(0,) * len(variables): Fraction(1)},
-                     constraints=(), constraint_meanings=tuple(w for _, w in cons), a1=a1, polynomial=False,
+                     constraints=(), constraint_meanings=tuple(w for _, _, w in cons), a1=a1, polynomial=False,
                      margin_text=sympy.sstr(sympy.expand(p)) + (
-                         "  on  " + ", ".join(f"{sympy.sstr(g)} >= 0" for g, _ in cons) if cons else ""))
+                         "  on  " + ", ".join(f"{sympy.sstr(sympy.expand(g))} >= 0" for g, _, _ in cons)
+                         if cons else ""))
     # drop duplicate constraints (compared as exact coefficient maps)
     seen, uniq = set(), []
-    for g, w in cons:
-        gp = poly_from_sympy(g, variables)
+    for g, gp, w in cons:
+        if gp is None:
+            gp = poly_from_sympy(g, variables)  # not a polynomial: raises as before
         key = tuple(sorted(gp.items()))
         if key not in seen:
             seen.add(key)
@@ -414,3 +430,35 @@ def make_piece(pid, words, variables, box, p, mult, region, a1, polynomial) -> P
                  p=poly_from_sympy(p, variables), multiplier=poly_from_sympy(mult, variables),
                  constraints=tuple(g for g, _ in uniq),
                  constraint_meanings=tuple(w for _, w in uniq), a1=a1, polynomial=True)
+
+
+def _poly_or_none(g, variables) -> Poly | None:
+    """Exact coefficients of ``g`` if it is a polynomial in ``variables`` with rational
+    coefficients, else ``None`` (the caller then uses the sympy tests)."""
+    try:
+        return poly_from_sympy(sympy.sympify(g), variables)
+    except Exception:  # noqa: BLE001 - any failure means "not a plain polynomial": the sympy path decides
+        return None
+
+
+def _axis_bound_poly(gp: Poly):
+    """:func:`_axis_bound` on exact coefficients: ``c x_i + d`` with ``c != 0`` -> (i, side, -d/c)."""
+    axis = None
+    for e in gp:
+        nz = [i for i, k in enumerate(e) if k]
+        if not nz:
+            continue
+        if len(nz) != 1:
+            return None
+        if axis is None:
+            axis = nz[0]
+        elif axis != nz[0]:
+            return None
+    if axis is None:
+        return None
+    one = tuple(1 if i == axis else 0 for i in range(len(next(iter(gp)))))
+    if any(e[axis] > 1 for e in gp) or one not in gp:
+        return None
+    c = gp[one]
+    d = gp.get((0,) * len(one), Fraction(0))
+    return axis, ("lo" if c > 0 else "hi"), -d / c

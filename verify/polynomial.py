@@ -3,13 +3,22 @@
 The provers work on a box ``lo <= x <= hi`` mapped to the unit cube ``x = lo + (hi - lo) s``;
 :class:`UnitPolynomial` holds the integer coefficient tensor of ``S * p(lo + w s)`` for a
 positive integer scale ``S`` (signs are all a proof needs).
+
+Speed without a second meaning (issue 14): the conversions and the unit-box transform run on
+python-flint (``fmpq_mpoly``) when it is installed, and otherwise on exact integer arithmetic
+in pure Python; both give the *same* ``Poly`` and the same :class:`UnitPolynomial`
+(``tests/property/test_exact_backends.py`` checks that, and that both agree with the
+reference sympy / ``Fraction`` implementations kept here as ``*_reference``). Set
+``CBFCERT_EXACT_BACKEND=python`` (or :func:`set_exact_backend`) to force the pure path.
 """
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from fractions import Fraction
-from math import comb, lcm
+from functools import lru_cache
+from math import comb, gcd, lcm
 from typing import Mapping, Sequence
 
 import numpy as np
@@ -28,13 +37,168 @@ __all__ = [
     "poly_degrees",
     "UnitPolynomial",
     "to_unit_box",
+    "exact_backend",
+    "set_exact_backend",
 ]
 
 Poly = dict[tuple[int, ...], Fraction]
 
 
+def _flint_or_none():
+    if os.environ.get("CBFCERT_EXACT_BACKEND", "").strip().lower() == "python":
+        return None
+    try:
+        import flint
+    except ImportError:
+        return None
+    return flint
+
+
+_BACKEND: list = [_flint_or_none()]
+
+
+def exact_backend() -> str:
+    """``"flint"`` (python-flint arithmetic) or ``"python"`` (pure-Python exact fallback)."""
+    return "python" if _BACKEND[0] is None else "flint"
+
+
+def set_exact_backend(name: str) -> None:
+    """Force ``"python"`` or use ``"flint"`` (if installed); results are identical either way."""
+    if name not in ("python", "flint"):
+        raise ValueError(f"exact backend {name!r}: must be 'python' or 'flint'")
+    if name == "python":
+        _BACKEND[0] = None
+    else:
+        import flint
+
+        _BACKEND[0] = flint
+    _from_sympy_cached.cache_clear()
+
+
+class _NotSimple(Exception):
+    """The expression is not a plain polynomial tree (left to the sympy reference path)."""
+
+
 def poly_from_sympy(expr: sympy.Expr, variables: Sequence[sympy.Symbol]) -> Poly:
-    """Exact coefficients of a polynomial sympy expression (rational coefficients)."""
+    """Exact coefficients of a polynomial sympy expression (rational coefficients).
+
+    A direct walk of the expression tree (``Add``/``Mul``/``Pow``/rationals/the variables),
+    memoised per expression, without ``sympy.expand`` or ``sympy.Poly``; anything else
+    (floats, other symbols, functions) goes to :func:`poly_from_sympy_reference`, which gives
+    the same answer or the same error.
+    """
+    try:
+        return dict(_from_sympy_cached(expr, tuple(variables)))
+    except _NotSimple:
+        return poly_from_sympy_reference(expr, variables)
+
+
+@lru_cache(maxsize=4096)
+def _from_sympy_cached(expr, variables: tuple) -> Poly:
+    index = {x: i for i, x in enumerate(variables)}
+    n = len(variables)
+    flint = _BACKEND[0]
+    if flint is None:
+        return _walk_python(expr, index, n)
+    ctx = flint.fmpq_mpoly_ctx.get(tuple(f"x{i}" for i in range(n)) or ("x0",), "lex")
+    q = _walk_flint(expr, index, ctx, flint, {})
+    out: Poly = {}
+    for e, c in q.to_dict().items():
+        out[tuple(int(k) for k in e)[:n] if n else ()] = Fraction(int(c.p), int(c.q))
+    return out
+
+
+def _rational_of(expr) -> Fraction:
+    if expr.is_Rational:
+        return Fraction(int(expr.p), int(expr.q))
+    raise _NotSimple
+
+
+def _walk_flint(expr, index, ctx, flint, memo):
+    hit = memo.get(expr)
+    if hit is not None:
+        return hit
+    if expr.is_Symbol:
+        if expr not in index:
+            raise _NotSimple
+        out = ctx.gen(index[expr])
+    elif expr.is_Number:
+        c = _rational_of(expr)
+        out = ctx.constant(flint.fmpq(c.numerator, c.denominator))
+    elif expr.is_Add:
+        out = ctx.constant(0)
+        for a in expr.args:
+            out = out + _walk_flint(a, index, ctx, flint, memo)
+    elif expr.is_Mul:
+        out = ctx.constant(1)
+        for a in expr.args:
+            out = out * _walk_flint(a, index, ctx, flint, memo)
+    elif expr.is_Pow:
+        base, ex = expr.args
+        if not (ex.is_Integer and int(ex) >= 0):
+            raise _NotSimple
+        out = _walk_flint(base, index, ctx, flint, memo) ** int(ex)
+    else:
+        raise _NotSimple
+    memo[expr] = out
+    return out
+
+
+def _padd(a: Poly, b: Poly) -> Poly:
+    out = dict(a)
+    for e, c in b.items():
+        s = out.get(e, 0) + c
+        if s:
+            out[e] = s
+        else:
+            out.pop(e, None)
+    return out
+
+
+def _pmul(a: Poly, b: Poly) -> Poly:
+    out: dict = {}
+    for e1, c1 in a.items():
+        for e2, c2 in b.items():
+            e = tuple(x + y for x, y in zip(e1, e2))
+            out[e] = out.get(e, 0) + c1 * c2
+    return {e: c for e, c in out.items() if c}
+
+
+def _walk_python(expr, index, n) -> Poly:
+    zero = (0,) * n
+    if expr.is_Symbol:
+        if expr not in index:
+            raise _NotSimple
+        e = [0] * n
+        e[index[expr]] = 1
+        return {tuple(e): Fraction(1)}
+    if expr.is_Number:
+        c = _rational_of(expr)
+        return {zero: c} if c else {}
+    if expr.is_Add:
+        out: Poly = {}
+        for a in expr.args:
+            out = _padd(out, _walk_python(a, index, n))
+        return out
+    if expr.is_Mul:
+        out = {zero: Fraction(1)}
+        for a in expr.args:
+            out = _pmul(out, _walk_python(a, index, n))
+        return out
+    if expr.is_Pow:
+        base, ex = expr.args
+        if not (ex.is_Integer and int(ex) >= 0):
+            raise _NotSimple
+        b = _walk_python(base, index, n)
+        out = {zero: Fraction(1)}
+        for _ in range(int(ex)):
+            out = _pmul(out, b)
+        return out
+    raise _NotSimple
+
+
+def poly_from_sympy_reference(expr: sympy.Expr, variables: Sequence[sympy.Symbol]) -> Poly:
+    """The reference conversion (``sympy.expand`` + ``sympy.Poly`` over QQ)."""
     P = sympy.Poly(sympy.expand(expr), *variables, domain=sympy.QQ)
     out: Poly = {}
     for monom, coeff in P.terms():
@@ -114,15 +278,99 @@ class UnitPolynomial:
     scale: Fraction
 
 
+def to_unit_box(p: Poly, lo: Sequence[Fraction], hi: Sequence[Fraction],
+                degrees: Sequence[int]) -> UnitPolynomial:
+    """Map ``p`` from the box to the unit cube exactly; pad to ``degrees`` per axis.
+
+    Exact integer arithmetic: with ``lo_i = a_i / d_i`` and ``w_i = hi_i - lo_i = c_i / d_i``,
+    ``K x^e = K' c_e prod_i (a_i + c_i s_i)^(e_i) d_i^(D_i - e_i)`` is an integer polynomial
+    in ``s`` (``K = L prod d_i^(D_i)``, ``L`` the lcm of the coefficient denominators); dividing
+    by the gcd ``g`` of ``K`` and all its coefficients gives exactly the reduced tensor and
+    scale of :func:`to_unit_box_reference` (the lcm of the reduced denominators is ``K / g``).
+    """
+    n = len(degrees)
+    for e in p:
+        if any(k > d for k, d in zip(e, degrees)):
+            raise ValueError("degree tuple too small for polynomial")
+    shape = tuple(d + 1 for d in degrees)
+    L = 1
+    for c in p.values():
+        L = lcm(L, Fraction(c).denominator)
+    axes = []
+    K = L
+    for ax in range(n):
+        lo_f, w_f = Fraction(lo[ax]), Fraction(hi[ax]) - Fraction(lo[ax])
+        d = lcm(lo_f.denominator, w_f.denominator)
+        a, c = lo_f.numerator * (d // lo_f.denominator), w_f.numerator * (d // w_f.denominator)
+        axes.append(_axis_rows(a, c, d, degrees[ax]))
+        K *= d ** degrees[ax]
+    flint = _BACKEND[0]
+    ints = np.zeros(shape, dtype=object)
+    if flint is not None and n:
+        _unit_tensor_flint(flint, p, L, axes, ints)
+    else:
+        _unit_tensor_python(p, L, axes, ints, n)
+    g = K
+    for x in ints.flat:
+        if x:
+            g = gcd(g, x)
+            if g == 1:
+                break
+    if g != 1:
+        ints = ints // g
+    return UnitPolynomial(coeffs=ints, scale=Fraction(K // g))
+
+
+@lru_cache(maxsize=1024)
+def _axis_rows(a: int, c: int, d: int, deg: int) -> tuple[tuple[int, ...], ...]:
+    """Row ``i``: coefficients in ``s`` of ``(a + c s)^i d^(deg - i)`` (``x^i d^deg``, x = (a + c s)/d)."""
+    rows = []
+    for i in range(deg + 1):
+        rows.append(tuple(comb(i, m) * a ** (i - m) * c ** m * d ** (deg - i) for m in range(i + 1)))
+    return tuple(rows)
+
+
+def _unit_tensor_python(p: Poly, L: int, axes, ints: np.ndarray, n: int) -> None:
+    from itertools import product
+
+    for e, c in p.items():
+        c = Fraction(c)
+        k = c.numerator * (L // c.denominator)
+        rows = [axes[ax][e[ax]] for ax in range(n)]
+        for idx in product(*(range(len(r)) for r in rows)):
+            t = k
+            for r, m in zip(rows, idx):
+                t *= r[m]
+            ints[idx] += t
+
+
+def _unit_tensor_flint(flint, p: Poly, L: int, axes, ints: np.ndarray) -> None:
+    n = len(axes)
+    ctx = flint.fmpz_mpoly_ctx.get(tuple(f"s{i}" for i in range(n)), "lex")
+    gens = ctx.gens()
+    # x_i^e d_i^(D_i - e_i) as integer polynomials in s_i, one per (axis, power)
+    pows = [[sum((flint.fmpz(cf) * gens[ax] ** m for m, cf in enumerate(row)), ctx.constant(0))
+             for row in axes[ax]] for ax in range(n)]
+    acc = ctx.constant(0)
+    for e, c in p.items():
+        c = Fraction(c)
+        t = ctx.constant(c.numerator * (L // c.denominator))
+        for ax in range(n):
+            t = t * pows[ax][e[ax]]
+        acc = acc + t
+    for e, c in acc.to_dict().items():
+        ints[tuple(int(k) for k in e)] = int(c)
+
+
 def _axis_matrix(lo: Fraction, w: Fraction, d: int) -> list[list[Fraction]]:
     # x = lo + w s  =>  x^i = sum_m C(i, m) lo^(i-m) w^m s^m ; T[m][i]
     return [[Fraction(comb(i, m)) * lo ** (i - m) * w ** m if m <= i else Fraction(0)
              for i in range(d + 1)] for m in range(d + 1)]
 
 
-def to_unit_box(p: Poly, lo: Sequence[Fraction], hi: Sequence[Fraction],
-                degrees: Sequence[int]) -> UnitPolynomial:
-    """Map ``p`` from the box to the unit cube exactly; pad to ``degrees`` per axis."""
+def to_unit_box_reference(p: Poly, lo: Sequence[Fraction], hi: Sequence[Fraction],
+                          degrees: Sequence[int]) -> UnitPolynomial:
+    """The reference transform (``Fraction`` tensors); :func:`to_unit_box` equals it exactly."""
     n = len(degrees)
     shape = tuple(d + 1 for d in degrees)
     T = np.empty(shape, dtype=object)
