@@ -20,7 +20,7 @@ from controllers.exact import fraction_str
 from controllers.symbols import v as V, v1 as V1
 
 from .claims import check_words, combine_no_brake_limit
-from .falsifier import Counterexample, FalsifierStats, confirm, falsify
+from .falsifier import Counterexample, FalsifierStats, Search, confirm
 from .pieces import Piece, PieceSet, build_pieces
 from .polynomial import poly_eval
 from .preliminary import (INTERVAL_CERTIFICATE, interval_proof, nonpolynomial_witness, preliminary_pieces,
@@ -213,16 +213,37 @@ def certify(config, *, tolerance: Fraction | None = None, time_budget: float = 1
 
     counterexample: Counterexample | None = None
     fstats = None
+    outcomes: list[PieceOutcome] = []
     if falsify_first:
+        # adaptive sample budget (issue 14): the grid and breakpoint states first; when they show
+        # no negative float margin the provers go next and the random/refinement stages run only
+        # if some piece is not proven. The full search is the same state sequence as before, and
+        # its counterexample wins over anything the provers found, so verdicts and
+        # counterexamples are those of the one-shot falsifier.
         t0 = time.perf_counter()
         if progress:
             progress("falsifier", 0, 1)
-        counterexample, fstats = falsify(config, b_max=float(pset.b_max), seed=seed,
-                                         deadline=min(deadline, time.perf_counter() + 10))
+        search = Search(config, b_max=float(pset.b_max), seed=seed)
+        quick_min = search.quick()
         tick("falsifier", t0)
-
-    outcomes: list[PieceOutcome] = []
-    if counterexample is None:
+        if not quick_min >= 0:  # a negative float margin (or nothing sampled): search on
+            t0 = time.perf_counter()
+            counterexample = search.finish(deadline=min(deadline, time.perf_counter() + 10))
+            tick("falsifier", t0)
+        else:
+            t0 = time.perf_counter()
+            outcomes, prover_cx = _prove_all(config, pset, deadline, progress, tolerance=None)
+            tick("provers", t0)
+            if not _all_proven(outcomes, pset) or prover_cx is not None:
+                t0 = time.perf_counter()
+                counterexample = search.finish(deadline=min(deadline, time.perf_counter() + 10))
+                tick("falsifier", t0)
+                if counterexample is not None:
+                    outcomes = []  # as when the falsifier runs first: the counterexample decides
+                else:
+                    counterexample = prover_cx
+        fstats = search.stats()
+    if counterexample is None and not outcomes:
         t0 = time.perf_counter()
         outcomes, counterexample = _prove_all(config, pset, deadline, progress, tolerance=None)
         tick("provers", t0)
@@ -256,6 +277,10 @@ def certify(config, *, tolerance: Fraction | None = None, time_budget: float = 1
         piece_set=pset, outcomes=outcomes, counterexample=counterexample, assumption1=a1res,
         cbf_valid=cbf_valid, collision_free=collision, falsifier=fstats, timings=timings,
         seconds=time.perf_counter() - t_start, notes=notes)
+
+
+def _all_proven(outcomes: list[PieceOutcome], pset: PieceSet) -> bool:
+    return len(outcomes) == len(pset.pieces) and all(o.proof.status is PieceStatus.PROVEN for o in outcomes)
 
 
 def _prove_all(config, pset: PieceSet, deadline: float, progress, *, tolerance: Fraction | None

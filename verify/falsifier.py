@@ -22,7 +22,8 @@ from controllers.saturation import effective_input
 
 from .margin import Counterexample, exact_margin, rho_upper
 
-__all__ = ["Counterexample", "margin_numpy", "margin_batched", "exact_margin", "falsify", "FalsifierStats"]
+__all__ = ["Counterexample", "margin_numpy", "margin_batched", "margins_at_ends", "exact_margin", "falsify",
+           "FalsifierStats", "Search"]
 
 
 @dataclass(frozen=True)
@@ -45,6 +46,53 @@ def margin_numpy(config, b, v, v1, a1):
     return (v1 - v) - config.rho.rho_v(v, v1) * ueff - config.rho.rho_v1(v, v1) * a1 + float(config.gamma) * b
 
 
+def _margin_base(config, b, v, v1):
+    """``((v1 - v) - rho_v u_eff, rho_v1, gamma b)``: the a1-free parts of :func:`margin_numpy`."""
+    rho = config.rho(v, v1)
+    h = rho + b
+    u = ccc_command(config.ccc, h, v, v1)
+    ueff = effective_input(u, v, config.limits)
+    return (v1 - v) - config.rho.rho_v(v, v1) * ueff, config.rho.rho_v1(v, v1), float(config.gamma) * b
+
+
+def margins_at_ends(config, b, v, v1, a1s: list) -> list:
+    """:func:`margin_numpy` for each array in ``a1s`` (same shape as ``v``), bit for bit.
+
+    The margin is affine in ``a1`` (eq:app_CBF): ``rho``, the law and ``sat`` are evaluated once
+    per state and ``base - rho_v1 a1 + gamma b`` is formed with the same float operations, in
+    the same order, as :func:`margin_numpy`. Cache-sized blocks, on two threads for large inputs.
+    """
+    n = v.size
+    outs = [np.empty(n) for _ in a1s]
+
+    def job(i: int) -> None:
+        s = slice(i, i + _CHUNK)
+        base, rv1, gb = _margin_base(config, b[s], v[s], v1[s])
+        for out, a1 in zip(outs, a1s):
+            out[s] = base - rv1 * a1[s] + gb
+
+    starts = range(0, n, _CHUNK)
+    if n <= 2 * _CHUNK:
+        for i in starts:
+            job(i)
+    else:
+        list(_pool().map(job, starts))
+    return outs
+
+
+_POOL: list = []
+
+
+def _pool():
+    """One small thread pool for the process (numpy releases the GIL; starting threads per call
+    cost more than the work on small batches)."""
+    if not _POOL:
+        from concurrent.futures import ThreadPoolExecutor
+
+        _POOL.append(ThreadPoolExecutor(2))
+    return _POOL[0]
+
+
 _CHUNK = 16384  # states per block: keeps the ~20 temporaries of the law in L2 cache
 
 
@@ -62,8 +110,11 @@ def margin_batched(config, b, v, v1, a1, *, workers: int = 2):
         s = slice(i, i + _CHUNK)
         out[s] = margin_numpy(config, b[s], v[s], v1[s], a1[s])
 
-    with ThreadPoolExecutor(workers) as ex:
-        list(ex.map(job, range(0, n, _CHUNK)))
+    if workers == 2:
+        list(_pool().map(job, range(0, n, _CHUNK)))
+    else:
+        with ThreadPoolExecutor(workers) as ex:
+            list(ex.map(job, range(0, n, _CHUNK)))
     return out
 
 
@@ -102,88 +153,140 @@ def confirm(config, b: float, v: float, v1: float, a1: float, *,
     return None
 
 
+class Search:
+    """The falsifier's sample sequence in two stages, so the engine can stop after the first.
+
+    ``quick()`` evaluates the dense grid and the controller breakpoints (no random numbers);
+    ``finish()`` then runs the random states and the local refinement and confirms the worst
+    states exactly. ``quick()`` followed by ``finish()`` evaluates exactly the states, in
+    exactly the order, of the one-shot :func:`falsify` (same seed, same float margins), so it
+    returns the same counterexample. The engine calls ``finish()`` only when the provers did not
+    prove every piece or the quick stage already saw a negative float margin (issue 14: the
+    sample budget is spent where the proofs fail).
+    """
+
+    def __init__(self, config, *, b_max: float, n_grid: int = 48, n_random: int = 200_000,
+                 seed: int = 0, refine_rounds: int = 6, max_confirm: int = 20,
+                 below: Fraction = Fraction(0)) -> None:
+        self.config, self.b_max, self.n_grid, self.n_random = config, b_max, n_grid, n_random
+        self.seed, self.refine_rounds, self.max_confirm, self.below = seed, refine_rounds, max_confirm, below
+        dom = config.domain
+        self.vlo, self.vhi = float(dom.v[0]), float(dom.v[1])
+        self.v1lo, self.v1hi = float(dom.v1[0]), float(dom.v1[1])
+        self.a1s = [float(dom.a1[0]), float(dom.a1[1])]
+        self.cm = None if dom.closing_max is None else float(dom.closing_max)
+        self.total = 0
+        self.seconds = 0.0
+        self.worst: list[tuple[float, float, float, float, float]] = []
+        self.finished = False
+
+    @property
+    def min_margin(self) -> float:
+        return min(self.worst)[0] if self.worst else float("nan")
+
+    def stats(self) -> FalsifierStats:
+        return FalsifierStats(states=self.total, seconds=self.seconds, min_margin=self.min_margin)
+
+    def _evaluate(self, b, v, v1) -> None:
+        ok = np.ones_like(v, dtype=bool)
+        if self.cm is not None:
+            ok &= np.abs(v - v1) <= self.cm
+        b, v, v1 = b[ok], v[ok], v1[ok]
+        ends = []
+        for a1 in self.a1s:
+            a1v = np.full_like(v, a1)
+            # boundary rules for the lead at the ends of its speed range
+            if a1 < 0:
+                a1v = np.where(v1 <= self.v1lo, 0.0, a1v)
+            if a1 > 0:
+                a1v = np.where(v1 >= self.v1hi, 0.0, a1v)
+            ends.append(a1v)
+        # the margin is affine in a1: the law, rho and sat are evaluated once for both ends
+        for a1v, m in zip(ends, margins_at_ends(self.config, b, v, v1, ends)):
+            self.total += m.size
+            if m.size:
+                k = min(16, m.size)
+                idx = np.argpartition(m, k - 1)[:k]
+                for i in idx:
+                    self.worst.append((float(m[i]), float(b[i]), float(v[i]), float(v1[i]), float(a1v[i])))
+
+    def quick(self) -> float:
+        """Grid and breakpoint states; returns the least float margin seen."""
+        t0 = time.perf_counter()
+        n_grid, b_max = self.n_grid, self.b_max
+        vlo, vhi, v1lo, v1hi = self.vlo, self.vhi, self.v1lo, self.v1hi
+        ccc = self.config.ccc
+        h_breaks = [float(ccc.h_st), float(ccc.h_go)] + ([float(ccc.h_cc)] if ccc.variant.value == "tapered" else [])
+        # dense grid (b = 0 plane densely: the boundary of C)
+        g = np.linspace(0.0, 1.0, n_grid)
+        bb = np.concatenate([[0.0], np.geomspace(1e-3, 1.0, n_grid - 1)]) * b_max
+        B_, V_, W_ = np.meshgrid(bb, vlo + (vhi - vlo) * g, v1lo + (v1hi - v1lo) * g, indexing="ij")
+        self._evaluate(B_.ravel(), V_.ravel(), W_.ravel())
+        # states on the controller breakpoints h = h_st, h_go, h_CC (and just above the jump)
+        Vg, Wg = np.meshgrid(vlo + (vhi - vlo) * np.linspace(0, 1, 4 * n_grid),
+                             v1lo + (v1hi - v1lo) * np.linspace(0, 1, 4 * n_grid), indexing="ij")
+        Vg, Wg = Vg.ravel(), Wg.ravel()
+        rho_g = self.config.rho(Vg, Wg)
+        for hb in h_breaks:
+            for eps in (0.0, 1e-6, -1e-6):
+                bh = hb + eps - rho_g
+                sel = bh >= 0
+                self._evaluate(bh[sel], Vg[sel], Wg[sel])
+        self.seconds += time.perf_counter() - t0
+        return self.min_margin
+
+    def finish(self, *, deadline: float | None = None) -> Counterexample | None:
+        """Random states, local refinement, exact confirmation of the worst states."""
+        if self.finished:
+            raise RuntimeError("falsifier search already finished")
+        self.finished = True
+        t0 = time.perf_counter()
+        rng = np.random.default_rng(self.seed)
+        b_max, vlo, vhi, v1lo, v1hi = self.b_max, self.vlo, self.vhi, self.v1lo, self.v1hi
+        # random states
+        n = self.n_random
+        self._evaluate(rng.uniform(0, 1, n) ** 2 * b_max, rng.uniform(vlo, vhi, n), rng.uniform(v1lo, v1hi, n))
+        # local refinement around the worst states
+        for r in range(self.refine_rounds):
+            if deadline is not None and time.perf_counter() > deadline:
+                break
+            self.worst.sort()
+            seeds = self.worst[:32]
+            self.worst = self.worst[:64]
+            if not seeds:  # nothing sampled (no admissible state): nothing to refine
+                break
+            scale = 0.1 / (3 ** r)
+            k = 4000
+            S = np.array([s[1:4] for s in seeds])  # (seeds, 3): b, v, v1
+            bq = np.clip(np.repeat(S[:, 0], k) + rng.normal(0, scale * b_max + 1e-9, k * len(S)), 0, b_max)
+            bq[rng.uniform(0, 1, bq.size) < 0.25] = 0.0  # the boundary of C, where margins are smallest
+            vq = np.clip(np.repeat(S[:, 1], k) + rng.normal(0, scale * (vhi - vlo), k * len(S)), vlo, vhi)
+            wq = np.clip(np.repeat(S[:, 2], k) + rng.normal(0, scale * (v1hi - v1lo), k * len(S)), v1lo, v1hi)
+            self._evaluate(bq, vq, wq)
+        self.worst.sort()
+        self.seconds += time.perf_counter() - t0
+        return self.confirm_worst()
+
+    def confirm_worst(self) -> Counterexample | None:
+        """Exactly confirm the worst states seen so far (at most ``max_confirm`` of them)."""
+        tried = 0
+        for m0, b0, v0, w0, a0 in sorted(self.worst):
+            if m0 >= float(self.below) or tried >= self.max_confirm:
+                break
+            tried += 1
+            cx = confirm(self.config, b0, v0, w0, a0, below=self.below)
+            if cx is not None:
+                return cx
+        return None
+
+
 def falsify(config, *, b_max: float, n_grid: int = 48, n_random: int = 200_000,
             seed: int = 0, refine_rounds: int = 6, deadline: float | None = None,
             max_confirm: int = 20, below: Fraction = Fraction(0)
             ) -> tuple[Counterexample | None, FalsifierStats]:
     """Search for a state with margin ``< below`` (default 0); return an exactly confirmed one, or None."""
-    t0 = time.perf_counter()
-    rng = np.random.default_rng(seed)
-    dom = config.domain
-    vlo, vhi = float(dom.v[0]), float(dom.v[1])
-    v1lo, v1hi = float(dom.v1[0]), float(dom.v1[1])
-    a1s = [float(dom.a1[0]), float(dom.a1[1])]
-    cm = None if dom.closing_max is None else float(dom.closing_max)
-    ccc = config.ccc
-    h_breaks = [float(ccc.h_st), float(ccc.h_go)] + ([float(ccc.h_cc)] if ccc.variant.value == "tapered" else [])
-    total = 0
-    worst: list[tuple[float, float, float, float, float]] = []
-
-    def evaluate(b, v, v1):
-        nonlocal total
-        ok = np.ones_like(v, dtype=bool)
-        if cm is not None:
-            ok &= np.abs(v - v1) <= cm
-        b, v, v1 = b[ok], v[ok], v1[ok]
-        for a1 in a1s:
-            a1v = np.full_like(v, a1)
-            # boundary rules for the lead at the ends of its speed range
-            if a1 < 0:
-                a1v = np.where(v1 <= v1lo, 0.0, a1v)
-            if a1 > 0:
-                a1v = np.where(v1 >= v1hi, 0.0, a1v)
-            m = margin_batched(config, b, v, v1, a1v)
-            total += m.size
-            if m.size:
-                k = min(16, m.size)
-                idx = np.argpartition(m, k - 1)[:k]
-                for i in idx:
-                    worst.append((float(m[i]), float(b[i]), float(v[i]), float(v1[i]), float(a1v[i])))
-
-    # dense grid (b = 0 plane densely: the boundary of C)
-    g = np.linspace(0.0, 1.0, n_grid)
-    bb = np.concatenate([[0.0], np.geomspace(1e-3, 1.0, n_grid - 1)]) * b_max
-    B_, V_, W_ = np.meshgrid(bb, vlo + (vhi - vlo) * g, v1lo + (v1hi - v1lo) * g, indexing="ij")
-    evaluate(B_.ravel(), V_.ravel(), W_.ravel())
-    # states on the controller breakpoints h = h_st, h_go, h_CC (and just above the jump)
-    Vg, Wg = np.meshgrid(vlo + (vhi - vlo) * np.linspace(0, 1, 4 * n_grid),
-                         v1lo + (v1hi - v1lo) * np.linspace(0, 1, 4 * n_grid), indexing="ij")
-    Vg, Wg = Vg.ravel(), Wg.ravel()
-    rho_g = config.rho(Vg, Wg)
-    for hb in h_breaks:
-        for eps in (0.0, 1e-6, -1e-6):
-            bh = hb + eps - rho_g
-            sel = bh >= 0
-            evaluate(bh[sel], Vg[sel], Wg[sel])
-    # random states
-    n = n_random
-    evaluate(rng.uniform(0, 1, n) ** 2 * b_max, rng.uniform(vlo, vhi, n), rng.uniform(v1lo, v1hi, n))
-    # local refinement around the worst states
-    for r in range(refine_rounds):
-        if deadline is not None and time.perf_counter() > deadline:
-            break
-        worst.sort()
-        seeds = worst[:32]
-        worst = worst[:64]
-        if not seeds:  # nothing sampled (no admissible state): nothing to refine
-            break
-        scale = 0.1 / (3 ** r)
-        k = 4000
-        S = np.array([s[1:4] for s in seeds])  # (seeds, 3): b, v, v1
-        bq = np.clip(np.repeat(S[:, 0], k) + rng.normal(0, scale * b_max + 1e-9, k * len(S)), 0, b_max)
-        bq[rng.uniform(0, 1, bq.size) < 0.25] = 0.0  # the boundary of C, where margins are smallest
-        vq = np.clip(np.repeat(S[:, 1], k) + rng.normal(0, scale * (vhi - vlo), k * len(S)), vlo, vhi)
-        wq = np.clip(np.repeat(S[:, 2], k) + rng.normal(0, scale * (v1hi - v1lo), k * len(S)), v1lo, v1hi)
-        evaluate(bq, vq, wq)
-    worst.sort()
-    seconds = time.perf_counter() - t0
-    stats = FalsifierStats(states=total, seconds=seconds, min_margin=worst[0][0] if worst else float("nan"))
-    tried = 0
-    for m0, b0, v0, w0, a0 in worst:
-        if m0 >= float(below) or tried >= max_confirm:
-            break
-        tried += 1
-        cx = confirm(config, b0, v0, w0, a0, below=below)
-        if cx is not None:
-            return cx, stats
-    return None, stats
+    s = Search(config, b_max=b_max, n_grid=n_grid, n_random=n_random, seed=seed,
+               refine_rounds=refine_rounds, max_confirm=max_confirm, below=below)
+    s.quick()
+    cx = s.finish(deadline=deadline)
+    return cx, s.stats()
