@@ -85,12 +85,14 @@ INFORMATIONAL = (
 
 def is_informational(path: tuple) -> bool:
     """Is the leaf at ``path`` (keys and list indices) informational (see :data:`INFORMATIONAL`)?"""
-    parts = [("*" if isinstance(x, int) else str(x)) for x in path]
-    for pat in INFORMATIONAL:
-        pp = pat.split(".")
-        if len(parts) >= len(pp) and all(a == b for a, b in zip(parts, pp)):
+    parts = tuple("*" if isinstance(x, int) else str(x) for x in path)
+    for pp in _INFORMATIONAL_PATTERNS:
+        if parts[:len(pp)] == pp:
             return True
     return False
+
+
+_INFORMATIONAL_PATTERNS = tuple(tuple(pat.split(".")) for pat in INFORMATIONAL)
 
 
 def piece_entry(piece, *, proven: bool, tolerance, certificate, info: dict | None = None) -> dict:

@@ -316,11 +316,15 @@ def _coverage_check(config, pset, n: int) -> tuple[str, bool, str]:
     Only states that belong to the set are drawn: ``(v, v1)`` in D, ``b`` in ``[b_lo, b_max]`` and
     ``h = rho + b >= 0`` (rho evaluated exactly).
     """
-    from .polynomial import poly_eval
+    from .polynomial import nonneg_tester
 
     rng = random.Random(12345)
     dom = config.domain
     bad = tried = 0
+    # the 3-variable pieces with their exact region tests, compiled once (same decisions as
+    # evaluating every constraint with poly_eval)
+    regions = [(pc.box, nonneg_tester(pc.constraints, 3)) for pc in pset.pieces
+               if pc.variables == ("b", "v", "v1")]
 
     def frac(lo, hi):
         return lo + (hi - lo) * Fraction(rng.randint(0, 1000), 1000)
@@ -340,9 +344,8 @@ def _coverage_check(config, pset, n: int) -> tuple[str, bool, str]:
             continue  # h < 0: not a state of the set
         tried += 1
         pt = (b, v, v1)
-        if not any(pc.variables == ("b", "v", "v1")
-                   and all(lo <= x <= hi for x, (lo, hi) in zip(pt, pc.box))
-                   and all(poly_eval(g, pt) >= 0 for g in pc.constraints) for pc in pset.pieces):
+        if not any(all(lo <= x <= hi for x, (lo, hi) in zip(pt, box)) and inside(pt)
+                   for box, inside in regions):
             bad += 1
     ok = bad == 0 and tried > 0
     return ("coverage", ok, f"{tried} random exact states of the set each lie in a piece region" if ok else

@@ -34,6 +34,7 @@ __all__ = [
     "poly_to_json",
     "poly_from_json",
     "poly_eval",
+    "nonneg_tester",
     "poly_degrees",
     "UnitPolynomial",
     "to_unit_box",
@@ -217,6 +218,80 @@ def poly_degrees(p: Poly, n: int) -> tuple[int, ...]:
 
 
 def poly_eval(p: Poly, point: Sequence[Fraction]) -> Fraction:
+    """``p(point)`` exactly.
+
+    In integers: with ``x_i = n_i / d_i`` and ``D_i`` the degree in ``x_i``,
+    ``p(x) = sum_e c_e prod_i n_i^(e_i) d_i^(D_i - e_i) / prod_i d_i^(D_i)``; one ``Fraction``
+    at the end (the same value as term-by-term ``Fraction`` arithmetic, which it replaces for
+    speed: the coverage check evaluates thousands of constraints).
+    """
+    if not p:
+        return Fraction(0)
+    xs = [Fraction(x) for x in point]
+    n = len(xs)
+    degs = [0] * n
+    L = 1
+    for e, c in p.items():
+        for i in range(n):
+            if e[i] > degs[i]:
+                degs[i] = e[i]
+        L = lcm(L, c.denominator)
+    # powers[i][k] = n_i^k d_i^(D_i - k)
+    powers = []
+    den = L
+    for x, dmax in zip(xs, degs):
+        nu, de = x.numerator, x.denominator
+        powers.append([nu ** k * de ** (dmax - k) for k in range(dmax + 1)])
+        den *= de ** dmax
+    num = 0
+    for e, c in p.items():
+        t = c.numerator * (L // c.denominator)
+        for i in range(n):
+            t *= powers[i][e[i]]
+        num += t
+    return Fraction(num, den)
+
+
+def nonneg_tester(polys: Sequence[Poly], n: int):
+    """``point -> bool``: is every polynomial of ``polys`` ``>= 0`` at ``point`` (exactly)?
+
+    Each polynomial is scaled by the positive lcm of its denominators once, and a point's
+    powers ``n_i^k d_i^(D_i - k)`` (a positive factor ``prod d_i^(D_i)`` away from ``x^k``) are
+    shared by all of them: only signs are needed (the coverage check of the checker).
+    """
+    degs = [0] * n
+    forms = []
+    for p in polys:
+        L = 1
+        for c in p.values():
+            L = lcm(L, c.denominator)
+        forms.append(tuple((e, c.numerator * (L // c.denominator)) for e, c in p.items()))
+        for e in p:
+            for i in range(n):
+                if e[i] > degs[i]:
+                    degs[i] = e[i]
+
+    def test(point: Sequence[Fraction]) -> bool:
+        powers = []
+        for x, dmax in zip(point, degs):
+            x = Fraction(x)
+            nu, de = x.numerator, x.denominator
+            powers.append([nu ** k * de ** (dmax - k) for k in range(dmax + 1)])
+        for form in forms:
+            total = 0
+            for e, k in form:
+                for i in range(n):
+                    k *= powers[i][e[i]]
+                total += k
+            if total < 0:
+                return False
+        return True
+
+    return test
+
+
+def poly_eval_reference(p: Poly, point: Sequence[Fraction]) -> Fraction:
+    """Term-by-term ``Fraction`` evaluation; :func:`poly_eval` equals it exactly."""
     total = Fraction(0)
     for e, c in p.items():
         term = c
