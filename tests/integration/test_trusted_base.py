@@ -3,7 +3,8 @@
 Real certificates of every kind (certified, certified-with-tolerance, falsified, inconclusive,
 gain region) are written, then re-checked in a fresh interpreter in which importing cvxpy,
 clarabel, scipy, matplotlib, hypothesis, z3, dask or typst raises ImportError. The checker must
-accept all of them and import none of those modules (docs/trusted-base.md).
+accept all of them and import none of those modules (docs/trusted-base.md); and again with
+python-flint and gmpy2 unimportable too (the pure-Python exact fallback).
 """
 
 from __future__ import annotations
@@ -79,6 +80,14 @@ def test_checker_runs_with_solvers_and_plotting_absent(tmp_path):
         ok, failures = out[f]
         assert ok, (f, failures)
     assert out["loaded"] == []
+    # the pure-Python exact fallback (python-flint and gmpy2 unimportable) accepts the same files
+    proc = subprocess.run([sys.executable, "-c", RUNNER, ",".join(BLOCKED + ("flint", "gmpy2")), *files],
+                          capture_output=True, text=True, env=env, cwd=ROOT, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    pure = json.loads(proc.stdout)
+    assert pure["loaded"] == []
+    for f in files:
+        assert pure[f] == out[f], f
     # the checker's own modules: no falsifier (sampler), no prover search driver, no engine
     for m in ("verify.falsifier", "verify.engine", "verify.prover", "verify.sweep", "verify.simulator"):
         assert m not in out["modules"], m

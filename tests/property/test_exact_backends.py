@@ -1,0 +1,208 @@
+"""The fast exact primitives agree with the reference ones, on both backends (issue 14).
+
+``verify.polynomial`` converts sympy expressions, maps polynomials to the unit box and
+evaluates them with python-flint or with pure-Python integers; both must give exactly the
+``Poly`` / :class:`UnitPolynomial` / value of the reference implementations (sympy ``Poly``,
+``Fraction`` tensors, term-by-term ``Fraction`` evaluation), in any number of variables.
+The falsifier's shared-base kernel must give bit-identical float margins.
+"""
+
+from __future__ import annotations
+
+from fractions import Fraction as F
+from pathlib import Path
+
+import numpy as np
+import pytest
+import sympy
+from hypothesis import given, strategies as st
+
+from verify import polynomial as P
+from verify.bernstein import bernstein_int
+
+ROOT = Path(__file__).resolve().parents[2]
+BACKENDS = ("python", "flint")
+SYMS = sympy.symbols("b v v1 e_h e_v e_v1 z", real=True)
+
+
+@pytest.fixture(params=BACKENDS)
+def backend(request):
+    before = P.exact_backend()
+    P.set_exact_backend(request.param)
+    yield request.param
+    P.set_exact_backend(before)
+
+
+def _with_backend(name, fn, *args):
+    before = P.exact_backend()
+    P.set_exact_backend(name)
+    try:
+        return fn(*args)
+    finally:
+        P.set_exact_backend(before)
+
+
+rationals = st.fractions(min_value=-50, max_value=50, max_denominator=40)
+
+
+@st.composite
+def polys(draw, n=None, max_deg=3):
+    n = draw(st.integers(1, 7)) if n is None else n
+    degs = draw(st.lists(st.integers(0, max_deg), min_size=n, max_size=n))
+    terms = draw(st.lists(st.tuples(st.tuples(*[st.integers(0, d) for d in degs]), rationals), max_size=8))
+    p = {}
+    for e, c in terms:
+        p[e] = p.get(e, F(0)) + c
+    return n, tuple(degs), {e: c for e, c in p.items() if c}
+
+
+@st.composite
+def boxes(draw, n):
+    lo = draw(st.lists(st.fractions(min_value=-40, max_value=40, max_denominator=12), min_size=n, max_size=n))
+    w = draw(st.lists(st.fractions(min_value=F(1, 8), max_value=40, max_denominator=12), min_size=n, max_size=n))
+    return lo, [a + b for a, b in zip(lo, w)]
+
+
+@st.composite
+def exprs(draw, n, depth=3):
+    """Random sympy expression trees (Add / Mul / Pow / rationals / the variables), unexpanded."""
+    if depth == 0 or draw(st.booleans()):
+        if draw(st.booleans()):
+            return SYMS[draw(st.integers(0, n - 1))]
+        return sympy.Rational(draw(rationals))
+    kind = draw(st.sampled_from(["add", "mul", "pow"]))
+    if kind == "pow":
+        return sympy.Pow(draw(exprs(n, depth - 1)), draw(st.integers(0, 3)))
+    args = draw(st.lists(exprs(n, depth - 1), min_size=2, max_size=3))
+    return (sympy.Add if kind == "add" else sympy.Mul)(*args)  # evaluated, not expanded
+
+
+@given(st.integers(1, 7).flatmap(lambda n: st.tuples(st.just(n), exprs(n))))
+def test_sympy_conversion_matches_the_reference_on_both_backends(case):
+    n, e = case
+    variables = SYMS[:n]
+    ref = P.poly_from_sympy_reference(e, variables)
+    for name in BACKENDS:
+        assert _with_backend(name, P.poly_from_sympy, e, variables) == ref
+
+
+def test_sympy_conversion_falls_back_to_the_reference_on_other_expressions(backend):
+    b, v = SYMS[:2]
+    assert P.poly_from_sympy(sympy.Float(0.5) * b + v, (b, v)) == P.poly_from_sympy_reference(
+        sympy.Float(0.5) * b + v, (b, v))
+    for bad in (sympy.sqrt(v) + b, b / v, SYMS[5] * b):
+        with pytest.raises(Exception) as fast:
+            P.poly_from_sympy(bad, (b, v))
+        with pytest.raises(Exception) as ref:
+            P.poly_from_sympy_reference(bad, (b, v))
+        assert type(fast.value) is type(ref.value)
+
+
+@given(polys().flatmap(lambda npd: st.tuples(st.just(npd), boxes(npd[0]))))
+def test_unit_box_transform_matches_the_reference_on_both_backends(case):
+    (n, degs, p), (lo, hi) = case
+    ref = P.to_unit_box_reference(p, lo, hi, degs)
+    for name in BACKENDS:
+        up = _with_backend(name, P.to_unit_box, p, lo, hi, degs)
+        assert up.scale == ref.scale
+        assert up.coeffs.shape == ref.coeffs.shape
+        assert [type(x) for x in up.coeffs.flat] == [int] * up.coeffs.size
+        assert list(up.coeffs.flat) == list(ref.coeffs.flat)
+
+
+@given(polys(max_deg=3).flatmap(lambda npd: st.tuples(st.just(npd), boxes(npd[0]))))
+def test_bernstein_vertex_coefficients_are_the_values_at_the_vertices(case):
+    # defining property of the Bernstein form: the coefficient at a vertex of the unit cube is
+    # the value of the polynomial there (times the positive scales); on both backends
+    (n, degs, p), (lo, hi) = case
+    from verify.bernstein import _bern_matrix_int
+
+    for name in BACKENDS:
+        up = _with_backend(name, P.to_unit_box, p, lo, hi, degs)
+        B = bernstein_int(up)
+        L = 1
+        for d in degs:
+            L *= _bern_matrix_int(d)[1]
+        for corner in range(2 ** n):
+            idx = tuple(degs[i] if corner >> i & 1 else 0 for i in range(n))
+            pt = [hi[i] if corner >> i & 1 else lo[i] for i in range(n)]
+            assert F(B[idx]) == L * up.scale * P.poly_eval_reference(p, pt)
+
+
+@given(polys().flatmap(lambda npd: st.tuples(st.just(npd), st.lists(
+    st.fractions(min_value=-30, max_value=30, max_denominator=1000), min_size=npd[0], max_size=npd[0]))))
+def test_integer_evaluation_matches_fraction_evaluation(case):
+    (n, _, p), pt = case
+    assert P.poly_eval(p, pt) == P.poly_eval_reference(p, pt)
+
+
+@given(st.integers(1, 6).flatmap(lambda n: st.tuples(
+    st.lists(polys(n=n), max_size=4),
+    st.lists(st.fractions(min_value=-10, max_value=10, max_denominator=100), min_size=n, max_size=n))))
+def test_compiled_sign_tests_decide_like_evaluation(case):
+    ps, pt = case
+    n = len(pt)
+    gs = [p for _, _, p in ps]
+    assert P.nonneg_tester(gs, n)(pt) == all(P.poly_eval_reference(g, pt) >= 0 for g in gs)
+
+
+def _configs():
+    from verify.config import load_config
+
+    return {"track": load_config(ROOT / "controllers" / "presets" / "track.toml"),
+            "touching_zero": load_config(ROOT / "examples" / "touching_zero.toml")}
+
+
+CONFIGS = _configs()
+
+
+@given(st.sampled_from(sorted(CONFIGS)), st.integers(1, 40_000), st.integers(0, 2**32 - 1))
+def test_shared_base_margins_are_bit_identical(name, n, seed):
+    from verify.falsifier import margin_numpy, margins_at_ends
+
+    cfg = CONFIGS[name]
+    rng = np.random.default_rng(seed)
+    dom = cfg.domain
+    b = rng.uniform(0, 60, n)
+    v = rng.uniform(float(dom.v[0]), float(dom.v[1]), n)
+    v1 = rng.uniform(float(dom.v1[0]), float(dom.v1[1]), n)
+    ends = [np.full(n, float(dom.a1[0])), rng.uniform(float(dom.a1[0]), float(dom.a1[1]), n)]
+    got = margins_at_ends(cfg, b, v, v1, ends)
+    for a1, m in zip(ends, got):
+        assert np.array_equal(m, margin_numpy(cfg, b, v, v1, a1))
+
+
+def test_build_pieces_is_the_same_on_both_backends():
+    from verify.pieces import build_pieces
+
+    for cfg in CONFIGS.values():
+        fast = _with_backend("flint", build_pieces, cfg)
+        pure = _with_backend("python", build_pieces, cfg)
+        assert [pc.describe() for pc in fast.pieces] == [pc.describe() for pc in pure.pieces]
+        assert [pc.p for pc in fast.pieces] == [pc.p for pc in pure.pieces]
+
+
+def test_verify_certificate_gives_the_same_report_on_both_backends():
+    from verify.certificate import certificate_from_result
+    from verify.checker import verify_certificate
+    from verify.engine import certify
+
+    for cfg in CONFIGS.values():
+        doc = certificate_from_result(certify(cfg))
+        reps = [_with_backend(name, verify_certificate, doc) for name in BACKENDS]
+        assert reps[0].ok and reps[1].ok
+        assert reps[0].checks == reps[1].checks
+
+
+def test_adaptive_engine_returns_the_one_shot_falsifier_counterexample():
+    # the staged search reproduces the one-shot falsifier: same exactly confirmed counterexample
+    from verify.engine import Verdict, certify
+    from verify.falsifier import falsify
+
+    cfg = CONFIGS["track"]
+    r = certify(cfg)
+    cx, _ = falsify(cfg, b_max=float(r.piece_set.b_max))
+    assert r.verdict is Verdict.FALSIFIED and cx is not None
+    assert (r.counterexample.h, r.counterexample.v, r.counterexample.v1, r.counterexample.a1,
+            r.counterexample.margin) == (cx.h, cx.v, cx.v1, cx.a1, cx.margin)
+    assert r.counterexample.margin < 0
