@@ -40,6 +40,7 @@ __all__ = [
     "to_unit_box",
     "exact_backend",
     "set_exact_backend",
+    "clear_caches",
 ]
 
 Poly = dict[tuple[int, ...], Fraction]
@@ -73,7 +74,13 @@ def set_exact_backend(name: str) -> None:
         import flint
 
         _BACKEND[0] = flint
+    clear_caches()
+
+
+def clear_caches() -> None:
+    """Forget memoised conversions (benchmarks time every run from a cold start)."""
     _from_sympy_cached.cache_clear()
+    _axis_rows.cache_clear()
 
 
 class _NotSimple(Exception):
