@@ -16,6 +16,8 @@ import sympy
 
 from controllers.symbols import as_expr, v as V_SYM, v1 as V1_SYM
 
+from .polynomial import exact_rationals, poly_eval
+
 __all__ = ["Interval", "Box", "IPoly", "ipoly_from_sympy", "ipoly_bounds", "ipoly_eval_exact",
            "ipoly_is_exact", "ipoly_shift_exact", "ipoly_text"]
 
@@ -151,11 +153,9 @@ def ipoly_is_exact(p: IPoly) -> bool:
 
 
 def ipoly_eval_exact(p: IPoly, v: Fraction, v1: Fraction) -> Fraction:
-    """Exact value at a rational point (requires :func:`ipoly_is_exact`)."""
-    total = Fraction(0)
-    for (i, j), c in p.items():
-        total += c.lo * v ** i * v1 ** j
-    return total
+    """Exact value at a rational point (requires :func:`ipoly_is_exact`); integer arithmetic
+    (:func:`verify.polynomial.poly_eval`, the same value as term-by-term ``Fraction`` sums)."""
+    return poly_eval({e: c.lo for e, c in p.items()}, (v, v1))
 
 
 def _eval_interval(p: IPoly, x: Interval, y: Interval) -> Interval:
@@ -182,7 +182,79 @@ def _shift(p: IPoly, cx: Fraction, cy: Fraction) -> IPoly:
 
 
 def ipoly_bounds(p: IPoly, box: Box) -> Interval:
-    """Rigorous enclosure of ``p`` over ``box``: the tighter of the centred and corner forms."""
+    """Rigorous enclosure of ``p`` over ``box``: the tighter of the centred and corner forms.
+
+    With python-flint the same interval operations run on ``fmpq`` (exact rationals in C):
+    every bound is the same rational as with ``Fraction`` (:func:`ipoly_bounds_reference`),
+    only computed faster (the Assumption 1 branch-and-bound calls this thousands of times).
+    """
+    flint = exact_rationals()
+    if flint is None:
+        return ipoly_bounds_reference(p, box)
+    Q = flint.fmpq
+    q = [(i, j, Q(c.lo.numerator, c.lo.denominator), Q(c.hi.numerator, c.hi.denominator))
+         for (i, j), c in p.items()]
+    vlo, vhi = Q(box.v[0].numerator, box.v[0].denominator), Q(box.v[1].numerator, box.v[1].denominator)
+    wlo, whi = Q(box.v1[0].numerator, box.v1[0].denominator), Q(box.v1[1].numerator, box.v1[1].denominator)
+    cx, cy = (vlo + vhi) / 2, (wlo + whi) / 2
+    rx, ry = vhi - cx, whi - cy
+    zero = Q(0)
+    c_lo, c_hi = _eval_q(_shift_q(q, cx, cy, Q), -rx, rx, -ry, ry, Q)
+    k_lo, k_hi = _eval_q(_shift_q(q, vlo, wlo, Q), zero, 2 * rx, zero, 2 * ry, Q)
+    lo, hi = max(c_lo, k_lo), min(c_hi, k_hi)
+    return Interval(Fraction(int(lo.p), int(lo.q)), Fraction(int(hi.p), int(hi.q)))
+
+
+def _imul_q(alo, ahi, blo, bhi):
+    if alo == ahi and blo == bhi:
+        x = alo * blo
+        return x, x
+    ps = (alo * blo, alo * bhi, ahi * blo, ahi * bhi)
+    return min(ps), max(ps)
+
+
+def _ipow_q(lo, hi, n, Q):
+    # Interval.power on fmpq
+    if n == 0:
+        return Q(1), Q(1)
+    a, b = lo ** n, hi ** n
+    if n % 2 == 1 or lo >= 0:
+        return a, b
+    if hi <= 0:
+        return b, a
+    return Q(0), max(a, b)
+
+
+def _shift_q(q, cx, cy, Q):
+    out: dict = {}
+    for i, j, lo, hi in q:
+        for a in range(i + 1):
+            ca = math.comb(i, a) * cx ** (i - a)
+            for bb in range(j + 1):
+                k = ca * math.comb(j, bb) * cy ** (j - bb)
+                if k == 0:
+                    continue
+                tl, th = _imul_q(lo, hi, k, k)
+                key = (a, bb)
+                if key in out:
+                    ol, oh = out[key]
+                    out[key] = (ol + tl, oh + th)
+                else:
+                    out[key] = (tl, th)
+    return out
+
+
+def _eval_q(q: dict, xlo, xhi, ylo, yhi, Q):
+    tlo, thi = Q(0), Q(0)
+    for (i, j), (lo, hi) in q.items():
+        a = _imul_q(lo, hi, *_ipow_q(xlo, xhi, i, Q))
+        a = _imul_q(*a, *_ipow_q(ylo, yhi, j, Q))
+        tlo, thi = tlo + a[0], thi + a[1]
+    return tlo, thi
+
+
+def ipoly_bounds_reference(p: IPoly, box: Box) -> Interval:
+    """:func:`ipoly_bounds` in ``Fraction`` arithmetic (the pure-Python path)."""
     cx, cy = box.center()
     rx, ry = box.v[1] - cx, box.v1[1] - cy
     centred = _eval_interval(_shift(p, cx, cy), Interval(-rx, rx), Interval(-ry, ry))

@@ -39,6 +39,7 @@ __all__ = [
     "UnitPolynomial",
     "to_unit_box",
     "exact_backend",
+    "exact_rationals",
     "set_exact_backend",
     "clear_caches",
 ]
@@ -62,6 +63,12 @@ _BACKEND: list = [_flint_or_none()]
 def exact_backend() -> str:
     """``"flint"`` (python-flint arithmetic) or ``"python"`` (pure-Python exact fallback)."""
     return "python" if _BACKEND[0] is None else "flint"
+
+
+def exact_rationals():
+    """The python-flint module when the fast backend is on (its ``fmpq`` are exact rationals
+    in C), else ``None`` (use ``Fraction``)."""
+    return _BACKEND[0]
 
 
 def set_exact_backend(name: str) -> None:

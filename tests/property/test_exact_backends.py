@@ -206,3 +206,28 @@ def test_adaptive_engine_returns_the_one_shot_falsifier_counterexample():
     assert (r.counterexample.h, r.counterexample.v, r.counterexample.v1, r.counterexample.a1,
             r.counterexample.margin) == (cx.h, cx.v, cx.v1, cx.a1, cx.margin)
     assert r.counterexample.margin < 0
+
+
+@st.composite
+def interval_polys(draw):
+    from verify._interval import Interval
+
+    terms = draw(st.lists(st.tuples(st.tuples(st.integers(0, 3), st.integers(0, 3)), rationals,
+                                    st.fractions(min_value=0, max_value=2, max_denominator=9)),
+                          min_size=1, max_size=6))
+    return {e: Interval(c, c + w * draw(st.sampled_from([0, 1]))) for e, c, w in terms}
+
+
+@given(interval_polys(), st.lists(st.fractions(min_value=-20, max_value=20, max_denominator=16), min_size=2,
+                                  max_size=2),
+       st.lists(st.fractions(min_value=F(1, 16), max_value=20, max_denominator=16), min_size=2, max_size=2))
+def test_interval_bounds_on_fmpq_equal_the_fraction_bounds(p, lo, w):
+    from verify._interval import Box, ipoly_bounds, ipoly_bounds_reference, ipoly_eval_exact
+
+    box = Box((lo[0], lo[0] + w[0]), (lo[1], lo[1] + w[1]))
+    ref = ipoly_bounds_reference(p, box)
+    for name in BACKENDS:
+        assert _with_backend(name, ipoly_bounds, p, box) == ref
+    exact = {e: type(c)(c.lo, c.lo) for e, c in p.items()}
+    assert ipoly_eval_exact(exact, lo[0], lo[1]) == sum(
+        (c.lo * lo[0] ** i * lo[1] ** j for (i, j), c in exact.items()), F(0))
