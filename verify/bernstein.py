@@ -77,7 +77,21 @@ def _apply_axis(M: np.ndarray, T: np.ndarray, axis: int) -> np.ndarray:
 
 
 def bernstein_int(up: UnitPolynomial) -> np.ndarray:
-    """Integer tensor proportional (positive factor) to the Bernstein coefficients on [0,1]^n."""
+    """Integer tensor proportional (positive factor) to the Bernstein coefficients on [0,1]^n.
+
+    Computed once per :class:`UnitPolynomial` (the float search, the exact finalisation and the
+    exact check of one piece all start from it) and returned read-only.
+    """
+    cached = up.__dict__.get("_bernstein")
+    if cached is not None:
+        return cached
+    T = _bernstein_of(up)
+    T.flags.writeable = False
+    up.__dict__["_bernstein"] = T  # frozen dataclass: a private memo, not a field
+    return T
+
+
+def _bernstein_of(up: UnitPolynomial) -> np.ndarray:
     T = up.coeffs
     for ax, n in enumerate(T.shape):
         M, _ = _bern_matrix_int(n - 1)

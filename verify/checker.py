@@ -323,8 +323,12 @@ def _coverage_check(config, pset, n: int) -> tuple[str, bool, str]:
     bad = tried = 0
     # the 3-variable pieces with their exact region tests, compiled once (same decisions as
     # evaluating every constraint with poly_eval)
-    regions = [(pc.box, nonneg_tester(pc.constraints, 3)) for pc in pset.pieces
-               if pc.variables == ("b", "v", "v1")]
+    regions = [(tuple((lo.numerator, lo.denominator, hi.numerator, hi.denominator) for lo, hi in pc.box),
+                nonneg_tester(pc.constraints, 3)) for pc in pset.pieces if pc.variables == ("b", "v", "v1")]
+
+    def in_box(pt, box) -> bool:
+        # lo <= n/d <= hi in integers (d > 0): the same decision as Fraction comparisons
+        return all(ln * d <= n * ld and n * hd <= hn * d for (n, d), (ln, ld, hn, hd) in zip(pt, box))
 
     def frac(lo, hi):
         return lo + (hi - lo) * Fraction(rng.randint(0, 1000), 1000)
@@ -344,8 +348,8 @@ def _coverage_check(config, pset, n: int) -> tuple[str, bool, str]:
             continue  # h < 0: not a state of the set
         tried += 1
         pt = (b, v, v1)
-        if not any(all(lo <= x <= hi for x, (lo, hi) in zip(pt, box)) and inside(pt)
-                   for box, inside in regions):
+        nd = tuple((x.numerator, x.denominator) for x in pt)
+        if not any(in_box(nd, box) and inside(pt) for box, inside in regions):
             bad += 1
     ok = bad == 0 and tried > 0
     return ("coverage", ok, f"{tried} random exact states of the set each lie in a piece region" if ok else
