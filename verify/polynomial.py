@@ -4,9 +4,11 @@ The provers work on a box ``lo <= x <= hi`` mapped to the unit cube ``x = lo + (
 :class:`UnitPolynomial` holds the integer coefficient tensor of ``S * p(lo + w s)`` for a
 positive integer scale ``S`` (signs are all a proof needs).
 
-Speed without a second meaning (issue 14): the conversions and the unit-box transform run on
-python-flint (``fmpq_mpoly``) when it is installed, and otherwise on exact integer arithmetic
-in pure Python; both give the *same* ``Poly`` and the same :class:`UnitPolynomial`
+Speed without a second meaning (issue 14): the sympy conversion runs on python-flint
+(``fmpq_mpoly``) when it is installed, and otherwise on exact dict arithmetic in pure Python;
+the unit-box transform and evaluation run on exact Python integers (faster than both
+``Fraction`` and FLINT at these sizes). Both backends give the *same* ``Poly`` and the same
+:class:`UnitPolynomial`
 (``tests/property/test_exact_backends.py`` checks that, and that both agree with the
 reference sympy / ``Fraction`` implementations kept here as ``*_reference``). Set
 ``CBFCERT_EXACT_BACKEND=python`` (or :func:`set_exact_backend`) to force the pure path.
@@ -393,12 +395,10 @@ def to_unit_box(p: Poly, lo: Sequence[Fraction], hi: Sequence[Fraction],
         a, c = lo_f.numerator * (d // lo_f.denominator), w_f.numerator * (d // w_f.denominator)
         axes.append(_axis_rows(a, c, d, degrees[ax]))
         K *= d ** degrees[ax]
-    flint = _BACKEND[0]
+    # Python integers on both backends: for these small tensors they beat fmpz_mpoly products
+    # (measured 2.5x on the pieces of the benchmark set, tests/benchmarks/bench_engine.py)
     ints = np.zeros(shape, dtype=object)
-    if flint is not None and n:
-        _unit_tensor_flint(flint, p, L, axes, ints)
-    else:
-        _unit_tensor_python(p, L, axes, ints, n)
+    _unit_tensor_python(p, L, axes, ints, n)
     g = K
     for x in ints.flat:
         if x:
@@ -431,24 +431,6 @@ def _unit_tensor_python(p: Poly, L: int, axes, ints: np.ndarray, n: int) -> None
             for r, m in zip(rows, idx):
                 t *= r[m]
             ints[idx] += t
-
-
-def _unit_tensor_flint(flint, p: Poly, L: int, axes, ints: np.ndarray) -> None:
-    n = len(axes)
-    ctx = flint.fmpz_mpoly_ctx.get(tuple(f"s{i}" for i in range(n)), "lex")
-    gens = ctx.gens()
-    # x_i^e d_i^(D_i - e_i) as integer polynomials in s_i, one per (axis, power)
-    pows = [[sum((flint.fmpz(cf) * gens[ax] ** m for m, cf in enumerate(row)), ctx.constant(0))
-             for row in axes[ax]] for ax in range(n)]
-    acc = ctx.constant(0)
-    for e, c in p.items():
-        c = Fraction(c)
-        t = ctx.constant(c.numerator * (L // c.denominator))
-        for ax in range(n):
-            t = t * pows[ax][e[ax]]
-        acc = acc + t
-    for e, c in acc.to_dict().items():
-        ints[tuple(int(k) for k in e)] = int(c)
 
 
 def _axis_matrix(lo: Fraction, w: Fraction, d: int) -> list[list[Fraction]]:
