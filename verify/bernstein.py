@@ -73,11 +73,29 @@ def _halving_float(d: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _apply_axis(M: np.ndarray, T: np.ndarray, axis: int) -> np.ndarray:
-    return np.moveaxis(np.tensordot(M, T, axes=([1], [axis])), 0, axis)
+    """``M`` applied along ``axis`` of the integer tensor ``T`` (exact: Python-int object arrays;
+    ``matmul`` with the axis moved next-to-last, a third faster than ``tensordot`` here)."""
+    if T.ndim == 1:
+        return M @ T
+    return np.moveaxis(M @ np.moveaxis(T, axis, -2), -2, axis)
 
 
 def bernstein_int(up: UnitPolynomial) -> np.ndarray:
-    """Integer tensor proportional (positive factor) to the Bernstein coefficients on [0,1]^n."""
+    """Integer tensor proportional (positive factor) to the Bernstein coefficients on [0,1]^n.
+
+    Computed once per :class:`UnitPolynomial` (the float search, the exact finalisation and the
+    exact check of one piece all start from it) and returned read-only.
+    """
+    cached = up.__dict__.get("_bernstein")
+    if cached is not None:
+        return cached
+    T = _bernstein_of(up)
+    T.flags.writeable = False
+    up.__dict__["_bernstein"] = T  # frozen dataclass: a private memo, not a field
+    return T
+
+
+def _bernstein_of(up: UnitPolynomial) -> np.ndarray:
     T = up.coeffs
     for ax, n in enumerate(T.shape):
         M, _ = _bern_matrix_int(n - 1)
