@@ -78,6 +78,14 @@ def param_info(key: str) -> tuple[str, str, str, str]:
     """``(plain symbol, typst symbol, unit, meaning)`` of a parameter key (generic if unknown)."""
     if key in PARAM_INFO:
         return PARAM_INFO[key]
+    if "." in key:  # a sweep axis table.key (rho.T) or a range end (domain.v.lo)
+        parts = key.split(".")
+        if len(parts) >= 3 and parts[-1] in ("lo", "hi") and parts[-2] in PARAM_INFO:
+            sym, _, unit, meaning = PARAM_INFO[parts[-2]]
+            text = f"{sym} {parts[-1]}"
+            return text, typst_text(text), unit, f"{'lower' if parts[-1] == 'lo' else 'upper'} end: {meaning}"
+        if parts[-1] in PARAM_INFO:
+            return PARAM_INFO[parts[-1]]
     # unknown keys: show the key itself, quoted as Typst text (never as markup)
     return key, typst_text(key), "", ""
 

@@ -275,8 +275,9 @@ def heatmap(
     ----------
     ax_or_path : Axes or path
         Draw on this Axes, or write ``<path>.png`` and ``<path>.svg``.
-    x_values, y_values : sequence of numbers
-        Grid coordinates (cell centres; numbers or exact-number strings such as ``"3/5"``).
+    x_values, y_values : sequence of numbers or words
+        Grid coordinates (cell centres; numbers or exact-number strings such as ``"3/5"``;
+        an axis with a word, e.g. a CCC variant, is drawn at 0, 1, ... labelled by its words).
     values : 2-D sequence, shape ``(len(y_values), len(x_values))``
         Strings (categories, e.g. verdicts) or numbers; ``None`` = missing (left blank).
     x_name, y_name : str
@@ -303,8 +304,16 @@ def heatmap(
     def num(x: Any) -> float:
         return float(Fraction(x)) if isinstance(x, str) else float(x)
 
-    xs = np.array([num(x) for x in x_values])
-    ys = np.array([num(y) for y in y_values])
+    def coords(values: Sequence[Any]) -> tuple[np.ndarray, list[str] | None]:
+        """Numbers as they are; an axis with a word (a CCC variant, ``inf``) as 0, 1, ...
+        with the words as tick labels."""
+        try:
+            return np.array([num(v) for v in values]), None
+        except (ValueError, ZeroDivisionError, TypeError, OverflowError):
+            return np.arange(len(values), dtype=float), [str(v) for v in values]
+
+    xs, x_ticks = coords(x_values)
+    ys, y_ticks = coords(y_values)
     grid = [list(row) for row in values]
     if len(grid) != len(ys) or any(len(row) != len(xs) for row in grid):
         raise ValueError(
@@ -314,7 +323,7 @@ def heatmap(
     names = dict(labels or {})
     if len(ys) == 1 and not y_name:
         return _line(ax_or_path, xs, grid[0], x_name=x_name, title=title, categories=categories,
-                     colors=colors, value_label=value_label, names=names)
+                     colors=colors, value_label=value_label, names=names, x_ticks=x_ticks)
     ax, fig = _target(ax_or_path, (6.4, 5.0))
     flat = [v for row in grid for v in row if v is not None]
     categorical = any(isinstance(v, str) for v in flat)
@@ -374,6 +383,10 @@ def heatmap(
                         color="white" if dark else "black")
     ax.set_xlim(xe[0], xe[-1])
     ax.set_ylim(ye[0], ye[-1])
+    if x_ticks is not None:
+        ax.set_xticks(xs, x_ticks)
+    if y_ticks is not None:
+        ax.set_yticks(ys, y_ticks)
     ax.set_xlabel(x_name)
     ax.set_ylabel(y_name)
     if title:
@@ -398,8 +411,10 @@ def _axis_label(name: str) -> str:
 
 def _line(ax_or_path: Axes | str | Path, xs: np.ndarray, values: Sequence[Any], *, x_name: str,
           title: str | None, categories: Sequence[str] | None, colors: Mapping[str, str] | None,
-          value_label: str | None, names: Mapping[str, str]) -> Axes | tuple[Path, Path]:
-    """A 1-D sweep: categories as levels joined by a line, or numbers as a line plot."""
+          value_label: str | None, names: Mapping[str, str],
+          x_ticks: Sequence[str] | None = None) -> Axes | tuple[Path, Path]:
+    """A 1-D sweep: categories as levels joined by a line, or numbers as a line plot
+    (``x_ticks``: the words of an axis of words, drawn at 0, 1, ...)."""
     ax, fig = _target(ax_or_path, (6.4, 3.2))
     order = np.argsort(xs)
     xs = np.asarray(xs)[order]
@@ -424,6 +439,8 @@ def _line(ax_or_path: Axes | str | Path, xs: np.ndarray, values: Sequence[Any], 
         ax.plot(xs, ys, "-o", color="#1f77b4", ms=4, lw=1.4)
         if value_label:
             ax.set_ylabel(value_label)
+    if x_ticks is not None:
+        ax.set_xticks(range(len(x_ticks)), list(x_ticks))
     ax.set_xlabel(x_name)
     ax.grid(True, linewidth=0.4, alpha=0.5)
     if title:

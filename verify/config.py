@@ -86,6 +86,9 @@ __all__ = [
     "override_names",
     "config_to_dict",
     "config_to_toml",
+    "config_document",
+    "config_from_document",
+    "schema_kinds",
 ]
 
 
@@ -772,6 +775,31 @@ _OVERRIDES: dict[str, tuple[str, str]] = {
     "gamma": ("cbf", "gamma"),
     **{k: ("pcc", k) for k in _SCHEMA["pcc"]},
 }
+
+
+def config_document(config: Config) -> dict[str, Any]:
+    """The configuration as nested plain data in the TOML layout: ``{"ccc": {"kappa":
+    Fraction(3, 5), ...}, "domain": {"v": [lo, hi], ...}, ...}`` (exact numbers,
+    ``math.inf`` for no limit). A fresh copy: changing it does not change ``config``.
+    :func:`config_from_document` turns an edited copy back into a validated
+    configuration (``cbfcert sweep --over table.key=...`` edits it generically)."""
+    import copy
+
+    return copy.deepcopy(_document(config))
+
+
+def config_from_document(doc: Mapping[str, Any], *, label: str) -> Config:
+    """The validated configuration of a document in the layout of :func:`config_document`
+    (written as canonical TOML and parsed again, so every rule of the file applies and
+    errors name ``label`` and the ``[section] key``)."""
+    return _parse(_write_toml(doc), label=label, path=None)
+
+
+def schema_kinds() -> dict[str, dict[str, str]]:
+    """Every ``[table] key`` the parameter file knows (besides the rho model's own
+    parameters) with its kind: ``number``, ``limit`` (a number or ``inf``), ``range``
+    (``[lo, hi]``), ``string`` or ``variant``."""
+    return {section: {key: spec.kind for key, spec in keys.items()} for section, keys in _SCHEMA.items()}
 
 
 def override_names() -> list[str]:

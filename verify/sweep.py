@@ -52,7 +52,8 @@ __all__ = [
 #: The executors :func:`run_sweep` knows.
 EXECUTORS = ("local", "dask")
 
-_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+# a parameter name, or a dotted ``table.key`` of the parameter file (``rho.T``, ``domain.v.lo``)
+_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*$")
 
 
 class SweepError(CbfcertError, RuntimeError):
@@ -103,9 +104,10 @@ def value_text(value: object, name: str = "value") -> Any:
 
 
 def _check_name(name: object) -> str:
-    if not isinstance(name, str) or not _NAME.match(name) or keyword.iskeyword(name):
+    if not isinstance(name, str) or not _NAME.match(name) or any(keyword.iskeyword(p) for p in name.split(".")):
         raise ConfigError(
-            f"sweep parameter name {name!r}: must be an identifier such as 'kappa' or 'h_st'"
+            f"sweep parameter name {name!r}: must be an identifier such as 'kappa' or a "
+            "table.key such as 'rho.T'"
         )
     return name
 

@@ -54,8 +54,21 @@ def _is_region(records: Sequence[Mapping[str, Any]]) -> bool:
     return any(isinstance(r.get("result"), Mapping) and "inner_area" in r["result"] for r in records)
 
 
-def _val(x: Any) -> Fraction:
-    return Fraction(str(x))
+def _val(x: Any) -> tuple:
+    """Sort key of a grid value: numbers in order, then words (a CCC variant, ``inf``)."""
+    try:
+        return (0, Fraction(str(x)), "")
+    except (ValueError, ZeroDivisionError):
+        return (1, Fraction(0), str(x))
+
+
+def _shown(x: Any) -> str:
+    """A grid value in a table cell: the decimal (exact beside it), or the word itself."""
+    return C.dec_exact(x) if _val(x)[0] == 0 else str(x)
+
+
+def _label(k: tuple) -> str:
+    return str(k[1]) if k[0] == 0 else k[2]
 
 
 def draw_sweep(records: Sequence[Mapping[str, Any]], axes: Sequence[str], stem: Path) -> tuple[Path, Path]:
@@ -66,7 +79,10 @@ def draw_sweep(records: Sequence[Mapping[str, Any]], axes: Sequence[str], stem: 
     with style():
         if len(axes) == 1:
             a = axes[0]
-            pts = sorted(((float(_val(r["point"][a])), r) for r in records), key=lambda t: t[0])
+            keys = sorted({_val(r["point"][a]) for r in records})
+            numeric = all(k[0] == 0 for k in keys)
+            pts = sorted(((float(_val(r["point"][a])[1]) if numeric else keys.index(_val(r["point"][a])), r)
+                          for r in records), key=lambda t: t[0])
             fig, (ax,) = print_figure(0.9, 0.42)
             xs = [x for x, _ in pts]
             if region:
@@ -86,6 +102,8 @@ def draw_sweep(records: Sequence[Mapping[str, Any]], axes: Sequence[str], stem: 
                 ax.set_yticks(range(len(levels)), [_WORDS.get(o, o) for o in levels])
                 ax.set_ylim(-0.6, len(levels) - 0.4)
                 ax.set_ylabel("engine verdict")
+            if not numeric:
+                ax.set_xticks(range(len(keys)), [_label(k) for k in keys])
             ax.set_xlabel(f"{C.with_unit(a)}  ({a})")
             ax.grid(True, lw=0.4, alpha=0.5)
             return save(fig, stem)
@@ -103,7 +121,7 @@ def draw_sweep(records: Sequence[Mapping[str, Any]], axes: Sequence[str], stem: 
         fig, (ax,) = print_figure(0.9, 0.62)
         from ..charts import heatmap
 
-        heatmap(ax, x_values=[str(x) for x in xs], y_values=[str(y) for y in ys], values=grid,
+        heatmap(ax, x_values=[_label(x) for x in xs], y_values=[_label(y) for y in ys], values=grid,
                 x_name=f"{C.with_unit(xa)}  ({xa})", y_name=f"{C.with_unit(ya)}  ({ya})",
                 colors=_COLORS, value_label="certified area [(1/s)²]" if region else None,
                 annotate=len(xs) * len(ys) <= 64, labels=_WORDS)
@@ -119,6 +137,14 @@ def _cx_words(res: Mapping[str, Any]) -> str:
     if "margin" in cx:
         parts.append(f"margin {C.dec(cx['margin'])} m/s (= {C.breakable(str(cx['margin']))})")
     return ", ".join(parts)
+
+
+def _axis_words(a: str, records: Sequence[Mapping[str, Any]]) -> str:
+    keys = sorted({_val(r["point"][a]) for r in records if a in r["point"]})
+    if all(k[0] == 0 for k in keys):
+        return (f"{C.symbol_text(a)} ({a}) in [{C.dec(keys[0][1])}, {C.dec(keys[-1][1])}] "
+                f"{C.unit_of(a)}").rstrip()
+    return f"{C.symbol_text(a)} ({a}) in {{{', '.join(_label(k) for k in keys)}}}"
 
 
 def sweep_model(doc: Mapping[str, Any], ctx: C.Context) -> M.Report:
@@ -144,9 +170,7 @@ def sweep_model(doc: Mapping[str, Any], ctx: C.Context) -> M.Report:
     else:
         verdict, label = "mixed", f"{'NON-EMPTY' if region else 'CERTIFIED'} AT {good} OF {n} POINTS"
     lines = [M.spans(f"{n} grid points over " + ", ".join(
-        f"{C.symbol_text(a)} ({a}) in [{C.dec(min(_val(r['point'][a]) for r in records))}, "
-        f"{C.dec(max(_val(r['point'][a]) for r in records))}] {C.unit_of(a)}".rstrip()
-        for a in varying) + ": " + ", ".join(
+        _axis_words(a, records) for a in varying) + ": " + ", ".join(
         f"{counts[k]} {_WORDS.get(k, k)}" for k in sorted(counts, key=lambda k: (
             _ORDER.index(k) if k in _ORDER else 9, k))) + ".")]
     if not region and counts.get("falsified"):
@@ -154,7 +178,7 @@ def sweep_model(doc: Mapping[str, Any], ctx: C.Context) -> M.Report:
                              f"{what} points were proven piece by piece."))
     if fixed:
         lines.append(M.spans("Held fixed: " + ", ".join(
-            f"{C.symbol_text(a)} = {C.dec_exact(records[0]['point'][a])}" for a in fixed) + "."))
+            f"{C.symbol_text(a)} = {_shown(records[0]['point'][a])}" for a in fixed) + "."))
     box = M.VerdictBox(verdict=verdict, label=label, lines=tuple(lines),
                        tone={"certified": "good", "falsified": "bad"}.get(verdict, "undecided"))
     head = C.title_block(doc, ctx, title="Parameter sweep" + (f": {ctx.config_path.stem}"
@@ -181,7 +205,7 @@ def sweep_model(doc: Mapping[str, Any], ctx: C.Context) -> M.Report:
     rows = []
     for r in sorted(records, key=lambda r: tuple(_val(r["point"][a]) for a in map_axes))[:MAX_TABLE_ROWS]:
         res = r.get("result") if isinstance(r.get("result"), Mapping) else {}
-        cells = [C.dec_exact(r["point"][a]) for a in varying or names]
+        cells = [_shown(r["point"][a]) for a in varying or names]
         cells.append(_WORDS.get(_outcome(r), _outcome(r)))
         if region:
             cells.append(f"{C.dec(res.get('inner_area'))} (tightness "

@@ -1,12 +1,25 @@
-"""Click types for numeric options: finite, in a documented range, saying the rule.
+"""Shared command-line conventions: numeric option types and the output options.
+
+Numeric types: finite, in a documented range, saying the rule.
 
 ``--time-budget nan`` or ``-1`` is refused before any work with exit code 2 and a message
 such as ``--time-budget = nan: must be a finite number in [0, 86400] (s)``.
+
+Output (docs/cli.md#conventions): :func:`output_options` gives every command ``--json``,
+``--quiet`` and ``--verbose``; :func:`progress` shows progress on stderr; :func:`default_out`
+is the one default output directory ``out/<name>/<command>/``.
 """
 
 from __future__ import annotations
 
+import contextlib
+import enum
+import functools
+import io
 import math
+import sys
+import time
+from pathlib import Path
 
 import click
 
@@ -96,3 +109,169 @@ TIME_BUDGET = Real(0, 86400, unit="s")
 TIGHTNESS = Real(0, 1, lo_open=True)
 #: ``--workers``: processes.
 WORKERS = Whole(1, 256)
+
+
+# ---------------------------------------------------------------------------------------
+# one output convention for every command: --json, --quiet, --verbose, progress, out/<name>/<command>/
+# ---------------------------------------------------------------------------------------
+
+__all__ += ["Verbosity", "output_options", "verbosity", "headline", "detail", "progress_enabled",
+            "progress", "default_out", "JSON_HELP"]
+
+#: The ``--json`` text of a command that says nothing more specific.
+JSON_HELP = "Print one JSON object on stdout (with a 'files' list when files are written); no progress display."
+
+_META = "cbfcert.verbosity"
+_REAL_STDOUT = "cbfcert.stdout"
+
+
+class Verbosity(enum.Enum):
+    """How much a command prints: ``--quiet`` only the verdict line (and errors on stderr),
+    normal, ``--verbose`` more detail (and progress on stderr even when it is not a terminal)."""
+
+    QUIET = "quiet"
+    NORMAL = "normal"
+    VERBOSE = "verbose"
+
+
+def verbosity() -> Verbosity:
+    """The verbosity of the running command (``NORMAL`` outside a command)."""
+    ctx = click.get_current_context(silent=True)
+    while ctx is not None:
+        if _META in ctx.meta:
+            return ctx.meta[_META]
+        ctx = ctx.parent
+    return Verbosity.NORMAL
+
+
+def _json_mode() -> bool:
+    ctx = click.get_current_context(silent=True)
+    return bool(ctx is not None and ctx.meta.get("cbfcert.json"))
+
+
+def headline(text: str) -> None:
+    """Print the command's verdict line: the one line ``--quiet`` keeps."""
+    ctx = click.get_current_context(silent=True)
+    real = None if ctx is None else ctx.meta.get(_REAL_STDOUT)
+    click.echo(text, file=real)
+
+
+def detail(text: str) -> None:
+    """Print a line only with ``--verbose`` (per-piece timings and the like)."""
+    if verbosity() is Verbosity.VERBOSE:
+        click.echo(text)
+
+
+def progress_enabled(as_json: bool = False) -> bool:
+    """Show progress on stderr? Never with ``--json`` or ``--quiet``; with ``--verbose``
+    always; otherwise only when stderr is a terminal."""
+    if as_json or _json_mode():
+        return False
+    v = verbosity()
+    if v is Verbosity.QUIET:
+        return False
+    return v is Verbosity.VERBOSE or sys.stderr.isatty()
+
+
+class _Progress:
+    """Progress of one run on stderr: a rich bar on a terminal, else (``--verbose``) a
+    plain line at most once a second; nothing when disabled."""
+
+    def __init__(self, label: str, total: float | None, enabled: bool) -> None:
+        self.label, self.total, self.enabled = label, total, enabled
+        self.t0 = time.perf_counter()
+        self._last = 0.0
+        self._bar = None
+        self._task = None
+        self._done: float = 0
+        self._desc = ""
+        if enabled and sys.stderr.isatty():
+            from rich.console import Console
+            from rich.progress import BarColumn, MofNCompleteColumn, Progress, SpinnerColumn, TextColumn
+            from rich.progress import TimeElapsedColumn
+
+            columns = [SpinnerColumn(), TextColumn(f"[bold]{label}")]
+            if total is not None:
+                columns += [BarColumn(), MofNCompleteColumn()]
+            columns += [TimeElapsedColumn(), TextColumn("{task.description}")]
+            self._bar = Progress(*columns, console=Console(stderr=True), transient=True)
+            self._task = self._bar.add_task("", total=total)
+            self._bar.start()
+
+    def update(self, completed: float | None = None, *, total: float | None = None,
+               description: str | None = None) -> None:
+        if not self.enabled:
+            return
+        if completed is not None:
+            self._done = completed
+        if total is not None:
+            self.total = total
+        if description is not None:
+            self._desc = description
+        if self._bar is not None:
+            self._bar.update(self._task, completed=self._done, total=self.total, description=self._desc)
+            return
+        now = time.perf_counter()
+        if now - self._last >= 1.0:
+            self._last = now
+            count = f" {self._done:g}/{self.total:g}" if self.total is not None else ""
+            click.echo(f"[{now - self.t0:6.1f} s] {self.label}{count} {self._desc}".rstrip(), err=True)
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.stop()
+            self._bar = None
+
+
+@contextlib.contextmanager
+def progress(label: str, total: float | None = None, *, as_json: bool = False):
+    """``with progress("experiment", total=27) as p: ... p.update(done, description=...)``."""
+    p = _Progress(label, total, progress_enabled(as_json))
+    try:
+        yield p
+    finally:
+        p.close()
+
+
+def default_out(name: str, command: str, *parts: str) -> Path:
+    """The default output directory of every command: ``out/<name>/<command>/`` (``name`` =
+    the parameter file's ``name``; envelope and repair add one directory per axis set)."""
+    return Path("out", name, command, *parts)
+
+
+def output_options(json_help: str | None = JSON_HELP):
+    """Add ``--json`` (``json_help`` None: the command has no JSON output of its own to
+    add), ``-q/--quiet`` and ``-v/--verbose`` to a command.
+
+    ``--quiet`` prints only the line the command passes to :func:`headline` (errors still go
+    to stderr); ``--verbose`` prints :func:`detail` lines and progress even when stderr is
+    not a terminal. ``--json`` prints one JSON object and no progress (``--quiet`` does not
+    hide it). ``--quiet`` with ``--verbose`` is a usage error (exit code 2).
+    """
+
+    def decorate(fn):
+        @functools.wraps(fn)
+        def run(*args, quiet: bool = False, verbose: bool = False, **kwargs):
+            if quiet and verbose:
+                raise click.UsageError("--quiet and --verbose: choose one")
+            ctx = click.get_current_context()
+            level = Verbosity.QUIET if quiet else Verbosity.VERBOSE if verbose else Verbosity.NORMAL
+            ctx.meta[_META] = level
+            as_json = bool(kwargs.get("as_json"))
+            ctx.meta["cbfcert.json"] = as_json
+            if level is not Verbosity.QUIET or as_json:
+                return fn(*args, **kwargs)
+            ctx.meta[_REAL_STDOUT] = sys.stdout
+            with contextlib.redirect_stdout(io.StringIO()):
+                return fn(*args, **kwargs)
+
+        run = click.option("-v", "--verbose", is_flag=True,
+                           help="More detail (e.g. per-piece timings); progress on stderr even "
+                                "when it is not a terminal.")(run)
+        run = click.option("-q", "--quiet", is_flag=True,
+                           help="Print only the verdict line (errors still go to stderr).")(run)
+        if json_help is not None:
+            run = click.option("--json", "as_json", is_flag=True, help=json_help)(run)
+        return run
+
+    return decorate
