@@ -54,7 +54,7 @@ import math
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -958,7 +958,8 @@ class ExperimentResult:
 
 
 def run_experiment(spec: ExperimentSpec | str, config=None, *, runs: int = 8, seed: int = 0,
-                   dt: float | None = None) -> ExperimentResult:
+                   dt: float | None = None,
+                   progress: Callable[[str], None] | None = None) -> ExperimentResult:
     """Simulate one experiment: PCC alone, CCC and the safety filter, ``runs`` noisy
     repetitions each plus one ideal repetition, in one batch.
 
@@ -976,6 +977,9 @@ def run_experiment(spec: ExperimentSpec | str, config=None, *, runs: int = 8, se
         ``seed * 1000 + i``.
     dt : float, optional
         Simulation step [s] (default ``spec.dt``); a divisor of 0.1 s.
+    progress : callable, optional
+        ``progress(phase)`` when a phase starts (the PCC profile, the simulation batch, the
+        metrics), for a progress display; the result does not depend on it.
 
     Raises
     ------
@@ -1001,6 +1005,8 @@ def run_experiment(spec: ExperimentSpec | str, config=None, *, runs: int = 8, se
         from .config import load_config
 
         config = load_config(preset_path(spec.preset))
+    if progress is not None:
+        progress("PCC profile (eq:PCCoptimization)")
     plan = _plan(spec, config)
 
     batch: list[Scenario] = []
@@ -1015,6 +1021,8 @@ def run_experiment(spec: ExperimentSpec | str, config=None, *, runs: int = 8, se
         batch.append(sc)
         keys.append((ctrl, -1, 0))
     every = max(1, int(round(_RECORD_PERIOD / spec.dt)))
+    if progress is not None:
+        progress(f"simulating {len(batch)} runs ({runs} noisy + 1 ideal per controller)")
     res: SimulationResult = simulate(config, batch, record=True, record_every=every)
 
     s_f = float(plan.route.s[-1])
@@ -1033,6 +1041,8 @@ def run_experiment(spec: ExperimentSpec | str, config=None, *, runs: int = 8, se
             curves[ctrl].append((row["s"][cut][::step].copy(), row["w"][cut][::step].copy()))
     del res
 
+    if progress is not None:
+        progress("metrics")
     rows = _rows(spec, metrics)
     by = {(m.controller, m.repetition): m for m in metrics}
     ideal_filter = by[("filter", -1)]

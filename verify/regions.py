@@ -135,9 +135,20 @@ class RegionStatus(enum.Enum):
 # ---------------------------------------------------------------------------------------
 
 
+def _gain_name(name: str) -> str:
+    """A gain by its bare name or, as ``cbfcert sweep --over`` names parameters, by its
+    ``table.key`` (``ccc.alpha``, ``cbf.gamma``)."""
+    name = name.strip()
+    for table, gains in (("ccc.", ("alpha", "beta", "alpha_cc")), ("cbf.", ("gamma",))):
+        if name.startswith(table) and name[len(table):] in gains:
+            return name[len(table):]
+    return name
+
+
 def parse_axes(text: str | Sequence[str]) -> tuple[str, str]:
-    """``"alpha,beta"`` -> ``("alpha", "beta")``; two distinct names of :data:`AXES`."""
-    names = [t.strip() for t in (text.split(",") if isinstance(text, str) else text)]
+    """``"alpha,beta"`` (or ``"ccc.alpha,ccc.beta"``) -> ``("alpha", "beta")``; two distinct
+    names of :data:`AXES`."""
+    names = [_gain_name(t) for t in (text.split(",") if isinstance(text, str) else text)]
     if len(names) != 2 or len(set(names)) != 2 or any(n not in AXES for n in names):
         raise ConfigError(
             f"--axes {text if isinstance(text, str) else ','.join(text)!r}: must name two different "
@@ -147,11 +158,11 @@ def parse_axes(text: str | Sequence[str]) -> tuple[str, str]:
 
 
 def parse_range(text: str) -> tuple[str, tuple[Fraction, Fraction]]:
-    """``"alpha=0:2"`` -> ``("alpha", (0, 2))`` (exact numbers)."""
+    """``"alpha=0:2"`` (or ``"ccc.alpha=0:2"``) -> ``("alpha", (0, 2))`` (exact numbers)."""
     if "=" not in text or ":" not in text:
         raise ConfigError(f"--range {text!r}: write name=low:high, e.g. --range alpha=0:1.2")
     name, _, spec = text.partition("=")
-    name = name.strip()
+    name = _gain_name(name)
     lo_t, _, hi_t = spec.partition(":")
     lo = parse_fraction(lo_t, f"--range {name} low")
     hi = parse_fraction(hi_t, f"--range {name} high")

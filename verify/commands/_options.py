@@ -153,7 +153,7 @@ def headline(text: str) -> None:
     """Print the command's verdict line: the one line ``--quiet`` keeps."""
     ctx = click.get_current_context(silent=True)
     real = None if ctx is None else ctx.meta.get(_REAL_STDOUT)
-    click.echo(text, file=real)
+    click.echo(text if real is None else text.strip(), file=real)
 
 
 def detail(text: str) -> None:
@@ -185,6 +185,7 @@ class _Progress:
         self._task = None
         self._done: float = 0
         self._desc = ""
+        self._shown = ""
         if enabled and sys.stderr.isatty():
             from rich.console import Console
             from rich.progress import BarColumn, MofNCompleteColumn, Progress, SpinnerColumn, TextColumn
@@ -212,7 +213,9 @@ class _Progress:
             self._bar.update(self._task, completed=self._done, total=self.total, description=self._desc)
             return
         now = time.perf_counter()
-        if now - self._last >= 1.0:
+        phase_changed = self.total is None and description is not None and description != self._shown
+        if now - self._last >= 1.0 or phase_changed:
+            self._shown = self._desc
             self._last = now
             count = f" {self._done:g}/{self.total:g}" if self.total is not None else ""
             click.echo(f"[{now - self.t0:6.1f} s] {self.label}{count} {self._desc}".rstrip(), err=True)

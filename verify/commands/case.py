@@ -34,6 +34,8 @@ from typing import Any
 
 import click
 
+from ._options import TIME_BUDGET, Real, Whole, default_out, headline, output_options, progress_enabled
+
 __all__ = ["command", "NOT_COVERED"]
 
 #: What no analysis of the case establishes today (listed in every safety case).
@@ -92,20 +94,22 @@ def _previous(out: Path, sha: str) -> dict[str, dict]:
 
 @click.command("case")
 @click.argument("config", metavar="CONFIG")  # a TOML file or a preset name (track, highway)
-@click.option("--out", "out_dir", required=True, metavar="DIR", help="Directory of the safety case.")
+@click.option("--out", "out_dir", default=None, metavar="DIR",
+              help="Directory of the safety case. Default: out/<name>/case.")
 @click.option("--pdf", is_flag=True, help="Also write DIR/case.pdf (typst, offline).")
 @click.option("--route", default=None, metavar="ROUTE",
               help="Route for the PCC profile (CSV or bundled name). Default: the bundled route "
                    "of the configuration's name when it has a [pcc] section; 'none' skips it.")
-@click.option("--time-budget", default=30.0, show_default=True, type=float,
+@click.option("--time-budget", default=30.0, show_default=True, type=TIME_BUDGET,
               help="Budget of each proof step (certificate, gain region) [s].")
-@click.option("--trials", default=30, show_default=True, type=int,
+@click.option("--trials", default=30, show_default=True, type=Whole(1, 1_000_000),
               help="Stress campaign: Hypothesis examples.")
-@click.option("--duration", default=15.0, show_default=True, type=float,
+@click.option("--duration", default=15.0, show_default=True, type=Real(0, 3600, lo_open=True, unit="s"),
               help="Stress campaign: scenario length [s].")
 @click.option("--rerun", is_flag=True, help="Run every step again even if DIR holds it.")
-def command(config: str, out_dir: str, pdf: bool, route: str | None, time_budget: float,
-            trials: int, duration: float, rerun: bool) -> int:
+@output_options('Print {"verdict", "entries", "seconds", "files"} (the case files written).')
+def command(config: str, out_dir: str | None, pdf: bool, route: str | None, time_budget: float,
+            trials: int, duration: float, rerun: bool, as_json: bool = False) -> int:
     """Build the safety case of CONFIG in DIR: certificate, gain region and chart, stress, PCC."""
     from controllers.errors import ConfigError
     from reports import canonical_digest, render_report
@@ -119,8 +123,6 @@ def command(config: str, out_dir: str, pdf: bool, route: str | None, time_budget
 
     if time_budget <= 0:
         raise ConfigError(f"--time-budget = {time_budget}: must be > 0 (s)")
-    if trials < 1:
-        raise ConfigError(f"--trials = {trials}: must be >= 1")
     if not Path(config).exists():
         from controllers.presets import preset_names, preset_path
 
@@ -128,7 +130,7 @@ def command(config: str, out_dir: str, pdf: bool, route: str | None, time_budget
             config = str(preset_path(config))
     cfg = load_config(config)
     sha = cfg.sha256
-    out = Path(out_dir)
+    out = Path(out_dir) if out_dir is not None else default_out(cfg.name, "case")
     out.mkdir(parents=True, exist_ok=True)
     reuse = {} if rerun else _previous(out, sha)
     if route is None and cfg.pcc is not None:
@@ -148,18 +150,26 @@ def command(config: str, out_dir: str, pdf: bool, route: str | None, time_budget
             if name in certs:  # a reused certificate is re-checked all the same (no solver: fast)
                 rc, _ = _run(c_verify.command, [str(out / certs[name])])
                 e["rechecked"] = rc == 0
-            click.echo(f"  {name}: reused ({e['verdict']}"
-                       + (", re-checked" if e.get("rechecked") else "") + ")")
+            say(f"  {name}: reused ({e['verdict']}"
+                + (", re-checked" if e.get("rechecked") else "") + ")")
         else:
             t0 = time.perf_counter()
             e = run()
             e["step"], e["reused"] = name, False
             e["seconds"] = round(time.perf_counter() - t0, 3)
-            click.echo(f"  {name}: {e['verdict']} ({e['seconds']:.1f} s)")
+            say(f"  {name}: {e['verdict']} ({e['seconds']:.1f} s)")
         entries.append(e)
         return e
 
-    click.echo(f"cbfcert case {config} (configuration SHA-256 {sha[:16]}...)")
+    def say(line: str) -> None:
+        """A step line: on stdout as the case is built; with --json on stderr when it is a
+        terminal (or with --verbose), so stdout holds the one JSON object."""
+        if not as_json:
+            click.echo(line)
+        elif progress_enabled():
+            click.echo(line, err=True)
+
+    say(f"cbfcert case {config} (configuration SHA-256 {sha[:16]}...)")
 
     def run_certificate() -> dict[str, Any]:
         d = out / "certificate"
@@ -177,7 +187,7 @@ def command(config: str, out_dir: str, pdf: bool, route: str | None, time_budget
         "verdict": a1["verdict"] if a1 else "not checked", "reused": cert_e["reused"],
         "rechecked": cert_e.get("rechecked", False), "evidence": ["certificate/certificate.json"],
         "words": (a1 or {}).get("method", "")})
-    click.echo(f"  assumption1: {entries[-2]['verdict']} (from the certificate)")
+    say(f"  assumption1: {entries[-2]['verdict']} (from the certificate)")
 
     def run_chart() -> dict[str, Any]:
         d = out / "chart"
@@ -236,19 +246,27 @@ def command(config: str, out_dir: str, pdf: bool, route: str | None, time_budget
         "seconds": round(time.perf_counter() - t_all, 3),
     }
     doc["digest"] = canonical_digest(doc)
-    (out / "case.json").write_text(json.dumps(doc, indent=1, ensure_ascii=False) + "\n",
-                                   encoding="utf-8")
+    from controllers.files import atomic_write_text
+
+    atomic_write_text(out / "case.json", json.dumps(doc, indent=1, ensure_ascii=False) + "\n")
     written = render_report(doc, out, formats=("md", "pdf") if pdf else ("md",), base_dir=out,
                             md_name="case.md", pdf_name="case.pdf")
     from reports import case_verdict
 
     verdict, _ = case_verdict(doc)
-    click.echo(f"{config}: safety case {verdict.upper()} ({doc['seconds']:.1f} s)")
+    code = {"good": 0, "bad": 1}.get(verdict_tone(verdict), 3)
+    if as_json:
+        click.echo(json.dumps({"verdict": verdict, "seconds": doc["seconds"],
+                               "entries": [{k: e.get(k) for k in ("step", "name", "verdict", "reused", "rechecked")}
+                                           for e in entries],
+                               "files": [str(out / "case.json"), *(str(p) for p in written.values())]}))
+        return code
+    headline(f"{config}: safety case {verdict.upper()} ({doc['seconds']:.1f} s)")
     click.echo(f"  case: {out / 'case.json'}")
     for key in ("md", "pdf"):
         if key in written:
             click.echo(f"  {key}: {written[key]}")
-    return {"good": 0, "bad": 1}.get(verdict_tone(verdict), 3)
+    return code
 
 
 def verdict_tone(verdict: str) -> str:

@@ -16,7 +16,7 @@ import click
 from controllers.errors import ConfigError
 from controllers.exact import fraction_str, parse_fraction
 
-from ._options import TIME_BUDGET
+from ._options import TIME_BUDGET, default_out, detail, headline, output_options, progress_enabled
 
 __all__ = ["command"]
 
@@ -29,16 +29,17 @@ def _three(holds: bool | None) -> str:
 @click.command("certify")
 @click.argument("config", metavar="CONFIG")
 @click.option("--out", "out_dir", default=None, metavar="DIR",
-              help="Directory for certificate.json and report.md (default: out/<config name>).")
-@click.option("--json", "as_json", is_flag=True, help="Print one JSON object; no progress display.")
+              help="Directory for certificate.json and report.md. Default: out/<name>/certify.")
 @click.option("--tolerance", default=None, metavar="EPS",
-              help="Allow certified-with-tolerance: prove m >= -EPS [m/s] (exact rational, e.g. 1/1000).")
+              help="Allow certified-with-tolerance: prove m >= -EPS [m/s] (exact rational, e.g. 1/1000). "
+                   "Default: exact (no tolerance).")
 @click.option("--time-budget", default=120.0, show_default=True, type=TIME_BUDGET,
               help="Wall-clock budget for the provers [s]; undecided pieces make the verdict inconclusive.")
 @click.option("--pdf", is_flag=True, help="Also write report.pdf (typst, offline) next to report.md.")
 @click.option("--cross-check", "cross_check", type=click.Choice(["z3"]), default=None,
               help="Second opinion: decide every piece again with Z3 (nonlinear real arithmetic); "
-                   "a disagreement is an error naming the piece.")
+                   "a disagreement is an error naming the piece. Default: no second opinion.")
+@output_options()
 def command(config: str, out_dir: str | None, as_json: bool, tolerance: str | None,
             time_budget: float, pdf: bool, cross_check: str | None = None) -> int:
     """Certify the CBF condition for the saturated CCC of CONFIG (a TOML parameter file, or a
@@ -57,14 +58,15 @@ def command(config: str, out_dir: str | None, as_json: bool, tolerance: str | No
         eps = parse_fraction(tolerance, "--tolerance")
         if eps <= 0:
             raise ConfigError(f"--tolerance = {tolerance}: must be > 0 (m/s)")
-    out = check_output_dir(Path(out_dir) if out_dir else Path("out") / cfg.name)  # before the work
+    out = check_output_dir(Path(out_dir) if out_dir else default_out(cfg.name, "certify"))  # before the work
     t0 = time.perf_counter()
     progress = None
     prog_ctx = None
-    if not as_json and sys.stderr.isatty():
+    if progress_enabled(as_json):
+        from rich.console import Console
         from rich.progress import Progress
 
-        prog_ctx = Progress(transient=True)
+        prog_ctx = Progress(console=Console(stderr=True), transient=True)
         task = prog_ctx.add_task("certifying", total=1)
 
         def progress(phase: str, done: int, total: int) -> None:
@@ -102,13 +104,19 @@ def command(config: str, out_dir: str | None, as_json: bool, tolerance: str | No
             "pieces": len(result.piece_set.pieces),
             "seconds": round(result.seconds, 4),
             "certificate": str(cert_path),
+            "files": [str(cert_path), *(str(p) for p in written.values())],
             **({} if xcheck is None else {"cross_check": {
                 k: xcheck[k] for k in ("solver", "agree", "proven", "counterexample", "unknown",
                                        "skipped", "compared", "seconds", "counterexample_margin")}}),
         }))
     else:
-        click.echo(f"{config}: {result.verdict.value.upper()} ({len(result.piece_set.pieces)} pieces, "
-                   f"{result.seconds:.2f} s)")
+        headline(f"{config}: {result.verdict.value.upper()} ({len(result.piece_set.pieces)} pieces, "
+                 f"{result.seconds:.2f} s)")
+        for phase, sec in sorted(result.timings.items(), key=lambda kv: -kv[1]):
+            detail(f"  time in {phase}: {sec:.3f} s")
+        for oc in sorted(result.outcomes, key=lambda o: -o.proof.seconds)[:20]:
+            detail(f"  piece {oc.piece.id}: {oc.proof.status.value} by {oc.proof.method or '-'} "
+                   f"in {oc.proof.seconds:.3f} s ({oc.proof.boxes} boxes)")
         a1 = result.assumption1
         if a1 is not None:
             click.echo(f"  Assumption 1: {a1.verdict.value}")
@@ -133,4 +141,7 @@ def command(config: str, out_dir: str | None, as_json: bool, tolerance: str | No
                        f"({xcheck['compared']} compared with the engine, {xcheck['seconds']:.2f} s)")
         click.echo(f"  certificate: {cert_path}")
         click.echo(f"  report:      {written['md']}" + (f", {written['pdf']}" if "pdf" in written else ""))
+        figures = [p for k, p in written.items() if k.startswith("figure:")]
+        if figures:
+            click.echo(f"  figures:     {len(figures)} files in {out}")
     return result.verdict.exit_code

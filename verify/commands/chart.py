@@ -20,7 +20,7 @@ from pathlib import Path
 
 import click
 
-from ._options import TIGHTNESS, TIME_BUDGET, WORKERS, Real, Whole
+from ._options import TIGHTNESS, TIME_BUDGET, WORKERS, Real, default_out, headline, output_options, progress
 
 __all__ = ["command"]
 
@@ -38,14 +38,18 @@ def _nice_range(lo: float, hi: float) -> tuple[Fraction, Fraction]:
 @click.option("--delay", "sigma", default=0.0, show_default=True, type=Real(0, 10, unit="s"),
               help="Feedback delay sigma [s] of the stability analysis.")
 @click.option("--range", "ranges", multiple=True, metavar="NAME=LO:HI",
-              help="Chart ranges of alpha and beta (default: around the first stability lobe).")
+              help="Chart range of alpha or beta [1/s], e.g. alpha=0:1.5 (ccc.alpha=0:1.5 too). "
+                   "Default: around the first stability lobe.")
 @click.option("--time-budget", default=60.0, show_default=True, type=TIME_BUDGET, help="Region budget [s].")
 @click.option("--tightness", default=0.98, show_default=True, type=TIGHTNESS,
               help="Refine the safety region until area(inner)/area(outer) reaches this.")
 @click.option("--workers", default=2, show_default=True, type=WORKERS, help="Engine processes.")
-@click.option("--out", "out_dir", default=None, metavar="DIR", help="Default: out/<config name>-chart.")
+@click.option("--out", "out_dir", default=None, metavar="DIR",
+              help="Directory for chart.png, chart.json and region.json. Default: out/<name>/chart.")
+@click.option("--pdf", is_flag=True, help="Also write report.md and report.pdf of DIR/chart.json.")
+@output_options()
 def command(config: str, sigma: float, ranges: tuple[str, ...], time_budget: float, tightness: float,
-            workers: int, out_dir: str | None) -> int:
+            workers: int, out_dir: str | None, pdf: bool = False, as_json: bool = False) -> int:
     """Draw the (beta, alpha) chart of CONFIG: stability, string stability, certified safety."""
     from controllers.errors import ConfigError
     from reports.charts import safety_stability_chart
@@ -66,7 +70,7 @@ def command(config: str, sigma: float, ranges: tuple[str, ...], time_budget: flo
         if k not in ("alpha", "beta"):
             raise ConfigError(f"--range {k}=...: the chart's axes are alpha and beta")
     region_box(("alpha", "beta"), rng)  # validates the ranges (plausible gains) before any work
-    out = check_output_dir(Path(out_dir) if out_dir else Path("out") / f"{cfg.name}-chart")  # before the work
+    out = check_output_dir(Path(out_dir) if out_dir else default_out(cfg.name, "chart"))  # before the work
     kappa = float(cfg.ccc.kappa)
     a_rng = tuple(float(x) for x in rng["alpha"]) if "alpha" in rng else None
     b_rng = tuple(float(x) for x in rng["beta"]) if "beta" in rng else None
@@ -75,8 +79,12 @@ def command(config: str, sigma: float, ranges: tuple[str, ...], time_budget: flo
     box_ranges = {"alpha": rng.get("alpha") or _nice_range(*data["alpha_range"]),
                   "beta": rng.get("beta") or _nice_range(*data["beta_range"])}
     box = region_box(("alpha", "beta"), box_ranges)
-    region = compute_region(cfg, ("alpha", "beta"), box, tightness=tightness, time_budget=time_budget,
-                            workers=workers)
+    with progress("chart: safety region", total=1.0, as_json=as_json) as bar:
+        region = compute_region(cfg, ("alpha", "beta"), box, tightness=tightness, time_budget=time_budget,
+                                workers=workers,
+                                progress=lambda phase, tight, n: bar.update(
+                                    min(tight / tightness, 1.0),
+                                    description=f"{phase}: tightness {tight:.4f}, {n} vertices"))
     doc = region_certificate(region, command=f"cbfcert chart {config} --delay {sigma}")
     write_certificate(doc, out / "region.json")
     inner_ba = [[float(b), float(a)] for a, b in region.inner]
@@ -113,10 +121,26 @@ def command(config: str, sigma: float, ranges: tuple[str, ...], time_budget: flo
         "seconds": round(time.perf_counter() - t0, 3),
     }
     atomic_write_text(out / "chart.json", json.dumps(summary, indent=1, allow_nan=False))
-    click.echo(f"{config}: chart with delay {sigma:g} s in {summary['seconds']:.1f} s")
+    files = [out / "chart.png", out / "chart.svg", out / "chart.json", out / "region.json"]
+    if pdf:
+        from reports import load_result, render_report
+
+        written = render_report(load_result(out / "chart.json"), out, formats=("md", "pdf"), base_dir=out)
+        files += [written[k] for k in ("md", "pdf") if k in written]
+    if as_json:
+        click.echo(json.dumps({"config": cfg.name, "sigma": sigma, "point": summary["point"],
+                               "safety_region": {k: summary["safety_region"][k] for k in (
+                                   "status", "tightness", "inner_area", "outer_area", "empty_reason")},
+                               "seconds": summary["seconds"], "files": [str(f) for f in files]},
+                              allow_nan=False))
+        return 0
+    headline(f"{config}: chart with delay {sigma:g} s in {summary['seconds']:.1f} s: configured gains "
+             f"{'certified safe' if safety.startswith('certified') else safety.split(' (')[0]}")
     click.echo(f"  configured gains alpha = {float(alpha):g}, beta = {float(beta):g}: plant "
                f"{'stable' if p_stable else 'UNSTABLE'}, string {'stable' if s_stable else 'UNSTABLE'}, {safety}")
     click.echo(f"  certified safety region: {region.status.value}, {len(region.inner)} vertices, tightness "
                f"{float(region.tightness):.4f}" + (f" ({region.empty_reason})" if region.empty else ""))
     click.echo(f"  figure: {out / 'chart.png'}; data: {out / 'chart.json'}; region certificate: {out / 'region.json'}")
+    if pdf:
+        click.echo("  report: " + ", ".join(str(f) for f in files if f.suffix in (".md", ".pdf")))
     return 0

@@ -11,6 +11,8 @@ import click
 
 from controllers.exact import fraction_str
 
+from ._options import headline, output_options
+
 __all__ = ["command"]
 
 # the exit codes of verify.cli (not imported: verify.cli imports this module); by verdict value
@@ -24,9 +26,8 @@ def _range(r: tuple) -> str:
 
 @click.command("check-rho")
 @click.argument("config", metavar="CONFIG")
-@click.option("--json", "as_json", is_flag=True,
-              help="Print one JSON object {\"assumption1\": {...}} instead of text.")
-def command(config: str, as_json: bool) -> int:
+@output_options('Print one JSON object {"assumption1": {...}} instead of text.')
+def command(config: str, as_json: bool = False) -> int:
     """Check Assumption 1: d rho/dv > 0 on the domain of CONFIG (a TOML parameter file, or a
     shipped name: cbfcert presets).
 
@@ -44,8 +45,8 @@ def command(config: str, as_json: bool) -> int:
     where = f"v in {_range(dom.v)}, v1 in {_range(dom.v1)}"
     if dom.closing_max is not None:
         where += f", |v - v1| <= {fraction_str(dom.closing_max)}"
-    click.echo(f"{config}: Assumption 1 (d rho/dv > 0 on {where} m/s): "
-               f"{result.verdict.value.upper()}")
+    headline(f"{config}: Assumption 1 (d rho/dv > 0 on {where} m/s): "
+             f"{result.verdict.value.upper()}")
     click.echo(f"  rho       = {cfg.rho.expression()}   (model {cfg.rho.name!r})")
     click.echo(f"  d rho/dv  = {result.derivative}")
     if result.counterexample is not None:

@@ -29,6 +29,8 @@ import click
 from controllers.errors import ConfigError
 from controllers.exact import parse_fraction
 
+from ._options import TIME_BUDGET, Real, Whole, default_out, headline, output_options, progress_enabled
+
 __all__ = ["command", "parse_grid"]
 
 
@@ -63,21 +65,26 @@ def parse_grid(text: str) -> tuple[str, list]:
 @click.option("--direction", type=click.Choice(["up", "down"]), default=None,
               help="down: least certified value (tightest rho.T); up: largest (widest domain.closing_max). "
                    "Default: the meaningful one for monotone axes, else down.")
-@click.option("--range", "ranges", multiple=True, metavar="[KEY=]LO:HI", help="Search range (per axis, in order).")
-@click.option("--rel-width", default="1e-3", show_default=True, help="Relative width of the bracket.")
-@click.option("--samples", default=9, show_default=True, type=int,
+@click.option("--range", "ranges", multiple=True, metavar="[KEY=]LO:HI", help="Search range (per axis, in order), in the axis's unit. Default: from the current value to "
+                   "the plausible end of the axis.")
+@click.option("--rel-width", default="1e-3", show_default=True,
+              help="Relative width of the bracket (exact decimal or p/q).")
+@click.option("--samples", default=9, show_default=True, type=Whole(1, 10000),
               help="Values sampled on axes not known to be monotone (and rows of a second --over).")
 @click.option("--grid", "grid_text", default=None, metavar="KEY=LO:HI:N|V1,V2,...",
-              help="Values of the second axis (rows), e.g. ccc.kappa=0.4:0.8:5.")
+              help="Values of the second axis (rows), e.g. ccc.kappa=0.4:0.8:5. Default: --samples values.")
 @click.option("--set", "sets", multiple=True, metavar="KEY=VALUE",
-              help="Fix a parameter first (repeatable): domain.closing_max=1, rho.model=time-headway, rho.T=2.")
-@click.option("--time-budget", default=30.0, show_default=True, type=float, help="Engine budget per point [s].")
-@click.option("--max-seconds", default=None, type=float, help="Stop evaluating new points after this long [s].")
-@click.option("--out", "out_dir", default=None, metavar="DIR", help="Default: out/<config name>-envelope-<axes>.")
+              help="Fix a parameter first (repeatable): domain.closing_max=1, rho.model=time-headway, rho.T=2. "
+                   "Default: CONFIG as it is.")
+@click.option("--time-budget", default=30.0, show_default=True, type=TIME_BUDGET, help="Engine budget per point [s].")
+@click.option("--max-seconds", default=None, type=Real(0, 86400 * 30, lo_open=True, unit="s"),
+              help="Stop evaluating new points after this long [s]. Default: no limit.")
+@click.option("--out", "out_dir", default=None, metavar="DIR",
+              help="Output directory. Default: out/<name>/envelope/<axes>.")
 @click.option("--resume", is_flag=True, help="Reuse the evaluated points in DIR/envelope.jsonl.")
 @click.option("--overwrite", is_flag=True, help="Start afresh even if DIR/envelope.jsonl holds points.")
-@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
-@click.option("--pdf", is_flag=True, help="Also write report.pdf.")
+@click.option("--pdf", is_flag=True, help="Also write report.pdf (report.md is always written).")
+@output_options()
 def command(config: str, overs: tuple[str, ...], direction: str | None, ranges: tuple[str, ...], rel_width: str,
             samples: int, grid_text: str | None, sets: tuple[str, ...], time_budget: float,
             max_seconds: float | None, out_dir: str | None, resume: bool, overwrite: bool, as_json: bool,
@@ -109,25 +116,28 @@ def command(config: str, overs: tuple[str, ...], direction: str | None, ranges: 
                 raise ConfigError(f"--range {text}: more ranges than --over axes; write KEY=LO:HI")
             key = keys[i]
         rng[key] = (lo, hi)
-    out = Path(out_dir) if out_dir else Path("out") / f"{cfg.name}-envelope-{'-'.join(keys)}"
+    out = Path(out_dir) if out_dir else default_out(cfg.name, "envelope", "-".join(keys))
     command_line = "cbfcert " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv else ""
-    # progress lines on a terminal only (a pipe or a log gets the result alone)
-    progress = None if as_json or not sys.stderr.isatty() else (lambda msg: click.echo(f"  {msg}", err=True))
+    # progress lines on a terminal (or with --verbose); a pipe or a log gets the result alone
+    progress = None if not progress_enabled(as_json) else (lambda msg: click.echo(f"  {msg}", err=True))
     res = certified_envelope(cfg, keys, direction=direction, ranges=rng, rel_width=parse_fraction(rel_width, "--rel-width"),
                    samples=samples, grid=grid, time_budget=time_budget, out_dir=out, resume=resume,
                    overwrite=overwrite, command=command_line, max_seconds=max_seconds, progress=progress)
     body = envelope_json(res)
     doc = {**document_header("cbfcert-envelope", "1.0", "envelope", cfg, command_line), **body}
     doc["digest"] = canonical_digest(doc)
-    (out / "envelope.json").write_text(json.dumps(doc, indent=1, ensure_ascii=False), encoding="utf-8")
+    from controllers.files import atomic_write_text
+
+    atomic_write_text(out / "envelope.json", json.dumps(doc, indent=1, ensure_ascii=False))
     written = render_envelope_report(doc, out, pdf=pdf)
+    files = [out / "envelope.json", *(p for p in written.values())]
     if as_json:
-        click.echo(json.dumps(body))
+        click.echo(json.dumps({**body, "files": [str(f) for f in files]}))
         return res.exit_code
     k = keys[0]
     head = {0: "CERTIFIED VALUE FOUND", 1: "NONE CERTIFIED ON THE RANGE (proven)", 3: "UNDECIDED"}[res.exit_code]
-    click.echo(f"{config}: envelope along {', '.join(keys)} ({res.direction}): {head} "
-               f"({res.evaluated} evaluated, {res.reused} reused, {res.seconds:.1f} s)")
+    headline(f"{config}: envelope along {', '.join(keys)} ({res.direction}): {head} "
+             f"({res.evaluated} evaluated, {res.reused} reused, {res.seconds:.1f} s)")
     click.echo(f"  {k}: {body['structure']}: {body['why']}")
     rows = body.get("rows") or [body]
     for row in rows:

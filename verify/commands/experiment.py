@@ -24,7 +24,7 @@ from pathlib import Path
 
 import click
 
-from ._options import TIGHTNESS, TIME_BUDGET, WORKERS, Real, Whole
+from ._options import Real, Whole, default_out, headline, output_options, progress, verbosity, Verbosity
 
 __all__ = ["command"]
 
@@ -57,9 +57,17 @@ def _print_table(result, doc: dict) -> None:
     console.print("ideal run: " + "; ".join(parts))
     console.print(f"PCC budget t_max = {result.t_max:.1f} s ({result.t_max_rule}); "
                   f"optimal profile w* = {result.pcc_energy:.0f} J/kg")
-    verdict = "[green]holds[/green]" if result.ordering_ok else "[red]does NOT hold[/red]"
-    console.print(f"ordering of the paper (PCC, filter < {names['CCC']}; ideal filter min b = "
-                  f"{result.min_b_filter:.3g} m >= 0): {verdict}")
+    console.print(_verdict_line(result, markup=True))
+
+
+def _verdict_line(result, *, markup: bool = False) -> str:
+    """The experiment's verdict in one line (also all that ``--quiet`` prints)."""
+    names = result.spec.controller_names
+    verdict = "holds" if result.ordering_ok else "does NOT hold"
+    if markup:
+        verdict = f"[green]{verdict}[/green]" if result.ordering_ok else f"[red]{verdict}[/red]"
+    return (f"ordering of the paper (PCC, filter < {names['CCC']}; ideal filter min b = "
+            f"{result.min_b_filter:.3g} m >= 0): {verdict}")
 
 
 @click.command("experiment")
@@ -72,15 +80,15 @@ def _print_table(result, doc: dict) -> None:
 @click.option("--seed", type=Whole(0, 2**32 - 1), default=0, show_default=True,
               help="Seed of the CV-profile variations and the sensor noise.")
 @click.option("--dt", type=Real(0, 1, lo_open=True, unit="s"), default=None,
-              help="Simulation step [s], a divisor of 0.1 (default 0.05).")
+              help="Simulation step [s], a divisor of 0.1. Default: 0.05.")
 @click.option("--out", "out_dir", default=None, metavar="DIR",
-              help="Output directory (default out/<name>/experiment).")
-@click.option("--json", "as_json", is_flag=True,
-              help='Print {"experiment", "rows", "ordering_ok", "min_b_filter", "seconds", "result"}.')
+              help="Output directory. Default: out/<name>/experiment.")
 @click.option("--pdf", "pdf", is_flag=True,
               help="Also render DIR/report.md and DIR/report.pdf (reports pipeline).")
+@output_options('Print {"experiment", "rows", "ordering_ok", "min_b_filter", "seconds", "result", '
+                '"files"}.')
 def command(name: str, config: str | None, runs: int, seed: int, dt: float | None,
-            out_dir: str | None, as_json: bool, pdf: bool) -> int:
+            out_dir: str | None, pdf: bool, as_json: bool = False) -> int:
     """Reproduce the paper's on-track (track) or highway (highway) experiment in simulation:
     PCC alone, ACC/CCC and the safety filter behind a CV, energy table and figures."""
     from ..experiments import experiment_document, get_experiment, plot_energy, plot_traces, run_experiment
@@ -90,10 +98,12 @@ def command(name: str, config: str | None, runs: int, seed: int, dt: float | Non
 
     spec = get_experiment(name)
     cfg = load_config(config if config is not None else spec.preset)
-    out = check_output_dir(Path(out_dir) if out_dir is not None else Path("out") / spec.name / "experiment")
-    result = run_experiment(spec, cfg, runs=runs, seed=seed, dt=dt)
-
-    figs = [plot_traces(result, out / "traces.png"), plot_energy(result, out / "energy.png")]
+    out = check_output_dir(Path(out_dir) if out_dir is not None else default_out(cfg.name, "experiment"))
+    with progress(f"experiment {spec.name}", as_json=as_json) as bar:
+        result = run_experiment(spec, cfg, runs=runs, seed=seed, dt=dt,
+                                progress=lambda phase: bar.update(description=phase))
+        bar.update(description="figures")
+        figs = [plot_traces(result, out / "traces.png"), plot_energy(result, out / "energy.png")]
     argv = ["cbfcert", "experiment", spec.name, "--runs", str(runs), "--seed", str(seed)]
     if config is not None:
         argv += ["--config", config]
@@ -119,7 +129,10 @@ def command(name: str, config: str | None, runs: int, seed: int, dt: float | Non
         click.echo(json.dumps({"experiment": spec.name, "rows": doc["rows"],
                                "ordering_ok": result.ordering_ok,
                                "min_b_filter": doc["min_b_filter"], "seconds": result.seconds,
-                               "result": str(path)}, allow_nan=False))
+                               "result": str(path), "files": [str(p) for p in written]},
+                              allow_nan=False))
+    elif verbosity() is Verbosity.QUIET:
+        headline(_verdict_line(result))
     else:
         _print_table(result, doc)
         click.echo("wrote " + ", ".join(str(p) for p in written))

@@ -6,6 +6,8 @@ import json
 
 import click
 
+from ._options import output_options
+
 __all__ = ["command"]
 
 
@@ -18,8 +20,8 @@ def _describe() -> list[dict[str, object]]:
 
 
 @click.command("models")
-@click.option("--json", "as_json", is_flag=True, help="Print the list as one JSON object.")
-def command(as_json: bool) -> int:
+@output_options('Print {"models": [{"name", "formula", "source", "parameters"}, ...]}.')
+def command(as_json: bool = False) -> int:
     """List the critical-distance models rho(v, v1) usable as [rho] model = "<name>"."""
     models = _describe()
     if as_json:

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import click
 
-from ._options import TIGHTNESS, TIME_BUDGET, WORKERS, Real, Whole
+from ._options import Real, default_out, headline, output_options, progress
 
 __all__ = ["command", "DEFAULT_T_MAX_FACTOR"]
 
@@ -38,6 +38,32 @@ def _resolve_route(route: str):
 
 def _num(x: float | None) -> float | None:
     return None if x is None or not math.isfinite(x) else float(x)
+
+
+class _ticker:
+    """While the solver runs, show its count of convex subproblems (``problem.subproblems``)
+    in the progress display every 0.2 s (a thread: the solver has no callback)."""
+
+    def __init__(self, problem, bar) -> None:
+        import threading
+
+        self.problem, self.bar = problem, bar
+        self.stop = threading.Event()
+        self.thread = threading.Thread(target=self._run, daemon=True)
+
+    def _run(self) -> None:
+        while not self.stop.wait(0.2):
+            self.bar.update(self.problem.subproblems)
+
+    def __enter__(self):
+        if self.bar.enabled:
+            self.thread.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.stop.set()
+        if self.thread.is_alive():
+            self.thread.join()
 
 
 def _plot(route, solution, v_min: float | None, path: Path) -> None:
@@ -59,22 +85,22 @@ def _plot(route, solution, v_min: float | None, path: Path) -> None:
               help="Parameter file (TOML; a preset name such as 'track' works too): the "
                    "truck, [limits] max_power, and [pcc] v_min, u_dr_max, u_br_max "
                    "(without [pcc]: u_dr_max = max_accel, u_br_max = max_decel).")
-@click.option("--t-max", "t_max", type=float, default=None,
-              help="Travel-time budget t_max [s].")
-@click.option("--t-max-factor", "t_max_factor", type=float, default=None,
-              help=f"Budget as a factor of the least travel time found "
-                   f"(default {DEFAULT_T_MAX_FACTOR}).")
+@click.option("--t-max", "t_max", type=Real(0, 10**7, lo_open=True, unit="s"), default=None,
+              help="Travel-time budget t_max [s]. Default: --t-max-factor x the least travel time found.")
+@click.option("--t-max-factor", "t_max_factor", type=Real(0, 100, lo_open=True), default=None,
+              help=f"Budget as a factor of the least travel time found. Default: {DEFAULT_T_MAX_FACTOR}.")
 @click.option("--v0", type=Real(0, 100, unit="m/s"), default=None,
-              help="Speed at the start [m/s] (default: the lowest permitted speed there).")
+              help="Speed at the start [m/s]. Default: the lowest permitted speed there.")
 @click.option("--vf", type=Real(0, 100, unit="m/s"), default=None,
-              help="Speed at the end [m/s] (default: the lowest permitted speed there).")
+              help="Speed at the end [m/s]. Default: the lowest permitted speed there.")
 @click.option("--out", "out_dir", default=None, metavar="DIR",
-              help="Write DIR/profile.csv, DIR/pcc.json and DIR/pcc.png.")
-@click.option("--json", "as_json", is_flag=True,
-              help='Print {"feasible", "energy", "travel_time", "t_max", "iterations", '
-                   '"profile"} (energy and travel_time null when infeasible).')
+              help="Write DIR/profile.csv, DIR/pcc.json and DIR/pcc.png. Default: out/<name>/pcc.")
+@click.option("--pdf", is_flag=True, help="Also write report.md and report.pdf of DIR/pcc.json.")
+@output_options('Print {"feasible", "energy", "travel_time", "t_max", "iterations", "profile", '
+                '"files"} (energy and travel_time null when infeasible).')
 def command(route: str, config: str, t_max: float | None, t_max_factor: float | None,
-            v0: float | None, vf: float | None, out_dir: str | None, as_json: bool) -> int:
+            v0: float | None, vf: float | None, out_dir: str | None, pdf: bool = False,
+            as_json: bool = False) -> int:
     """Optimal-in-energy speed profile v_PCC on ROUTE (a CSV s,elevation,v_max[,v_min] or
     a bundled route: track, highway), eq:PCCoptimization."""
     from controllers.errors import ConfigError
@@ -106,47 +132,57 @@ def command(route: str, config: str, t_max: float | None, t_max_factor: float | 
     vf_ = v_loN if vf is None else vf
     problem = PCCProblem(rt, cfg.vehicle, u_dr_max=u_dr_max, u_br_max=u_br_max, p_max=p_max,
                          v0=v0_, vf=vf_, v_min=v_min)
-    if out_dir is not None:
-        check_output_dir(out_dir)  # before the optimisation
-    if t_max is None:
-        t_least = problem.minimum_time_value()
-        # without any profile the budget does not matter: ask for the slowest possible
-        budget = factor * t_least if t_least is not None else problem.slowest_time()
-        rule = (f"{factor:g} x least travel time found ({t_least:.6g} s)" if t_least is not None
-                else "no profile found: slowest possible time")
-    else:
-        budget, rule = t_max, "given"
-    sol = problem.solve(budget)
+    out = check_output_dir(Path(out_dir) if out_dir is not None else default_out(cfg.name, "pcc"))  # before the work
+    with progress(f"pcc {rt.name}", as_json=as_json) as bar:
+        with _ticker(problem, bar):
+            if t_max is None:
+                bar.update(description="least travel time")
+                t_least = problem.minimum_time_value()
+                # without any profile the budget does not matter: ask for the slowest possible
+                budget = factor * t_least if t_least is not None else problem.slowest_time()
+                rule = (f"{factor:g} x least travel time found ({t_least:.6g} s)" if t_least is not None
+                        else "no profile found: slowest possible time")
+            else:
+                budget, rule = t_max, "given"
+            bar.update(description=f"least energy within t_max = {budget:.6g} s")
+            sol = problem.solve(budget)
 
-    out = Path(out_dir) if out_dir is not None else None
     profile_path: Path | None = None
-    if out is not None:
-        if sol.feasible:
-            profile_path = write_profile_csv(sol, out / "profile.csv")
-            _plot(rt, sol, v_min, out / "pcc.png")
-        doc = {
-            "route": {"name": rt.name, "source": route_source, "length": rt.length,
-                      "points": rt.n_points},
-            "config": str(config),
-            "parameters": {"u_dr_max": _num(None if u_dr_max is None else float(u_dr_max)),
-                           "u_br_max": _num(None if u_br_max is None else float(u_br_max)),
-                           "p_max": _num(None if p_max is None else float(p_max)),
-                           "v_min": v_min, "v0": v0_, "vf": vf_},
-            "status": sol.status.value,
-            "feasible": sol.feasible,
-            "energy": _num(sol.energy) if sol.feasible else None,
-            "travel_time": _num(sol.travel_time) if sol.feasible else None,
-            "t_max": sol.t_max,
-            "t_max_rule": rule,
-            "t_min": _num(sol.t_min),
-            "t_min_lower": _num(sol.t_min_lower),
-            "iterations": problem.subproblems,
-            "overlap_max": sol.overlap_max,
-            "message": sol.message,
-            "profile": "profile.csv" if profile_path else None,
-            "plot": "pcc.png" if sol.feasible else None,
-        }
-        atomic_write_text(out / "pcc.json", json.dumps(doc, indent=2) + "\n")
+    files: list[Path] = []
+    # every run writes DIR/pcc.json (and the profile and plot when one was found)
+    if sol.feasible:
+        profile_path = write_profile_csv(sol, out / "profile.csv")
+        _plot(rt, sol, v_min, out / "pcc.png")
+    doc = {
+        "route": {"name": rt.name, "source": route_source, "length": rt.length,
+                  "points": rt.n_points},
+        "config": str(config),
+        "parameters": {"u_dr_max": _num(None if u_dr_max is None else float(u_dr_max)),
+                       "u_br_max": _num(None if u_br_max is None else float(u_br_max)),
+                       "p_max": _num(None if p_max is None else float(p_max)),
+                       "v_min": v_min, "v0": v0_, "vf": vf_},
+        "status": sol.status.value,
+        "feasible": sol.feasible,
+        "energy": _num(sol.energy) if sol.feasible else None,
+        "travel_time": _num(sol.travel_time) if sol.feasible else None,
+        "t_max": sol.t_max,
+        "t_max_rule": rule,
+        "t_min": _num(sol.t_min),
+        "t_min_lower": _num(sol.t_min_lower),
+        "iterations": problem.subproblems,
+        "overlap_max": sol.overlap_max,
+        "message": sol.message,
+        "profile": "profile.csv" if profile_path else None,
+        "plot": "pcc.png" if sol.feasible else None,
+    }
+    atomic_write_text(out / "pcc.json", json.dumps(doc, indent=2) + "\n")
+    files = [out / "pcc.json"] + ([profile_path, out / "pcc.png", out / "pcc.svg"] if profile_path else [])
+    if pdf:
+        from reports import load_result, render_report
+
+        written = render_report(load_result(out / "pcc.json"), out, formats=("md", "pdf"), base_dir=out,
+                                config_path=cfg.path)
+        files += [written[k] for k in ("md", "pdf") if k in written]
 
     if as_json:
         click.echo(json.dumps({
@@ -156,11 +192,13 @@ def command(route: str, config: str, t_max: float | None, t_max_factor: float | 
             "t_max": sol.t_max,
             "iterations": problem.subproblems,
             "profile": None if profile_path is None else str(profile_path),
+            "files": [str(f) for f in files],
         }))
     elif sol.feasible:
-        click.echo(f"{rt.name}: {sol.message}")
-        if profile_path is not None:
-            click.echo(f"wrote {profile_path}, {out / 'pcc.json'}, {out / 'pcc.png'}")
+        headline(f"{rt.name}: {sol.message}")
+        click.echo("wrote " + ", ".join(str(f) for f in files if f.suffix != ".svg"))
+    else:
+        click.echo("wrote " + ", ".join(str(f) for f in files))
     if not sol.feasible:
         click.echo(f"{rt.name}: {sol.status.value}: {sol.message}", err=True)
         return 1 if sol.status is PCCStatus.INFEASIBLE else 3

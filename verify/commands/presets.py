@@ -6,13 +6,14 @@ import json
 
 import click
 
+from ._options import output_options
+
 __all__ = ["command"]
 
 
 @click.command("presets")
-@click.option("--json", "as_json", is_flag=True,
-              help='Print {"presets": [{"name", "kind", "path", "summary"}, ...]}.')
-def command(as_json: bool) -> int:
+@output_options('Print {"presets": [{"name", "kind", "path", "summary"}, ...]}.')
+def command(as_json: bool = False) -> int:
     """List the shipped presets and examples: a NAME here works wherever a CONFIG file is taken
     (certify, check-rho, region, sweep, chart, stress, simulate, replay, pcc, experiment),
     unless a file of that name exists in the working directory."""

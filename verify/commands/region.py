@@ -17,7 +17,7 @@ from pathlib import Path
 
 import click
 
-from ._options import TIGHTNESS, TIME_BUDGET, WORKERS, Real, Whole
+from ._options import TIGHTNESS, TIME_BUDGET, WORKERS, Real, Whole, default_out, headline, output_options, progress_enabled
 
 __all__ = ["command", "region_figure"]
 
@@ -46,7 +46,8 @@ def _frac(text: str):
 @click.option("--axes", "axes_text", default="alpha,beta", show_default=True,
               help="Two of alpha, beta, alpha_cc, gamma; the other gains stay as in CONFIG.")
 @click.option("--range", "ranges", multiple=True, metavar="NAME=LO:HI",
-              help="Box of an axis, e.g. --range alpha=0:2 (default alpha, beta, alpha_cc 0:2; gamma 0.05:2).")
+              help="Box of an axis [1/s], e.g. --range alpha=0:2 (ccc.alpha=0:2 too). "
+                   "Default: alpha, beta, alpha_cc 0:2; gamma 0.05:2.")
 @click.option("--tightness", default=0.98, show_default=True, type=TIGHTNESS,
               help="Refine until area(inner)/area(outer) reaches this.")
 @click.option("--time-budget", default=60.0, show_default=True, type=TIME_BUDGET, help="Wall-clock budget [s].")
@@ -56,9 +57,9 @@ def _frac(text: str):
 @click.option("--call-budget", default=10.0, show_default=True, type=Real(0, 86400, lo_open=True, unit="s"),
               help="Prover budget per engine call [s].")
 @click.option("--out", "out_dir", default=None, metavar="DIR",
-              help="Directory for region.json and region.png (default: out/<config name>-region).")
+              help="Directory for region.json and region.png. Default: out/<name>/region.")
 @click.option("--pdf", is_flag=True, help="Also write report.md and report.pdf (typst, offline).")
-@click.option("--json", "as_json", is_flag=True, help="Print one JSON object; no progress display.")
+@output_options()
 def command(config: str, axes_text: str, ranges: tuple[str, ...], tightness: float, time_budget: float,
             min_vertices: int, workers: int, call_budget: float, out_dir: str | None, as_json: bool, pdf: bool = False) -> int:
     """Certify a convex region of gains of CONFIG's CCC (inner polygon) and bound it (outer polygon)."""
@@ -80,10 +81,10 @@ def command(config: str, axes_text: str, ranges: tuple[str, ...], tightness: flo
     check_convexity(cfg, axes)  # bad input is reported before the output directory is made
     from controllers.files import check_output_dir
 
-    out = check_output_dir(Path(out_dir) if out_dir else Path("out") / f"{cfg.name}-region")
+    out = check_output_dir(Path(out_dir) if out_dir else default_out(cfg.name, "region"))
     progress = None
     prog = None
-    if not as_json and sys.stderr.isatty():
+    if progress_enabled(as_json):
         from rich.console import Console
         from rich.progress import Progress
 
@@ -107,11 +108,12 @@ def command(config: str, axes_text: str, ranges: tuple[str, ...], tightness: flo
     doc = region_certificate(result, command=cmd)
     path = out / "region.json"
     write_certificate(doc, path)
-    region_figure(doc, out / "region")
+    files = [path, *region_figure(doc, out / "region")]
     if pdf:
         from reports import render_report
 
-        render_report(doc, out, formats=("md", "pdf"), base_dir=out)
+        written = render_report(doc, out, formats=("md", "pdf"), base_dir=out)
+        files += [written[k] for k in ("md", "pdf") if k in written]
     seconds = time.perf_counter() - t0
     if as_json:
         click.echo(json.dumps({
@@ -121,11 +123,12 @@ def command(config: str, axes_text: str, ranges: tuple[str, ...], tightness: flo
             "tightness": float(result.tightness),
             "seconds": round(seconds, 3),
             "certificate": str(path),
+            "files": [str(f) for f in files],
         }))
     else:
         st = result.stats
-        click.echo(f"{config}: region over ({axes[0]}, {axes[1]}) is {result.status.value.upper()} "
-                   f"({seconds:.1f} s, {st['engine_calls']} engine calls)")
+        headline(f"{config}: region over ({axes[0]}, {axes[1]}) is {result.status.value.upper()} "
+                 f"({seconds:.1f} s, {st['engine_calls']} engine calls)")
         if result.empty:
             click.echo(f"  {result.empty_reason}")
         else:
@@ -140,4 +143,6 @@ def command(config: str, axes_text: str, ranges: tuple[str, ...], tightness: flo
             click.echo(f"  note: {note}")
         click.echo(f"  certificate: {path}")
         click.echo(f"  figure:      {out / 'region.png'}")
+        if pdf:
+            click.echo("  report:      " + ", ".join(str(f) for f in files if f.suffix in (".md", ".pdf")))
     return result.status.exit_code

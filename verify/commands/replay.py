@@ -11,6 +11,8 @@ from pathlib import Path
 
 import click
 
+from ._options import headline, output_options
+
 __all__ = ["command"]
 
 
@@ -18,8 +20,9 @@ __all__ = ["command"]
 @click.argument("scenario", metavar="SCENARIO")
 @click.option("--config", "config_path", default=None, metavar="CONFIG",
               help="Use this parameter file (or preset name) instead of the one embedded in SCENARIO.")
-@click.option("--out", "out_dir", default=None, metavar="DIR", help="Also plot the run to DIR/<name>.png.")
-@click.option("--json", "as_json", is_flag=True, help="Print the run's summary as one JSON object.")
+@click.option("--out", "out_dir", default=None, metavar="DIR",
+              help="Also plot the run to DIR/<name>.png. Default: no plot (nothing is written).")
+@output_options("Print the run's summary as one JSON object (with the 'files' written).")
 def command(scenario: str, config_path: str | None, out_dir: str | None, as_json: bool) -> int:
     """Re-simulate a scenario file exactly and compare with its recorded min_b.
 
@@ -52,17 +55,22 @@ def command(scenario: str, config_path: str | None, out_dir: str | None, as_json
         exp = sc.expected.min_b
         got = summary["min_b"]
         reproduced = (exp is None and got is None) or (exp is not None and got is not None and exp == got)
+    files: list[Path] = []
     if out_dir is not None:
         stem = Path(scenario).stem
-        plot_run(cfg, sc, Path(out_dir) / f"{stem}.png", result=res,
-                 title=f"{cfg.name}: replay of {Path(scenario).name}")
+        png = plot_run(cfg, sc, Path(out_dir) / f"{stem}.png", result=res,
+                       title=f"{cfg.name}: replay of {Path(scenario).name}")
+        files = [f for f in (Path(png), Path(png).with_suffix(".svg")) if f.exists()]
     if as_json:
-        click.echo(json.dumps({**summary, "config": cfg.name, "reproduced": reproduced}))
+        click.echo(json.dumps({**summary, "config": cfg.name, "reproduced": reproduced,
+                               "files": [str(f) for f in files]}))
     else:
         click.echo(f"cbfcert replay {scenario} (config {cfg.name})")
         for line in describe_scenario(sc):
             click.echo(f"  - {line}")
-        click.echo("  " + describe_result(summary))
+        headline("  " + describe_result(summary))
+        if files:
+            click.echo(f"wrote {files[0]}")
         if reproduced is True:
             click.echo(f"reproduced: min_b = {summary['min_b']!r} m, identical to the recorded value")
         elif reproduced is False:

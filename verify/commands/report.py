@@ -13,6 +13,8 @@ from pathlib import Path
 
 import click
 
+from ._options import headline, output_options
+
 __all__ = ["command"]
 
 
@@ -21,11 +23,14 @@ __all__ = ["command"]
 @click.option("--format", "formats", default="md,pdf", show_default=True, metavar="md,pdf",
               help="Comma-separated output formats: md, pdf.")
 @click.option("--out", "out_dir", default=None, metavar="DIR",
-              help="Output directory (default: the directory of RESULT).")
+              help="Output directory. Default: the directory of RESULT.")
 @click.option("--config", "config_path", default=None, metavar="CONFIG",
               help="The configuration of a result file that does not record its hash "
-                   "(sweep.jsonl, pcc.json, *.summary.json): the report states its SHA-256.")
-def command(result: str, formats: str, out_dir: str | None, config_path: str | None) -> int:
+                   "(sweep.jsonl, pcc.json, *.summary.json): the report states its SHA-256. "
+                   "Default: none (the report says the hash is not recorded).")
+@output_options('Print {"kind", "files"} (the report files and figures written) as one JSON object.')
+def command(result: str, formats: str, out_dir: str | None, config_path: str | None,
+            as_json: bool = False) -> int:
     """Render RESULT (certificate.json, region.json, sweep.jsonl, chart.json, stress.json,
     *.summary.json, pcc.json, experiment.json or case.json) as a report.
 
@@ -62,6 +67,13 @@ def command(result: str, formats: str, out_dir: str | None, config_path: str | N
     # nothing is written for a bad result file: probe the location without creating it
     out = check_output_dir(Path(out_dir) if out_dir else path.parent, create=False)
     written = render_report(doc, out, formats=fmts, base_dir=path.parent, config_path=cfg)
+    if as_json:
+        import json
+
+        click.echo(json.dumps({"kind": doc.get("kind"), "files": [str(p) for p in written.values()]}))
+        return 0
+    headline(f"{result}: {doc.get('kind')} report written ("
+             + ", ".join(k for k in ("md", "pdf") if k in written) + ")")
     for key in ("md", "pdf"):
         if key in written:
             click.echo(f"{key}: {written[key]}")

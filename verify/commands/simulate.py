@@ -11,6 +11,8 @@ from pathlib import Path
 import click
 import numpy as np
 
+from ._options import default_out, headline, output_options
+
 __all__ = ["command"]
 
 
@@ -20,9 +22,11 @@ __all__ = ["command"]
               help="Parameter file (TOML) or preset name. Required unless SCENARIO embeds one.")
 @click.option("--out", "out_dir", default=None, metavar="DIR",
               help="Output directory for <name>.png, <name>.npz (trace) and <name>.summary.json "
-                   "(default: out/<config name>/simulate).")
-@click.option("--json", "as_json", is_flag=True, help="Print the summary as one JSON object.")
-def command(scenario: str, config_path: str | None, out_dir: str | None, as_json: bool) -> int:
+                   "Default: out/<name>/simulate.")
+@click.option("--pdf", is_flag=True, help="Also write report.md and report.pdf of DIR/<name>.summary.json.")
+@output_options("Print the summary as one JSON object (with the 'files' written).")
+def command(scenario: str, config_path: str | None, out_dir: str | None, pdf: bool = False,
+            as_json: bool = False) -> int:
     """Simulate SCENARIO (docs/scenario-format.md) in closed loop with the safety filter and plot it."""
     from controllers.errors import ScenarioError
 
@@ -40,7 +44,7 @@ def command(scenario: str, config_path: str | None, out_dir: str | None, as_json
         raise ScenarioError(f"{scenario}: no embedded configuration; pass --config CONFIG")
     from controllers.files import atomic_output, atomic_write_text, check_output_dir
 
-    out = check_output_dir(Path(out_dir) if out_dir else Path("out") / cfg.name / "simulate")
+    out = check_output_dir(Path(out_dir) if out_dir else default_out(cfg.name, "simulate"))
     res = simulate(cfg, [sc], record=True)
     summary = res.summary(0)
     stem = Path(scenario).stem
@@ -50,14 +54,23 @@ def command(scenario: str, config_path: str | None, out_dir: str | None, as_json
         np.savez_compressed(tmp, **tr)
     atomic_write_text(out / f"{stem}.summary.json",
                       json.dumps({**summary, "config": cfg.name, "scenario": str(scenario)}, indent=2) + "\n")
+    files = [png, png.with_suffix(".svg"), out / f"{stem}.npz", out / f"{stem}.summary.json"]
+    files = [f for f in files if f.exists()]
+    if pdf:
+        from reports import load_result, render_report
+
+        written = render_report(load_result(out / f"{stem}.summary.json"), out, formats=("md", "pdf"),
+                                base_dir=out, config_path=cfg.path)
+        files += [written[k] for k in ("md", "pdf") if k in written]
     if as_json:
-        click.echo(json.dumps({**summary, "config": cfg.name, "plot": str(png)}))
+        click.echo(json.dumps({**summary, "config": cfg.name, "plot": str(png),
+                               "files": [str(f) for f in files]}))
     else:
         click.echo(f"cbfcert simulate {scenario} (config {cfg.name})")
         for line in describe_scenario(sc):
             click.echo(f"  - {line}")
-        click.echo("  " + describe_result(summary))
+        headline("  " + describe_result(summary))
         share = ", ".join(f"{k} {100 * v:.0f} %" for k, v in summary["active_share"].items())
         click.echo(f"  energy w = {summary['energy']:.4g} J/kg (eq:energy); active: {share}")
-        click.echo(f"wrote {png}, {out / (stem + '.npz')}, {out / (stem + '.summary.json')}")
+        click.echo("wrote " + ", ".join(str(f) for f in files if f.suffix != ".svg"))
     return 1 if summary["violated"] else 0

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import click
 
-from ._options import TIGHTNESS, TIME_BUDGET, WORKERS, Real, Whole
+from ._options import Real, Whole, default_out, headline, output_options, progress_enabled
 
 __all__ = ["command"]
 
@@ -44,9 +44,10 @@ __all__ = ["command"]
               help="Violation tolerance on b [m]. Default: 0.02 + 2 dt (first-order integration).")
 @click.option("--no-cut-ins", is_flag=True, help="Do not draw nCV cut-ins.")
 @click.option("--out", "out_dir", default=None, metavar="DIR",
-              help="Output directory: scenario.json, scenario.png, .hypothesis/ (default: out/<config name>/stress).")
-@click.option("--json", "as_json", is_flag=True, help="Print one JSON object; no progress display.")
+              help="Output directory: stress.json, scenario.json, scenario.png, .hypothesis/. "
+                   "Default: out/<name>/stress.")
 @click.option("--pdf", is_flag=True, help="Also write report.md and report.pdf of DIR/stress.json.")
+@output_options()
 def command(config: str, trials: int, seed: int, dt_c: float | None, lag: float, v2x_loss: float,
             v2x_delay: float, v2x_period: float, radar_range: float | None, model: str, dt: float,
             duration: float, tol: float | None, no_cut_ins: bool, out_dir: str | None,
@@ -77,11 +78,11 @@ def command(config: str, trials: int, seed: int, dt_c: float | None, lag: float,
     )
     from controllers.files import check_output_dir
 
-    out = check_output_dir(Path(out_dir) if out_dir else Path("out") / cfg.name / "stress")
+    out = check_output_dir(Path(out_dir) if out_dir else default_out(cfg.name, "stress"))
 
     progress = None
     bar = None
-    if not as_json:
+    if progress_enabled(as_json):
         from rich.console import Console
         from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
@@ -117,7 +118,9 @@ def command(config: str, trials: int, seed: int, dt_c: float | None, lag: float,
         if (out / "scenario.png").exists():
             (out / "scenario.png").unlink()
 
-    _write_stress_document(cfg, options, result, out, scenario_path, pdf=pdf)
+    files = _write_stress_document(cfg, options, result, out, scenario_path, pdf=pdf)
+    if scenario_path is not None:
+        files += [scenario_path, out / "scenario.png"]
     if as_json:
         doc = {
             "violated": result.violated,
@@ -125,6 +128,7 @@ def command(config: str, trials: int, seed: int, dt_c: float | None, lag: float,
             "trials": result.trials,
             "scenario": str(scenario_path) if scenario_path is not None else None,
             "seconds": round(result.seconds, 3),
+            "files": [str(f) for f in files],
         }
         click.echo(json.dumps(doc))
     else:
@@ -132,7 +136,7 @@ def command(config: str, trials: int, seed: int, dt_c: float | None, lag: float,
                 f"in {result.seconds:.1f} s, seed {seed}")
         click.echo(head)
         if result.violated:
-            click.echo("VIOLATION: b < -tol inside D after starting in C. Shrunk scenario:")
+            headline("VIOLATION: b < -tol inside D after starting in C. Shrunk scenario:")
             click.echo("  " + describe_result(result.summary))
             for line in describe_scenario(result.scenario):
                 click.echo(f"  - {line}")
@@ -140,15 +144,18 @@ def command(config: str, trials: int, seed: int, dt_c: float | None, lag: float,
             click.echo(f"replay: cbfcert replay {scenario_path}")
         else:
             best = f"{result.min_b:.4g} m" if math.isfinite(result.min_b) else "none (nothing checked)"
-            click.echo(f"no violation found; smallest checked b = {best}; "
-                       f"{result.left_domain} of {result.scenarios} scenarios left D "
-                       "(samples after leaving D are not checked)")
+            headline(f"no violation found; smallest checked b = {best}; "
+                     f"{result.left_domain} of {result.scenarios} scenarios left D "
+                     "(samples after leaving D are not checked)")
+        click.echo(f"result: {out / 'stress.json'}"
+                   + "".join(f", {f}" for f in files[1:] if f.suffix in (".md", ".pdf")))
     sys.stdout.flush()
     return 1 if result.violated else 0
 
 
-def _write_stress_document(cfg, options, result, out: Path, scenario_path, *, pdf: bool) -> None:
-    """DIR/stress.json: the search's result as data (rendered by `cbfcert report`)."""
+def _write_stress_document(cfg, options, result, out: Path, scenario_path, *, pdf: bool) -> list[Path]:
+    """DIR/stress.json: the search's result as data (rendered by `cbfcert report`); returns
+    the files written (stress.json, with ``pdf`` the reports)."""
     import dataclasses
     import datetime as _dt
 
@@ -184,7 +191,10 @@ def _write_stress_document(cfg, options, result, out: Path, scenario_path, *, pd
     }
     doc["digest"] = canonical_digest(doc)  # `cbfcert report` refuses an edited file
     write_certificate(doc, out / "stress.json")
+    files = [out / "stress.json"]
     if pdf:
         from reports import render_report
 
-        render_report(doc, out, formats=("md", "pdf"), base_dir=out)
+        written = render_report(doc, out, formats=("md", "pdf"), base_dir=out)
+        files += [written[k] for k in ("md", "pdf") if k in written]
+    return files

@@ -9,13 +9,15 @@ import json
 
 import click
 
+from ._options import headline, output_options
+
 __all__ = ["command"]
 
 
 @click.command("verify-certificate")
 @click.argument("file", metavar="FILE")
-@click.option("--json", "as_json", is_flag=True, help="Print one JSON object with every check.")
-def command(file: str, as_json: bool) -> int:
+@output_options("Print one JSON object with every check.")
+def command(file: str, as_json: bool = False) -> int:
     """Re-check certificate FILE exactly: configuration, pieces, coverage, proofs, counterexample."""
     from ..certificate import load_certificate
     from ..checker import verify_certificate
@@ -41,5 +43,5 @@ def command(file: str, as_json: bool) -> int:
     else:
         for name, ok, msg in rep.checks:
             click.echo(f"  [{'ok' if ok else 'FAIL'}] {name}: {msg}")
-        click.echo(f"{file}: {'VALID' if rep.ok else 'INVALID'} certificate (verdict {data.get('verdict')!r})")
+        headline(f"{file}: {'VALID' if rep.ok else 'INVALID'} certificate (verdict {data.get('verdict')!r})")
     return 0 if rep.ok else 1
