@@ -73,8 +73,8 @@ def _verdict_line(result, *, markup: bool = False) -> str:
 @click.command("experiment")
 @click.argument("name", metavar="track|highway")
 @click.option("--config", "config", default=None, metavar="CONFIG",
-              help="Parameter file (TOML) or preset name; default the experiment's preset "
-                   "(track or highway). Needs a [pcc] section.")
+              help="Parameter file (TOML) or preset name; needs a [pcc] section. "
+                   "Default: the experiment's preset (track or highway).")
 @click.option("--runs", type=Whole(0, 1000), default=8, show_default=True,
               help="Noisy repetitions per controller (the paper repeated each 8-10 times).")
 @click.option("--seed", type=Whole(0, 2**32 - 1), default=0, show_default=True,

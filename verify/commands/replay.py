@@ -19,7 +19,8 @@ __all__ = ["command"]
 @click.command("replay")
 @click.argument("scenario", metavar="SCENARIO")
 @click.option("--config", "config_path", default=None, metavar="CONFIG",
-              help="Use this parameter file (or preset name) instead of the one embedded in SCENARIO.")
+              help="Use this parameter file (or preset name) instead of the one embedded in SCENARIO. "
+                   "Default: the embedded one.")
 @click.option("--out", "out_dir", default=None, metavar="DIR",
               help="Also plot the run to DIR/<name>.png. Default: no plot (nothing is written).")
 @output_options("Print the run's summary as one JSON object (with the 'files' written).")
