@@ -20,7 +20,7 @@ from verify.cli import main
 
 ROOT = Path(__file__).resolve().parents[2]
 TRACK_TOML = ROOT / "controllers" / "presets" / "track.toml"
-JSON_KEYS = {"feasible", "energy", "travel_time", "t_max", "iterations", "profile"}
+JSON_KEYS = {"feasible", "energy", "travel_time", "t_max", "iterations", "profile", "files"}
 
 
 @pytest.fixture(scope="module")
@@ -60,14 +60,19 @@ def test_feasible_json_and_files(capsys: pytest.CaptureFixture[str], short_route
 
 
 def test_budget_options_and_human_output(capsys: pytest.CaptureFixture[str],
-                                         short_route: Path) -> None:
+                                         short_route: Path, tmp_path: Path,
+                                         monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.chdir(tmp_path)
     code, out, _ = run(capsys, str(short_route), "--config", str(TRACK_TOML),
                        "--t-max-factor", "1.3", "--v0", "5", "--vf", "3")
     assert code == 0 and "optimal: energy" in out
+    assert "wrote out/track/pcc/profile.csv, out/track/pcc/pcc.json, out/track/pcc/pcc.png" in out
     code, out, _ = run(capsys, str(short_route), "--config", str(TRACK_TOML),
                        "--t-max", "60", "--json")
     assert code == 0 and json.loads(out)["t_max"] == 60.0
-    assert json.loads(out)["profile"] is None  # no --out: nothing written
+    # no --out: the default directory out/<name>/pcc/
+    assert json.loads(out)["profile"] == "out/track/pcc/profile.csv"
+    assert set(json.loads(out)["files"]) >= {"out/track/pcc/pcc.json", "out/track/pcc/profile.csv"}
 
 
 def test_infeasible_budget_exit_1_with_proof(capsys: pytest.CaptureFixture[str],
@@ -85,7 +90,9 @@ def test_infeasible_budget_exit_1_with_proof(capsys: pytest.CaptureFixture[str],
     assert not (tmp_path / "profile.csv").exists()
 
 
-def test_unproven_budget_exit_3(capsys: pytest.CaptureFixture[str], short_route: Path) -> None:
+def test_unproven_budget_exit_3(capsys: pytest.CaptureFixture[str], short_route: Path, tmp_path: Path,
+                                monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.chdir(tmp_path)
     from controllers.pcc_solver import PCCProblem
     from controllers.route import load_route
     from controllers.vehicle import VehicleParams
@@ -96,14 +103,14 @@ def test_unproven_budget_exit_3(capsys: pytest.CaptureFixture[str], short_route:
     assert lower < least  # the chord relaxation is loose while accelerating from 2.5 m/s
     mid = f"{0.5 * (lower + least):.4f}"
     code, out, err = run(capsys, str(short_route), "--config", str(TRACK_TOML), "--t-max", mid)
-    assert code == 3 and out == ""
+    assert code == 3 and out == "wrote out/track/pcc/pcc.json\n"  # the result, no profile
     assert "undecided" in err and "infeasibility is not proven" in err
 
 
 @pytest.mark.parametrize("args, needle", [
     (["--t-max", "100", "--t-max-factor", "1.1"], "not both"),
-    (["--t-max", "-3"], "--t-max = -3.0: must be a finite number > 0"),
-    (["--t-max-factor", "0"], "--t-max-factor = 0.0"),
+    (["--t-max", "-3"], "--t-max = -3: must be a finite number in (0, 10000000] (s)"),
+    (["--t-max-factor", "0"], "--t-max-factor = 0: must be a finite number in (0, 100]"),
     (["--v0", "30"], "v0 = 30.0: must lie within the speed limits"),
 ])
 def test_bad_options_exit_2(capsys: pytest.CaptureFixture[str], short_route: Path,
@@ -128,10 +135,10 @@ def test_bad_config_exit_2(capsys: pytest.CaptureFixture[str], short_route: Path
     assert code == 2 and err.startswith("error: ")
 
 
-def test_bundled_route_subprocess() -> None:
+def test_bundled_route_subprocess(tmp_path: Path) -> None:
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     res = subprocess.run([sys.executable, "-m", "verify.cli", "pcc", "track", "--config",
-                          "track", "--json"], cwd=ROOT, env=env, capture_output=True,
+                          "track", "--json"], cwd=tmp_path, env=env, capture_output=True,
                          text=True, timeout=300)
     assert res.returncode == 0, res.stderr
     doc = json.loads(res.stdout)

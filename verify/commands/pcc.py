@@ -176,7 +176,8 @@ def command(route: str, config: str, t_max: float | None, t_max_factor: float | 
         "plot": "pcc.png" if sol.feasible else None,
     }
     atomic_write_text(out / "pcc.json", json.dumps(doc, indent=2) + "\n")
-    files = [out / "pcc.json"] + ([profile_path, out / "pcc.png", out / "pcc.svg"] if profile_path else [])
+    files = ([profile_path] if profile_path else []) + [out / "pcc.json"] + (
+        [out / "pcc.png", out / "pcc.svg"] if profile_path else [])
     if pdf:
         from reports import load_result, render_report
 
