@@ -184,8 +184,11 @@ def parse_axis(config, text: str) -> SweepAxis:
             n = int(parts[2].strip())
         except ValueError:
             raise ConfigError(f"--over {text}: n = {parts[2]!r} must be a whole number >= 1; {_FORMS}") from None
-        if n < 1 or n > MAX_POINTS:
-            raise ConfigError(f"--over {text}: n = {n} must be >= 1 and <= {MAX_POINTS}")
+        if n < 1:
+            raise ConfigError(f"--over {text}: n = {n} must be >= 1; {_FORMS}")
+        if n > MAX_POINTS:
+            raise ConfigError(f"--over {text}: n = {n} must be <= {MAX_POINTS} (a sweep has at most "
+                              "that many points)")
         if n == 1 and lo != hi:
             raise ConfigError(f"--over {text}: n = 1 needs lo = hi; use n >= 2 for a range")
         values: list[Any] = [lo] if n == 1 else [lo + i * (hi - lo) / (n - 1) for i in range(n)]

@@ -285,7 +285,7 @@ def test_oversized_route_csv_is_refused_quickly(tmp_path) -> None:
     (["experiment", "track", "--dt", "-1"], "--dt = -1"),
     (["chart", TOUCHING, "--range", "alpha=0:1e308"], "high = 1e+308 is outside the plausible range of alpha [0, 100]"),
     (["region", TOUCHING, "--range", "beta=0:1e308"], "high = 1e+308 is outside the plausible range"),
-    (["sweep", TOUCHING, "--over", "alpha=1e308"], "--over alpha=1e+308: "),
+    (["sweep", TOUCHING, "--over", "alpha=1e308"], "--over ccc.alpha=1e+308: "),
     (["sweep", TOUCHING, "--over", "alpha=0:1:1000000000"], "must be <= 100000"),
     (["certify", TOUCHING, "--tolerance", "9" * 5000], "(at most 4300 digits)"),
 ])
@@ -308,15 +308,15 @@ def test_resume_of_another_sweep_is_refused(capsys, tmp_path) -> None:
     before = (out / "sweep.jsonl").read_bytes()
     header = json.loads(before.splitlines()[0])["header"]
     assert header["config"]["sha256"] == hashlib.sha256(TOUCHING_TEXT.encode()).hexdigest()
-    assert header["grid"] == [["alpha", ["0.4"]]]
+    assert header["grid"] == [["ccc.alpha", ["0.4"]]]  # the canonical table.key of the axis
     code, _, err = run(capsys, "sweep", b, "--over", "alpha=0.4", *common, "--resume")
     assert code == 2 and "the configuration differs" in err and err.count("sha256") == 2
     code, _, err = run(capsys, "sweep", a, "--over", "alpha=0.5", *common, "--resume")
-    assert code == 2 and "the values of alpha differ" in err
+    assert code == 2 and "the values of ccc.alpha differ" in err
     code, _, err = run(capsys, "sweep", a, "--over", "beta=0.3", *common, "--resume")
     assert code == 2 and "the grid's parameters differ" in err
-    code, _, err = run(capsys, "sweep", a, "--over", "alpha=0.4", "--workers", "1", "--time-budget", "5",
-                       "--out", out, "--resume")
+    code, _, err = run(capsys, "sweep", a, "--over", "ccc.alpha=0.4", "--workers", "1", "--time-budget", "5",
+                       "--out", out, "--resume")  # the same axis by its table.key: only the budget differs
     assert code == 2 and "time_budget differs" in err
     assert (out / "sweep.jsonl").read_bytes() == before  # nothing appended by a refused resume
     code, _, err = run(capsys, "sweep", a, "--over", "alpha=0.4", *common)
