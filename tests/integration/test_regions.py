@@ -208,9 +208,10 @@ def test_sweep_cli_verdicts(tmp_path):
 
     lines = read_sweep_records(out / "sweep.jsonl")  # the first line is the sweep's header
     assert len(lines) == 4
-    assert read_sweep_header(out / "sweep.jsonl")["grid"] == [["kappa", ["0.3", "0.9"]], ["h_st", ["3", "9"]]]
+    assert read_sweep_header(out / "sweep.jsonl")["grid"] == [["ccc.kappa", ["0.3", "0.9"]],
+                                                               ["ccc.h_st", ["3", "9"]]]
     verdicts = {x["key"]: x["result"]["verdict"] for x in lines}
-    assert verdicts["h_st=9,kappa=0.3"] == "certified" and verdicts["h_st=3,kappa=0.9"] == "falsified"
+    assert verdicts["ccc.h_st=9,ccc.kappa=0.3"] == "certified" and verdicts["ccc.h_st=3,ccc.kappa=0.9"] == "falsified"
     assert (out / "sweep.png").exists()
     # resume: nothing left to do, same results
     res = CliRunner().invoke(cli, ["sweep", str(cfg), "--over", "kappa=0.3,0.9", "--over", "h_st=3,9",

@@ -71,7 +71,8 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, dict]:
     cbfcert("pcc", "track", "--config", "track", "--out", d / "pcc")
     cbfcert("experiment", "track", "--runs", "1", "--out", d / "exp")
     tz_sha = _sha(TZ)
-    sweep = [json.loads(ln) for ln in (d / "sweep" / "sweep.jsonl").read_text().splitlines() if ln]
+    sweep = [r for ln in (d / "sweep" / "sweep.jsonl").read_text().splitlines() if ln
+             for r in [json.loads(ln)] if "key" in r]  # the first line is the sweep's header
     n_cert = sum(1 for r in sweep if r["result"]["verdict"] == "certified")
     exp = json.loads((d / "exp" / "experiment.json").read_text())
     sweep_label = (f"CERTIFIED AT ALL {len(sweep)} POINTS" if n_cert == len(sweep) else
