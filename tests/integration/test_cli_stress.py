@@ -42,7 +42,8 @@ def test_stress_json_reports_the_violation(highway_violation, capsys):
                                 "--out", str(out), "--json")
     assert code2 == 1 and stderr == ""
     doc = json.loads(stdout)
-    assert list(doc) == ["violated", "min_b", "trials", "scenario", "seconds"]
+    assert list(doc) == ["violated", "min_b", "trials", "scenario", "seconds", "files"]
+    assert doc["files"] == [str(out / "stress.json"), str(out / "scenario.json"), str(out / "scenario.png")]
     assert doc["violated"] is True and doc["trials"] <= 3
     assert doc["min_b"] < -0.12 and isinstance(doc["seconds"], float)  # tol = 0.02 + 2 dt
     assert Path(doc["scenario"]) == out / "scenario.json"
