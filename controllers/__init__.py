@@ -4,7 +4,7 @@ The bottom layer of cbfcert (numpy and sympy only). Paper labels are the LaTeX
 labels of the paper's source; the models are documented in docs/models.md.
 
 * parameters: :class:`CCCParams` (:class:`CCCVariant`), :class:`InputLimits`,
-  :class:`VehicleParams`;
+  :class:`VehicleParams`, :class:`Implementation` (sampling, lag, sensor error, V2X age);
 * the CCC/ACC law ``eq:safecontroller``: :func:`range_policy`, :func:`speed_policy`,
   :func:`gain_A`, :func:`gain_B`, :func:`ccc_command` (= :data:`acc_command`),
   :func:`ccc_command_exact`, :func:`ccc_law_pieces` (:class:`LawPiece`);
@@ -55,6 +55,7 @@ _API = {
     "gain_A_exact": "gains",
     "gain_B": "gains",
     "gain_B_exact": "gains",
+    "Implementation": "implementation",
     "InputLimits": "limits",
     "PiecewiseLinearProfile": "pcc_law",
     "pcc_command": "pcc_law",
@@ -102,7 +103,7 @@ def __dir__() -> list[str]:
 
 __all__ = [
     "symbols",
-    "CCCParams", "CCCVariant", "InputLimits", "VehicleParams",
+    "CCCParams", "CCCVariant", "InputLimits", "VehicleParams", "Implementation",
     "CbfcertError", "ConfigError", "FormulaError", "UnknownNameError", "CertificateError",
     "ScenarioError", "RouteError", "SolverError", "OutputError",
     "to_fraction", "fraction_str", "parse_fraction", "is_number",

@@ -47,6 +47,15 @@ One file describes one verification problem::
     u_dr_max = 2.0                   # [m/s^2]
     u_br_max = 4.0                   # [m/s^2]
 
+    [implementation]                 # optional; all 0 = the ideal loop (docs/implementation.md)
+    dt_c = 0.1                       # controller period [s]
+    tau_a = 0.5                      # first-order actuator lag [s]
+    e_h = 0.0                        # distance measurement error bound [m]
+    e_v = 0.0                        # own-speed measurement error bound [m/s]
+    e_v1 = 0.0                       # lead-speed measurement error bound [m/s]
+    sigma_v2x = 0.0                  # largest V2X data age [s]
+    # lag_window = 1.0               # s0 of the lag bound [s]; default: chosen
+
 Numbers are TOML integers or floats, converted exactly from their decimal text
 (``0.6`` is 3/5, :func:`controllers.exact.to_fraction`); a value no decimal can express
 may be written as an exact rational string such as ``"1/3"``. Any other string where a
@@ -71,6 +80,7 @@ from controllers._validate import check_nonnegative, check_positive, set_exact
 from controllers.ccc import CCCParams, CCCVariant
 from controllers.errors import CbfcertError, ConfigError, FormulaError, UnknownNameError
 from controllers.exact import fraction_str, is_number, to_fraction
+from controllers.implementation import IMPLEMENTATION_KEYS, Implementation
 from controllers.limits import InputLimits
 from controllers.vehicle import VehicleParams
 from rho_models.base import AbstractRhoModel
@@ -153,6 +163,9 @@ class Config:
         Class-K gain ``alpha_c(b) = gamma b`` [1/s], ``(0, 1000]`` (``[cbf] gamma``).
     pcc : PCCSettings or None
         ``[pcc]`` settings, ``None`` when the section is absent.
+    implementation : Implementation
+        ``[implementation]`` (sampling, actuator lag, sensor error bounds, V2X data age);
+        :attr:`Implementation.ideal` when the section is absent.
     """
 
     name: str
@@ -166,6 +179,7 @@ class Config:
     domain: Domain
     gamma: Fraction
     pcc: PCCSettings | None = None
+    implementation: Implementation = Implementation.ideal  # type: ignore[attr-defined]
 
     def __post_init__(self) -> None:
         digest = _sha256(self.source_text)
@@ -261,9 +275,13 @@ _SCHEMA: dict[str, dict[str, _Key]] = {
         "u_dr_max": _Key("number", "largest drive acceleration, m/s^2", "2.0", False),
         "u_br_max": _Key("number", "largest braking deceleration, m/s^2", "4.0", False),
     },
+    "implementation": {
+        key: _Key("number", f"{meaning}, {unit}", "0.1" if key in ("dt_c", "tau_a") else "0.0", False)
+        for key, (meaning, unit, _most) in IMPLEMENTATION_KEYS.items()
+    },
 }
-_OPTIONAL_SECTIONS = {"vehicle", "pcc"}
-_SECTION_ORDER = ("vehicle", "limits", "ccc", "rho", "domain", "cbf", "pcc")
+_OPTIONAL_SECTIONS = {"vehicle", "pcc", "implementation"}
+_SECTION_ORDER = ("vehicle", "limits", "ccc", "rho", "domain", "cbf", "pcc", "implementation")
 
 _FRACTION_TEXT = re.compile(r"^\s*[+-]?\d+\s*/\s*\d+\s*$")
 _BARE_KEY = re.compile(r"^[A-Za-z0-9_-]+$")
@@ -620,10 +638,28 @@ def _build(text: str, *, label: str, path: Path | None) -> Config:
         except CbfcertError as err:
             raise _in(err, "[pcc]") from None
 
+    implementation = _implementation_table(doc)
+
     return Config(
         name=name, path=path, source_text=text, sha256=_sha256(text), vehicle=vehicle,
         limits=limits, ccc=ccc, rho=rho, domain=domain, gamma=gamma, pcc=pcc,
+        implementation=implementation,
     )
+
+
+def _implementation_table(doc: Mapping[str, Any]) -> Implementation:
+    """``[implementation]`` (optional): docs/implementation.md; absent = the ideal loop."""
+    table = _section(doc, "implementation")
+    if table is None:
+        return Implementation.ideal  # type: ignore[attr-defined]
+    _check_keys("implementation", table, list(_SCHEMA["implementation"]))
+    kw: dict[str, object] = {}
+    for key in _SCHEMA["implementation"]:
+        _get("implementation", table, kw, key)
+    try:
+        return Implementation(**kw)  # type: ignore[arg-type]
+    except CbfcertError as err:
+        raise _in(err, "[implementation]") from None
 
 
 def _make_rho(model: str, mapping: dict[str, Any]) -> AbstractRhoModel:
@@ -727,6 +763,8 @@ def _document(config: Config) -> dict[str, Any]:
     doc["cbf"] = {"gamma": config.gamma}
     if config.pcc is not None:
         doc["pcc"] = {f.name: getattr(config.pcc, f.name) for f in fields(config.pcc)}
+    if not config.implementation.is_ideal:  # absent = ideal: ideal configs keep their text
+        doc["implementation"] = config.implementation.as_mapping()
     return doc
 
 
@@ -771,6 +809,7 @@ _OVERRIDES: dict[str, tuple[str, str]] = {
     **{k: ("domain", k) for k in _SCHEMA["domain"]},
     "gamma": ("cbf", "gamma"),
     **{k: ("pcc", k) for k in _SCHEMA["pcc"]},
+    **{k: ("implementation", k) for k in _SCHEMA["implementation"]},
 }
 
 
@@ -804,7 +843,9 @@ def config_with(config: Config, **overrides: object) -> Config:
         By TOML key: ``[ccc]`` keys (``alpha=0.3``, ``kappa``, ``h_st``, ``variant``, ...),
         ``gamma``, ``[limits]`` keys (``max_decel``/``u_low``, ``max_accel``/``u_up``,
         ``max_power``; ``None`` = no limit), ``[domain]`` keys (``v=(0, 30)``,
-        ``closing_max``), ``[vehicle]`` and ``[pcc]`` keys, ``name``, and ``rho`` (a model
+        ``closing_max``), ``[vehicle]``, ``[pcc]`` and ``[implementation]`` keys
+        (``dt_c``, ``tau_a``, ``e_h``, ``e_v``, ``e_v1``, ``sigma_v2x``, ``lag_window``;
+        ``None`` for ``lag_window`` = chosen), ``name``, and ``rho`` (a model
         instance). Floats are taken by their decimal text.
 
     Returns
@@ -829,6 +870,8 @@ def config_with(config: Config, **overrides: object) -> Config:
                     "(rho_models.make_rho_model(name, mapping))"
                 )
             doc["rho"] = _rho_table(value)
+        elif name == "lag_window" and value is None:  # None = chosen by the tool: no key
+            doc.get("implementation", {}).pop("lag_window", None)
         elif name in _OVERRIDES:
             section, key = _OVERRIDES[name]
             doc.setdefault(section, {})[key] = _override_value(value)

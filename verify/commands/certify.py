@@ -16,6 +16,7 @@ import click
 from controllers.errors import ConfigError
 from controllers.exact import fraction_str, parse_fraction
 
+from ._implementation import implementation_options, with_implementation
 from ._options import TIME_BUDGET
 
 __all__ = ["command"]
@@ -28,6 +29,7 @@ def _three(holds: bool | None) -> str:
 
 @click.command("certify")
 @click.argument("config", metavar="CONFIG")
+@implementation_options
 @click.option("--out", "out_dir", default=None, metavar="DIR",
               help="Directory for certificate.json and report.md (default: out/<config name>).")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object; no progress display.")
@@ -40,7 +42,8 @@ def _three(holds: bool | None) -> str:
               help="Second opinion: decide every piece again with Z3 (nonlinear real arithmetic); "
                    "a disagreement is an error naming the piece.")
 def command(config: str, out_dir: str | None, as_json: bool, tolerance: str | None,
-            time_budget: float, pdf: bool, cross_check: str | None = None) -> int:
+            time_budget: float, pdf: bool, cross_check: str | None = None,
+            implementation: dict | None = None) -> int:
     """Certify the CBF condition for the saturated CCC of CONFIG (a TOML parameter file, or a
     shipped name: cbfcert presets)."""
     from reports import render_report
@@ -51,7 +54,7 @@ def command(config: str, out_dir: str | None, as_json: bool, tolerance: str | No
     from ..config import load_config
     from ..engine import certify
 
-    cfg = load_config(config)
+    cfg = with_implementation(load_config(config), implementation or {})
     eps = None
     if tolerance is not None:
         eps = parse_fraction(tolerance, "--tolerance")
