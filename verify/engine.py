@@ -179,12 +179,6 @@ def certify(config, *, tolerance: Fraction | None = None, time_budget: float = 1
         Wall-clock budget [s] for the provers; pieces left undecided make the verdict
         ``inconclusive``.
     """
-    if not config.implementation.is_ideal:
-        from controllers.errors import ConfigError
-
-        # the robust condition (docs/implementation.md) is built in verify/robust.py
-        raise ConfigError("[implementation]: the robust CBF condition is not available in this build; "
-                          "remove the table (or the implementation options) to certify the ideal loop")
     t_start = time.perf_counter()
     deadline = t_start + time_budget
     timings: dict[str, float] = {}

@@ -150,6 +150,9 @@ class PieceSet:
     rho_max: Fraction
     b_lo: Fraction = Fraction(0)
     notes: tuple[str, ...] = field(default_factory=tuple)
+    #: the robust condition's error variables ``(name, lo, hi)`` after ``(b, v, v1)``
+    #: (docs/implementation.md); empty for the ideal loop
+    error_box: tuple[tuple[str, Fraction, Fraction], ...] = ()
 
 
 def rho_bounds(config) -> tuple[Fraction, Fraction]:
@@ -292,9 +295,17 @@ def build_pieces(config, *, b_lo: Fraction = Fraction(0)) -> PieceSet:
         Lower end of ``b = h - rho`` [m], ``<= 0``. ``0`` (the claim on ``C ∩ D``); a tolerance
         claim ``m >= -eps`` is proven on ``b >= -eps/gamma`` so that the inflated set
         ``{b >= -eps/gamma}`` is the one that is invariant (its boundary is inside the pieces).
+
+    A configuration whose ``[implementation]`` is not ideal gets the pieces of the robust
+    condition instead (:func:`verify.robust.build_robust_pieces`, docs/implementation.md).
     """
     if b_lo > 0:
         raise ValueError("b_lo must be <= 0")
+    if not config.implementation.is_ideal:
+        # the robust condition of the implementation (docs/implementation.md)
+        from .robust import build_robust_pieces
+
+        return build_robust_pieces(config, b_lo=b_lo)
     dom, ccc, limits = config.domain, config.ccc, config.limits
     gamma = rat(config.gamma)
     (vlo, vhi), (v1lo, v1hi) = dom.v, dom.v1
