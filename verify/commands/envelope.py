@@ -29,6 +29,8 @@ import click
 from controllers.errors import ConfigError
 from controllers.exact import parse_fraction
 
+from ._implementation import implementation_options, with_implementation
+
 __all__ = ["command", "parse_grid"]
 
 
@@ -58,6 +60,7 @@ def parse_grid(text: str) -> tuple[str, list]:
 
 @click.command("envelope")
 @click.argument("config", metavar="CONFIG")
+@implementation_options
 @click.option("--over", "overs", multiple=True, required=True, metavar="KEY",
               help="Axis section.key (domain.closing_max, domain.v.lo, rho.T, ccc.h_st, ...); twice for a staircase.")
 @click.option("--direction", type=click.Choice(["up", "down"]), default=None,
@@ -81,7 +84,7 @@ def parse_grid(text: str) -> tuple[str, list]:
 def command(config: str, overs: tuple[str, ...], direction: str | None, ranges: tuple[str, ...], rel_width: str,
             samples: int, grid_text: str | None, sets: tuple[str, ...], time_budget: float,
             max_seconds: float | None, out_dir: str | None, resume: bool, overwrite: bool, as_json: bool,
-            pdf: bool) -> int:
+            pdf: bool, implementation: dict | None = None) -> int:
     """Bracket the certified/falsified boundary of CONFIG along one parameter (or a staircase over two)."""
     from reports.envelope import render_envelope_report
 
@@ -89,7 +92,7 @@ def command(config: str, overs: tuple[str, ...], direction: str | None, ranges: 
     from ..config import load_config
     from ..envelope import certified_envelope, envelope_json, parse_range_text, parse_setting, with_settings
 
-    cfg = load_config(config)
+    cfg = with_implementation(load_config(config), implementation or {})
     cfg = with_settings(cfg, [parse_setting(s) for s in sets])
     keys = [o.strip() for o in overs]
     grid = None

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import click
 
+from ._implementation import implementation_options, with_implementation
 from ._options import TIGHTNESS, TIME_BUDGET, WORKERS, Real, Whole
 
 __all__ = ["command", "region_figure"]
@@ -43,6 +44,7 @@ def _frac(text: str):
 
 @click.command("region")
 @click.argument("config", metavar="CONFIG")
+@implementation_options
 @click.option("--axes", "axes_text", default="alpha,beta", show_default=True,
               help="Two of alpha, beta, alpha_cc, gamma; the other gains stay as in CONFIG.")
 @click.option("--range", "ranges", multiple=True, metavar="NAME=LO:HI",
@@ -60,7 +62,7 @@ def _frac(text: str):
 @click.option("--pdf", is_flag=True, help="Also write report.md and report.pdf (typst, offline).")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object; no progress display.")
 def command(config: str, axes_text: str, ranges: tuple[str, ...], tightness: float, time_budget: float,
-            min_vertices: int, workers: int, call_budget: float, out_dir: str | None, as_json: bool, pdf: bool = False) -> int:
+            min_vertices: int, workers: int, call_budget: float, out_dir: str | None, as_json: bool, pdf: bool = False, implementation: dict | None = None) -> int:
     """Certify a convex region of gains of CONFIG's CCC (inner polygon) and bound it (outer polygon)."""
     from controllers.errors import ConfigError
 
@@ -69,7 +71,7 @@ def command(config: str, axes_text: str, ranges: tuple[str, ...], tightness: flo
     from ..region_certificate import region_certificate
     from ..regions import check_convexity, compute_region, parse_axes, parse_range, region_box
 
-    cfg = load_config(config)
+    cfg = with_implementation(load_config(config), implementation or {})
     axes = parse_axes(axes_text)
     rng = dict(parse_range(r) for r in ranges)
     box = region_box(axes, rng)

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import click
 
+from ._implementation import implementation_options, with_implementation
 from ._options import TIGHTNESS, TIME_BUDGET, WORKERS, Real, Whole
 
 __all__ = ["command", "sweep_task"]
@@ -95,6 +96,7 @@ def _heatmap(records: list[dict], axes_names: list[str], values_of, path: Path, 
 
 @click.command("sweep")
 @click.argument("config", metavar="CONFIG")
+@implementation_options
 @click.option("--over", "overs", multiple=True, required=True, metavar="NAME=START:STOP:COUNT",
               help="A sweep axis (repeatable): name=start:stop:count, name=v1,v2,... or name=value.")
 @click.option("--axes", "axes_text", default=None,
@@ -113,7 +115,7 @@ def _heatmap(records: list[dict], axes_names: list[str], values_of, path: Path, 
 def command(config: str, overs: tuple[str, ...], axes_text: str | None, ranges: tuple[str, ...],
             executor: str, scheduler: str | None, workers: int, time_budget: float, tightness: float,
             out_dir: str | None,
-            resume: bool, overwrite: bool) -> int:
+            resume: bool, overwrite: bool, implementation: dict | None = None) -> int:
     """Certify CONFIG at every point of a parameter grid; stream results; draw a heat map."""
     from controllers.errors import ConfigError
 
@@ -127,7 +129,7 @@ def command(config: str, overs: tuple[str, ...], axes_text: str | None, ranges: 
     from ..regions import check_convexity, parse_axes, parse_range, region_box
     from ..sweep import SweepError, grid, parse_over, run_sweep, value_text
 
-    cfg = load_config(config)
+    cfg = with_implementation(load_config(config), implementation or {})
     if resume and overwrite:
         raise ConfigError("--resume and --overwrite: choose one (continue the sweep, or start again)")
     if scheduler is not None and executor != "dask":
