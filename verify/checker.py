@@ -314,7 +314,8 @@ def _coverage_check(config, pset, n: int) -> tuple[str, bool, str]:
     """Exact spot check that random rational states of the certified set lie in some piece region.
 
     Only states that belong to the set are drawn: ``(v, v1)`` in D, ``b`` in ``[b_lo, b_max]`` and
-    ``h = rho + b >= 0`` (rho evaluated exactly).
+    ``h = rho + b >= 0`` (rho evaluated exactly); under a non-ideal implementation also an error
+    in the box ``E`` (``PieceSet.error_box``) with ``v + e_p >= 0``.
     """
     from .polynomial import poly_eval
 
@@ -338,9 +339,15 @@ def _coverage_check(config, pset, n: int) -> tuple[str, bool, str]:
             continue
         if rho + b < 0:
             continue  # h < 0: not a state of the set
+        # the robust condition (docs/implementation.md): an error drawn from E as well; the
+        # speed at the sample v + e_p is a speed, >= 0
+        errs = tuple(frac(lo, hi) for _, lo, hi in pset.error_box)
+        names = ("b", "v", "v1") + tuple(n for n, _, _ in pset.error_box)
+        if "e_p" in names and v + errs[names.index("e_p") - 3] < 0:
+            continue
         tried += 1
-        pt = (b, v, v1)
-        if not any(pc.variables == ("b", "v", "v1")
+        pt = (b, v, v1) + errs
+        if not any(pc.variables == names
                    and all(lo <= x <= hi for x, (lo, hi) in zip(pt, pc.box))
                    and all(poly_eval(g, pt) >= 0 for g in pc.constraints) for pc in pset.pieces):
             bad += 1

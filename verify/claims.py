@@ -98,6 +98,8 @@ def claim_json(config, tolerance: Fraction | None = None) -> dict:
         + ("; ".join(kept) + " are kept by the controller itself" if kept else "none is kept by the controller")
         + "; " + "; ".join(assumed) + " are assumptions (the claim says nothing once they fail)."
     )
+    if not config.implementation.is_ideal:
+        return _robust_claim(config, tolerance, words, bounds)
     return {
         "words": words,
         "condition": ("m(h, v, v1, a1) = (v1 - v) - rho_v(v, v1) * u_eff - rho_v1(v, v1) * a1 "
@@ -111,9 +113,40 @@ def claim_json(config, tolerance: Fraction | None = None) -> dict:
     }
 
 
+def _robust_claim(config, tolerance: Fraction | None, ideal_words: str, bounds: list) -> dict:
+    """The claim under a non-ideal ``[implementation]``: the robust condition (R) of
+    docs/implementation.md (the ideal words describe the domain and its bounds)."""
+    from .robust import robust_claim_json
+
+    rob = robust_claim_json(config, tolerance)
+    return {
+        "words": rob["words"] + " (R) with e = 0 implies the ideal claim: " + ideal_words,
+        "condition": rob["condition"],
+        "rho": str(config.rho.expression()),
+        "u_eff": ("c = sat(u_CCC(measured state)) computed at the sample speed v + e_p; applied through the "
+                  "zero-order hold and the actuator lag"),
+        "gamma": _f(config.gamma),
+        "set": rob["invariant_set"],
+        "invariance": "relative to D, along the implemented closed loop, under the implementation's assumptions",
+        "domain_bounds": bounds,
+        "implementation": {k: x for k, x in rob.items() if k not in ("words", "condition")},
+    }
+
+
 def domain_json(config, pset) -> dict:
     """The domain block (ranges, ``H*``, ``b_max``, the tail argument)."""
     dom = config.domain
+    tail = (
+            f"For h >= h_law = {_f(pset.h_law)} m the CCC law does not depend on h and gamma*b grows "
+            f"with h, so the margin at any state with b > b_max = {_f(pset.b_max)} m is at least "
+            "the margin at (max(h_law, rho), v, v1), which the pieces cover (b in "
+            f"[{_f(pset.b_lo)}, b_max]).")
+    if not config.implementation.is_ideal:
+        tail = (f"Beyond h = h_law + Dh_minus (h_law = {_f(pset.h_law)} m, Dh_minus the largest underestimate of "
+                "h in the error box E) every measured headway is past h_law, where the law does not depend on h, "
+                f"and gamma*b grows with h: a state with b > b_max = {_f(pset.b_max)} m has a robust margin at least "
+                f"that of the state with b = b_max and the same (v, v1, e), which the pieces cover (b in "
+                f"[{_f(pset.b_lo)}, b_max]).")
     return {
         "v": [_f(x) for x in dom.v],
         "v1": [_f(x) for x in dom.v1],
@@ -125,16 +158,18 @@ def domain_json(config, pset) -> dict:
         "b_max": _f(pset.b_max),
         "b_lo": _f(pset.b_lo),
         "rho_bounds": [_f(pset.rho_min), _f(pset.rho_max)],
-        "tail_argument": (
-            f"For h >= h_law = {_f(pset.h_law)} m the CCC law does not depend on h and gamma*b grows "
-            f"with h, so the margin at any state with b > b_max = {_f(pset.b_max)} m is at least "
-            "the margin at (max(h_law, rho), v, v1), which the pieces cover (b in "
-            f"[{_f(pset.b_lo)}, b_max])."),
+        "tail_argument": tail,
     }
 
 
 def invariant_set(config, verdict: str, tolerance: Fraction | None, rho_min: Fraction) -> str:
     """The set the certificate shows invariant (relative to D), in words."""
+    if not config.implementation.is_ideal and verdict in ("certified", "certified-with-tolerance"):
+        eta = Fraction(0) if tolerance is None or verdict == "certified" else tolerance / config.gamma
+        lag = config.implementation.tau_a > 0
+        return (f"{{b >= {_f(-eta)}}} ∩ D with b = h - rho(v, v1), relative to D, along the IMPLEMENTED closed loop "
+                "(sampling, lag, measurement errors and V2X age of the claim's implementation block)"
+                + ("; for trajectories whose actuator starts at the first applied command" if lag else ""))
     if verdict == "certified":
         return "C ∩ D, relative to D (h >= rho(v, v1) holds while the state stays in D)"
     if verdict == "certified-with-tolerance" and tolerance is not None:

@@ -385,3 +385,45 @@ def _robust_regimes(u, vp, u_low, u_up, pm):
     regs.append(("power-limit", ppm, [(sympy.expand(vp * u) - ppm, "u(measured) >= P/(m_eff v_p)")] + above,
                  sympy.expand(vp), "command at the power limit P/(m_eff v_p)"))
     return regs
+
+
+def robust_claim_json(config, tolerance: Fraction | None) -> dict:
+    """The claim's ``implementation`` block: what (R) assumes and shows (docs/implementation.md)."""
+    rc = robust_condition(config)
+    impl = config.implementation
+    eta = Fraction(0) if tolerance is None else tolerance / config.gamma
+    box = rc.box
+    lag = impl.tau_a > 0
+    words = (
+        f"Implementation: controller period dt_c = {fraction_str(impl.dt_c)} s (zero-order hold), first-order "
+        f"actuator lag tau_a = {fraction_str(impl.tau_a)} s, measurement errors |e_h| <= {fraction_str(impl.e_h)} m, "
+        f"|e_v| <= {fraction_str(impl.e_v)} m/s, |e_v1| <= {fraction_str(impl.e_v1)} m/s, V2X data at most "
+        f"sigma_v2x = {fraction_str(impl.sigma_v2x)} s old. Every applied command was computed at most "
+        f"A = dt_c + s0 = {fraction_str(rc.age)} s ago (lag window s0 = {fraction_str(rc.s0)} s) from a measured "
+        f"state within the error box E of the current state: e_h in [{fraction_str(-box.h[0])}, "
+        f"{fraction_str(box.h[1])}] m, e_v1 in [{fraction_str(-box.v1[0])}, {fraction_str(box.v1[1])}] m/s, "
+        f"sample speed v + e_p with e_p in [{fraction_str(-box.p[0])}, {fraction_str(box.p[1])}] m/s (the power cap "
+        f"is evaluated there), speed sensor error e_v in [{fraction_str(-box.v[0])}, {fraction_str(box.v[1])}] m/s. "
+        + (f"With lag the applied acceleration is at least a (1 - eps) share of such commands and an eps share of "
+           f"any admissible acceleration, eps = {fraction_str(rc.eps)} >= exp(-s0/tau_a) (n = {rc.n_terms} series "
+           "terms); this holds for trajectories whose actuator starts at the first applied command. "
+           if lag else "")
+        + f"Claim: the robust condition (R) holds on {{b >= {fraction_str(-eta)}}} ∩ D for every error in E, so "
+        f"b' + gamma b >= {fraction_str(-eta * config.gamma)} there and {{b >= {fraction_str(-eta)}}} ∩ D is invariant "
+        "relative to D along the implemented closed loop, under these assumptions: the errors stay within their "
+        "bounds, the V2X data is never older than sigma_v2x, and the state stays in D (also during the last "
+        "A + sigma_v2x seconds). (R) is sufficient, not necessary: a violation of (R) is no trajectory violation."
+    )
+    return {
+        "words": words,
+        "condition": ("(1 - eps) m(x, c, a1) + eps m(x, a_w, a1) >= " + fraction_str(-eta * config.gamma)
+                      + " for every e in E, a_w in {-u_low, u_up}, with c = sat_{v + e_p}(u_CCC(h + e_h, "
+                      "v + e_p + e_v, v1 + e_v1)); m(x, 0, a1) >= the same on the face v = 0"),
+        **rc.to_json(config),
+        "invariant_set": f"{{b >= {fraction_str(-eta)}}} ∩ D" + (", for trajectories whose actuator starts at the "
+                                                               "first applied command" if lag else ""),
+        "assumptions": ["measurement errors within e_h, e_v, e_v1", "V2X data age <= sigma_v2x",
+                        "the state stays in D, also over the last A + sigma_v2x seconds",
+                        "first-order actuator a' = (c - a)/tau_a with a(0) = c(0)" if lag else
+                        "the command is applied at once (no lag)"],
+    }
