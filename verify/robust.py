@@ -26,6 +26,7 @@ With every perturbation zero the ideal pieces of :mod:`verify.pieces` are used u
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from fractions import Fraction
 
@@ -197,7 +198,8 @@ def robust_condition(config) -> RobustCondition:
     return RobustCondition(s0=s0, n_terms=n, eps=eps, age=age, box=box)
 
 
-def measured_law_pieces(params) -> list[LawPiece]:
+@functools.lru_cache(maxsize=64)
+def measured_law_pieces(params) -> tuple[LawPiece, ...]:
     """The CCC law as pieces on ALL of measured ``(h, v1)``, also ``h < 0`` and ``v1 < 0``.
 
     A measured headway or lead speed may be negative (a sensor error, an old V2X packet).
@@ -230,7 +232,7 @@ def measured_law_pieces(params) -> list[LawPiece]:
         out.insert(1, LawPiece(expr=sympy.expand(a_term + beta * (v_max - V)), region=(-H, V1 - v_max),
                                meaning="measured headway below 0: range policy at 0, full B = beta, W = v_max",
                                label="h in (-inf, 0], v1 >= v_max"))
-    return out
+    return tuple(out)
 
 
 def _worst_accelerations(rv, limits) -> list[tuple[str, Fraction]]:
@@ -427,3 +429,29 @@ def robust_claim_json(config, tolerance: Fraction | None) -> dict:
                         "first-order actuator a' = (c - a)/tau_a with a(0) = c(0)" if lag else
                         "the command is applied at once (no lag)"],
     }
+
+
+def robust_margin_exact(config, *, b: Fraction, v: Fraction, v1: Fraction, e_h: Fraction = Fraction(0),
+                        e_v1: Fraction = Fraction(0), e_p: Fraction = Fraction(0), e_v: Fraction = Fraction(0),
+                        a1: Fraction = Fraction(0), a_w: Fraction | None = None) -> Fraction:
+    """The left side of (R) at one point, exactly, from the pointwise law (not the pieces).
+
+    ``(1 - eps) m(x, c, a1) + eps m(x, a_w, a1)`` with ``c = sat_{v + e_p}(u_CCC(h + e_h, v + e_p + e_v,
+    v1 + e_v1))``, ``h = rho(v, v1) + b`` (a polynomial branch of rho), ``m`` of eq:app_CBF. ``a_w``
+    defaults to ``u_up``. Used by the tests as the independent definition the pieces must match.
+    """
+    from controllers.ccc_law import ccc_command_exact
+    from controllers.saturation import saturate_exact
+
+    rc = robust_condition(config)
+    rho, rv, rv1 = config.rho.exact(v, v1)
+    h = rho + b
+    u = ccc_command_exact(config.ccc, h + e_h, v + e_p + e_v, v1 + e_v1)
+    c = saturate_exact(u, v + e_p, config.limits)
+    aw = config.limits.u_up if a_w is None else a_w
+
+    def m(a: Fraction) -> Fraction:
+        return (v1 - v) - rv * a - rv1 * a1 + config.gamma * b
+
+    return (1 - rc.eps) * m(c) + rc.eps * m(aw)
+
