@@ -173,3 +173,45 @@ def test_mutation_audit_all_leaves(docs, tmp_path):
     dest = ROOT / "tests" / "benchmarks" / "results"
     dest.mkdir(parents=True, exist_ok=True)
     (dest / "mutation.json").write_text(json.dumps(counts, indent=1))
+
+
+# ---- the robust condition of an implementation (docs/implementation.md) ---------------------
+@pytest.fixture(scope="module")
+def robust_doc() -> dict:
+    from verify.config import config_with
+
+    cfg = config_with(load_config(ROOT / "examples" / "touching_zero_moving_lead.toml"),
+                      dt_c=Fraction(1, 10), e_h=Fraction(1, 10))
+    doc = _cert(cfg)
+    assert doc["verdict"] == "certified"
+    assert verify_certificate(doc).ok, verify_certificate(doc).failures()
+    return doc
+
+
+def test_every_implementation_field_of_a_robust_certificate_is_rejected(robust_doc):
+    paths = [p for p, _ in leaves(robust_doc)
+             if p[:2] in (("claim", "implementation"), ("parameters", "implementation"))
+             or p[:1] == ("invariant_set",) or p[:2] == ("domain", "tail_argument")]
+    assert len(paths) > 15
+    for path in paths:
+        assert _check_one(robust_doc, path) == "rejected", path
+
+
+@pytest.mark.parametrize("old,new", [("dt_c = 0.1", "dt_c = 0.05"), ("e_h = 0.1", "e_h = 0"),
+                                     ("[implementation]", "[implementationx]")])
+def test_an_edited_implementation_table_is_rejected(robust_doc, old, new):
+    import hashlib
+
+    d = copy.deepcopy(robust_doc)
+    assert old in d["config"]["text"]
+    d["config"]["text"] = d["config"]["text"].replace(old, new)
+    d["config"]["sha256"] = hashlib.sha256(d["config"]["text"].encode("utf-8")).hexdigest()
+    d["digest"] = canonical_digest(d)
+    assert not verify_certificate(d, coverage_samples=40).ok
+
+
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(data=st.data())
+def test_mutated_robust_certificate_is_rejected_unless_informational(robust_doc, data):
+    path = data.draw(st.sampled_from([p for p, _ in leaves(robust_doc)]), label="leaf")
+    _check_one(robust_doc, path)
