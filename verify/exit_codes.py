@@ -76,6 +76,8 @@ COMMAND_EXIT_CODES: dict[str, dict[int, str]] = {
     "repair": {0: "a certified parameter set was found", 1: "proven that none exists along these parameters",
                3: "undecided (none found, none proven impossible)"},
     "case": {0: "every check of the safety case passes", 1: "a check fails"},
+    "implementation-limit": {0: "a certified value exists on the range",
+                             3: "not certified even at the low end of the range"},
 }
 
 
