@@ -80,6 +80,7 @@ class LimitResult:
     points: tuple[LimitPoint, ...] = field(default_factory=tuple)
     certificate: dict | None = None
     seconds: float = 0.0
+    monotone: str = ""
 
     def to_json(self) -> dict:
         return {
@@ -88,8 +89,7 @@ class LimitResult:
             "not_certified": None if self.not_certified is None else fraction_str(self.not_certified),
             "points": [{"value": fraction_str(p.value), "verdict": p.verdict, "seconds": round(p.seconds, 3)}
                        for p in self.points],
-            "monotone": ("proven: a larger value only enlarges the error box E and never lowers eps, so (R) at a "
-                         "value implies (R) at every smaller one (docs/implementation.md)"),
+            "monotone": self.monotone,
             "seconds": round(self.seconds, 3),
         }
 
@@ -134,6 +134,13 @@ def largest_certified(config, key: str, lo: Fraction, hi: Fraction, *, rel_width
     if not 0 < rel_width < 1:
         raise ConfigError(f"--rel-width = {fraction_str(rel_width)}: must be in (0, 1)")
     unit = next(u for k, u in LIMIT_KEYS.values() if k == key)
+    if key == "tau_a" and config.implementation.lag_window is None:
+        monotone = ("not proven: the default lag window s0 is chosen per value of tau_a, so the error boxes of two "
+                    "values need not be nested; the bracket is as evaluated (fix --lag-window for a proven-monotone "
+                    "search)")
+    else:
+        monotone = ("proven: a larger value only enlarges the error box E and never lowers eps, so (R) at a value "
+                    "implies (R) at every smaller one (docs/implementation.md)")
     t0 = time.perf_counter()
     points: list[LimitPoint] = []
     ok_verdicts = (Verdict.CERTIFIED, Verdict.CERTIFIED_WITH_TOLERANCE)
@@ -149,12 +156,12 @@ def largest_certified(config, key: str, lo: Fraction, hi: Fraction, *, rel_width
     best = evaluate(lo)
     if best is None:
         return LimitResult(key=key, unit=unit, status=LimitStatus.NONE, certified=None, not_certified=lo,
-                           points=tuple(points), seconds=time.perf_counter() - t0)
+                           points=tuple(points), seconds=time.perf_counter() - t0, monotone=monotone)
     top = evaluate(hi)
     if top is not None:
         return LimitResult(key=key, unit=unit, status=LimitStatus.WHOLE_RANGE, certified=hi, not_certified=None,
                            points=tuple(points), certificate=certificate_from_result(top),
-                           seconds=time.perf_counter() - t0)
+                           seconds=time.perf_counter() - t0, monotone=monotone)
     a, b = lo, hi
     while b - a > rel_width * b:
         x = _short_between(a, b)
@@ -165,4 +172,4 @@ def largest_certified(config, key: str, lo: Fraction, hi: Fraction, *, rel_width
             b = x
     return LimitResult(key=key, unit=unit, status=LimitStatus.BRACKETED, certified=a, not_certified=b,
                        points=tuple(points), certificate=certificate_from_result(best),
-                       seconds=time.perf_counter() - t0)
+                       seconds=time.perf_counter() - t0, monotone=monotone)

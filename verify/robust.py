@@ -39,14 +39,15 @@ from controllers.exact import fraction_str
 from controllers.symbols import as_expr, b as B, h as H, rational as rat, v as V, v1 as V1
 
 __all__ = ["ErrorBox", "RobustCondition", "robust_condition", "lag_weight", "measured_law_pieces",
-           "build_robust_pieces", "ERROR_SYMBOLS", "DEFAULT_WINDOW_FACTOR"]
+           "build_robust_pieces", "ERROR_SYMBOLS", "WINDOW_FACTORS", "default_lag_window",
+           "robust_claim_json", "robust_margin_exact"]
 
 #: The error variables of the robust pieces, in this order after ``(b, v, v1)``.
 E_H, E_V1, E_P, E_V = sympy.symbols("e_h e_v1 e_p e_v", real=True)
 ERROR_SYMBOLS = (E_H, E_V1, E_P, E_V)
 
-#: Default lag window ``s0 = DEFAULT_WINDOW_FACTOR * tau_a`` when ``lag_window`` is not given.
-DEFAULT_WINDOW_FACTOR = Fraction(1)
+#: Candidate lag windows ``s0 = k tau_a`` when ``lag_window`` is not given (:func:`default_lag_window`).
+WINDOW_FACTORS = (Fraction(1, 2), *(Fraction(k) for k in range(1, 13)))
 #: The truncated series stops when its next term is below this fraction of the partial sum.
 _SERIES_RELATIVE = Fraction(1, 10**4)
 
@@ -151,6 +152,31 @@ def lag_weight(s0: Fraction, tau: Fraction) -> tuple[Fraction, int]:
     return 1 / total, k
 
 
+def default_lag_window(config, tau: Fraction) -> Fraction:
+    """The lag window ``s0 = k tau`` (``k`` in :data:`WINDOW_FACTORS`) that minimises an exact
+    estimate of what (R) loses to the lag: ``eps(k) (u_up + u_low)`` (the worst-case share) plus
+    ``k tau L`` with ``L`` a bound on how fast the command can drift with the age of its data
+    (``(A_max + beta) max(u_up, u_low) + beta max|a1| + A_max kappa max|v - v1|``, the law's
+    sensitivities times the rates of ``v``, ``v1``, ``h``). Only a choice: (R) is sound for every
+    ``s0 > 0``; exact rationals, so ``verify-certificate`` re-derives the same window.
+    """
+    ccc, lim, dom = config.ccc, config.limits, config.domain
+    a_max = max(ccc.alpha, ccc.alpha_cc)
+    a1_abs = max(dom.a1[1], -dom.a1[0])
+    rel = max(dom.v[1] - dom.v1[0], dom.v1[1] - dom.v[0])
+    if dom.closing_max is not None:
+        rel = min(rel, dom.closing_max)
+    drift = (a_max + ccc.beta) * max(lim.u_up, lim.u_low) + ccc.beta * a1_abs + a_max * ccc.kappa * rel
+    swing = lim.u_up + lim.u_low
+    best = None
+    for k in WINDOW_FACTORS:
+        eps, _ = lag_weight(k * tau, tau)
+        loss = eps * swing + k * tau * drift
+        if best is None or loss < best[0]:
+            best = (loss, k)
+    return best[1] * tau
+
+
 def _require(config) -> None:
     lim = config.limits
     if lim.u_low is None or lim.u_up is None:
@@ -173,7 +199,7 @@ def robust_condition(config) -> RobustCondition:
     impl, dom, lim = config.implementation, config.domain, config.limits
     tau = impl.tau_a
     if tau > 0:
-        s0 = impl.lag_window if impl.lag_window is not None else DEFAULT_WINDOW_FACTOR * tau
+        s0 = impl.lag_window if impl.lag_window is not None else default_lag_window(config, tau)
         eps, n = lag_weight(s0, tau)
     else:
         s0, eps, n = Fraction(0), Fraction(0), 0
