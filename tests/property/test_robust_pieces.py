@@ -122,10 +122,10 @@ def test_error_box_is_nested_in_the_period_and_the_lag(name, a, b, tau):
     assert small.eps == large.eps
     for x, y in ((small.box.h, large.box.h), (small.box.v1, large.box.v1), (small.box.p, large.box.p)):
         assert x[0] <= y[0] and x[1] <= y[1]
-    if tau:
-        lo_t = robust_condition(config_with(base, dt_c=lo, tau_a=F(tau, 10)))
-        hi_t = robust_condition(config_with(base, dt_c=lo, tau_a=F(tau, 10) + F(1, 10)))
-        assert lo_t.eps == hi_t.eps and lo_t.age <= hi_t.age  # s0 = tau: eps fixed, age grows
+    if tau:  # a fixed lag window: the same box, a larger eps for a larger lag
+        lo_t = robust_condition(config_with(base, dt_c=lo, tau_a=F(tau, 10), lag_window=1))
+        hi_t = robust_condition(config_with(base, dt_c=lo, tau_a=F(tau, 10) + F(1, 10), lag_window=1))
+        assert lo_t.eps <= hi_t.eps and lo_t.box == hi_t.box
 
 
 @pytest.mark.parametrize("name", CONFIGS + ("touching_zero_moving_lead", "ttc", "molnar_tolerance"))
