@@ -46,6 +46,7 @@ nav:
       - Verdicts: verdicts.md
       - Certificate format: certificate.md
       - What verify-certificate trusts: trusted-base.md
+      - Certificates for the implementation: implementation.md
   - Gain regions and charts: regions.md
   - Envelopes and repairs:
       - Envelopes, critical distances, repairs: envelopes-and-repairs.md
