@@ -251,6 +251,12 @@ def certify(config, *, tolerance: Fraction | None = None, time_budget: float = 1
             counterexample, verdict = tcx, Verdict.FALSIFIED
     if verdict is Verdict.INCONCLUSIVE and not pset.pieces:
         notes.append("no pieces were generated")
+    if verdict is Verdict.INCONCLUSIVE and not config.implementation.is_ideal:
+        from .robust import robust_violation_note  # an exact violation of (R), in words
+
+        note = robust_violation_note(config, outcomes, below=Fraction(0) if tolerance is None else -tolerance)
+        if note:
+            notes.append(note)
     return CertificationResult(
         config=config, verdict=verdict, tolerance=used_tolerance,
         piece_set=pset, outcomes=outcomes, counterexample=counterexample, assumption1=a1res,

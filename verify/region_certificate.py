@@ -59,6 +59,19 @@ def _claim_words(result: RegionResult) -> str:
 def _claim_words_for(config, ax, box) -> str:
     (x0, x1), (y0, y1) = box
     fixed = ", ".join(f"{k} = {fraction_str(v)}" for k, v in _fixed(config, ax).items())
+    if not config.implementation.is_ideal:
+        # every vertex certifies the robust condition (R); (R) is convex in the gains like the
+        # ideal condition (docs/implementation.md#regions-sweeps-envelopes-the-largest-lag) and
+        # implies it, so the ideal cuts still bound every gain pair satisfying (R)
+        im = ", ".join(f"{k} = {fraction_str(v)}" for k, v in config.implementation.as_mapping().items())
+        return (
+            f"Every gain pair ({ax[0]}, {ax[1]}) in the inner polygon (the convex hull of the listed vertices) makes "
+            f"the saturated {config.ccc.variant.value} CCC of the embedded configuration ({fixed}) satisfy the robust "
+            f"CBF condition (R) of its implementation ({im}; docs/implementation.md), so C ∩ D is invariant relative "
+            "to D along the implemented closed loop, under the implementation's assumptions. Every gain pair of the "
+            f"box {ax[0]} in [{fraction_str(x0)}, {fraction_str(x1)}], {ax[1]} in [{fraction_str(y0)}, "
+            f"{fraction_str(y1)}] that satisfies (R), or the ideal CBF condition, lies in the outer polygon (the box "
+            "cut by the listed half-planes, each implied by one admissible state of the ideal condition).")
     return (
         f"Every gain pair ({ax[0]}, {ax[1]}) in the inner polygon (the convex hull of the listed "
         f"vertices) makes the saturated {config.ccc.variant.value} CCC of the embedded configuration "

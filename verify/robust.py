@@ -481,3 +481,41 @@ def robust_margin_exact(config, *, b: Fraction, v: Fraction, v1: Fraction, e_h: 
 
     return (1 - rc.eps) * m(c) + rc.eps * m(aw)
 
+
+
+def robust_violation_note(config, outcomes, *, below: Fraction = Fraction(0)) -> str | None:
+    """A note when (R) fails exactly at a prover's candidate point (informational).
+
+    The point's left side of (R) is re-evaluated from the pointwise law
+    (:func:`robust_margin_exact`); below ``below`` (``-tolerance``) it is an exact violation of
+    (R), i.e. "not certified under this implementation". (R) is sufficient, not necessary: this
+    is no trajectory of the implemented loop, so the verdict stays ``inconclusive``.
+    """
+    for out in outcomes:
+        pc, pr = out.piece, out.proof
+        if pc.variables[:3] != ("b", "v", "v1") or not pr.candidates:
+            continue
+        for pt in pr.candidates[:4]:
+            from .polynomial import poly_eval
+
+            vals = dict(zip(pc.variables, pt))
+            # a point of the set: in the piece's box and region (D, E, h >= 0, v + e_p >= 0)
+            if not (all(lo <= x <= hi for x, (lo, hi) in zip(pt, pc.box))
+                    and all(poly_eval(g, pt) >= 0 for g in pc.constraints)):
+                continue
+            a_w = -config.limits.u_low if "/aw-low/" in pc.id else None
+            try:
+                r = robust_margin_exact(config, b=vals["b"], v=vals["v"], v1=vals["v1"],
+                                        e_h=vals.get("e_h", Fraction(0)), e_v1=vals.get("e_v1", Fraction(0)),
+                                        e_p=vals.get("e_p", Fraction(0)), e_v=vals.get("e_v", Fraction(0)),
+                                        a1=pc.a1 if pc.a1 is not None else Fraction(0), a_w=a_w)
+            except (ConfigError, ValueError):
+                continue
+            if r < below:
+                where = ", ".join(f"{k} = {fraction_str(x)}" for k, x in vals.items())
+                return (f"the robust condition (R) fails exactly at {where}"
+                        + (f", a1 = {fraction_str(pc.a1)}" if pc.a1 is not None else "")
+                        + f" (left side {fraction_str(r)} < {fraction_str(below)}, piece {pc.id}): not certified "
+                        "under this implementation; (R) is sufficient, not necessary, so this need not be a "
+                        "violation along a trajectory of the implemented loop (docs/implementation.md)")
+    return None
