@@ -314,7 +314,8 @@ def _coverage_check(config, pset, n: int) -> tuple[str, bool, str]:
     """Exact spot check that random rational states of the certified set lie in some piece region.
 
     Only states that belong to the set are drawn: ``(v, v1)`` in D, ``b`` in ``[b_lo, b_max]`` and
-    ``h = rho + b >= 0`` (rho evaluated exactly).
+    ``h = rho + b >= 0`` (rho evaluated exactly); under a non-ideal implementation also an error
+    in the box ``E`` (``PieceSet.error_box``) with ``v + e_p >= 0``.
     """
     from .polynomial import nonneg_tester
 
@@ -323,8 +324,9 @@ def _coverage_check(config, pset, n: int) -> tuple[str, bool, str]:
     bad = tried = 0
     # the 3-variable pieces with their exact region tests, compiled once (same decisions as
     # evaluating every constraint with poly_eval)
+    names = ("b", "v", "v1") + tuple(n for n, _, _ in pset.error_box)
     regions = [(tuple((lo.numerator, lo.denominator, hi.numerator, hi.denominator) for lo, hi in pc.box),
-                nonneg_tester(pc.constraints, 3)) for pc in pset.pieces if pc.variables == ("b", "v", "v1")]
+                nonneg_tester(pc.constraints, len(names))) for pc in pset.pieces if pc.variables == names]
 
     def in_box(pt, box) -> bool:
         # lo <= n/d <= hi in integers (d > 0): the same decision as Fraction comparisons
@@ -346,8 +348,13 @@ def _coverage_check(config, pset, n: int) -> tuple[str, bool, str]:
             continue
         if rho + b < 0:
             continue  # h < 0: not a state of the set
+        # the robust condition (docs/implementation.md): an error drawn from E as well; the
+        # speed at the sample v + e_p is a speed, >= 0
+        errs = tuple(frac(lo, hi) for _, lo, hi in pset.error_box)
+        if "e_p" in names and v + errs[names.index("e_p") - 3] < 0:
+            continue
         tried += 1
-        pt = (b, v, v1)
+        pt = (b, v, v1) + errs
         nd = tuple((x.numerator, x.denominator) for x in pt)
         if not any(in_box(nd, box) and inside(pt) for box, inside in regions):
             bad += 1

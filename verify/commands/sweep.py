@@ -21,6 +21,7 @@ from pathlib import Path
 
 import click
 
+from ._implementation import implementation_options, with_implementation
 from ._options import TIGHTNESS, TIME_BUDGET, WORKERS, default_out, detail, headline, output_options, progress
 
 __all__ = ["command", "sweep_task"]
@@ -98,6 +99,7 @@ def _heatmap(records: list[dict], axes_list: list, values_of, path: Path, *, tit
 
 @click.command("sweep")
 @click.argument("config", metavar="CONFIG")
+@implementation_options
 @click.option("--over", "overs", multiple=True, required=True, metavar="KEY=VALUES",
               help="A sweep axis (repeatable): table.key of the parameter file (rho.T, ccc.variant, "
                    "limits.max_accel, domain.closing_max, domain.v.lo; a bare key such as T when one "
@@ -124,7 +126,8 @@ def _heatmap(records: list[dict], axes_list: list, values_of, path: Path, *, tit
 @output_options()
 def command(config: str, overs: tuple[str, ...], axes_text: str | None, ranges: tuple[str, ...],
             executor: str, scheduler: str | None, workers: int, time_budget: float, tightness: float,
-            out_dir: str | None, resume: bool, overwrite: bool, pdf: bool = False, as_json: bool = False) -> int:
+            out_dir: str | None, resume: bool, overwrite: bool, pdf: bool = False, as_json: bool = False,
+            implementation: dict | None = None) -> int:
     """Certify CONFIG at every point of a grid over any parameters of the file; stream results; draw a map."""
     import json
 
@@ -137,7 +140,7 @@ def command(config: str, overs: tuple[str, ...], axes_text: str | None, ranges: 
     from ..sweep import SweepError, grid, run_sweep, value_text
     from ..sweep_axes import check_axes, parse_axis
 
-    cfg = load_config(config)
+    cfg = with_implementation(load_config(config), implementation or {})
     if resume and overwrite:
         raise ConfigError("--resume and --overwrite: choose one (continue the sweep, or start again)")
     if scheduler is not None and executor != "dask":
