@@ -29,6 +29,8 @@ __all__ = [
     "ScenarioError",
     "NominalKind",
     "TruckModel",
+    "LagStart",
+    "ErrorMode",
     "InitialState",
     "LeadSegment",
     "LeadProfile",
@@ -38,6 +40,8 @@ __all__ = [
     "NominalSpec",
     "ScheduleSegment",
     "ImplementationSpec",
+    "CornerSegment",
+    "MeasurementSpec",
     "CheckSpec",
     "EmbeddedConfig",
     "Expected",
@@ -70,6 +74,21 @@ class TruckModel(enum.Enum):
 
     REDUCED = "reduced"  #: eq:vehiclemodel_control, vdot = u
     FULL = "full"  #: eq:vehiclemodel2 with a low-level controller compensating f1, f2
+
+
+class LagStart(enum.Enum):
+    """The actuator state ``a(0)`` of a lagged actuator (``a' = (u - a)/tau_a``)."""
+
+    ZERO = "zero"  #: a(0) = 0: the truck starts at constant speed (the format's default)
+    COMMAND = "command"  #: a(0) = c(0), the first applied command: what the robust certificate assumes
+
+
+class ErrorMode(enum.Enum):
+    """How the bounded measurement errors ``|n_h| <= e_h``, ``|n_v| <= e_v``, ``|n_v1| <= e_v1`` are drawn."""
+
+    UNIFORM = "uniform"  #: uniform in the box, independently per controller sample and sensor
+    WORST = "worst"  #: per sample the corner of the box that maximises the applied command
+    SEQUENCE = "sequence"  #: a given piecewise-constant sequence of corners in time
 
 
 # ---------------------------------------------------------------------------------------
@@ -427,6 +446,10 @@ class ImplementationSpec:
     grade_error : float
         Error of the low-level controller's grade estimate [rad]: it compensates
         ``f1(phi + grade_error)`` (full model only).
+    lag_start : LagStart
+        The lagged actuator's initial state: ``zero`` (``a(0) = 0``, the default) or
+        ``command`` (``a(0) = c(0)``, the first applied command, as the robust certificate
+        assumes). No effect without lag.
     """
 
     dt_c: float | None = None
@@ -435,11 +458,13 @@ class ImplementationSpec:
     grade_s: tuple[float, ...] = ()
     grade_phi: tuple[float, ...] = ()
     grade_error: float = 0.0
+    lag_start: LagStart = LagStart.ZERO
 
     def __post_init__(self) -> None:
         if self.dt_c is not None:
             _set(self, "dt_c", _pos(self.dt_c, "implementation.dt_c", "controller sample period, s"))
         _set(self, "lag", _nonneg(self.lag, "implementation.lag", "actuator time constant, s"))
+        _set(self, "lag_start", _enum(LagStart, self.lag_start, "implementation.lag_start"))
         if not isinstance(self.model, TruckModel):
             try:
                 _set(self, "model", TruckModel(self.model))
@@ -483,6 +508,101 @@ class ImplementationSpec:
         import numpy as np
 
         return float(np.interp(s, self.grade_s, self.grade_phi))
+
+
+#: the corners' sign keys, in the order of the paper's state (h, v, v1)
+_CORNER_KEYS = ("h", "v", "v1")
+
+
+@dataclass(frozen=True, kw_only=True)
+class CornerSegment:
+    """One piece of a ``sequence`` of measurement-error corners.
+
+    Attributes
+    ----------
+    duration : float
+        Length of the piece [s], ``> 0``.
+    h, v, v1 : int
+        Sign (``-1`` or ``+1``) of the error on ``h``, ``v``, ``v1``: the measurement is
+        ``h + h e_h``, ``v + v e_v``, ``v1 + v1 e_v1`` during the piece.
+    """
+
+    duration: float
+    h: int
+    v: int
+    v1: int
+
+    def __post_init__(self) -> None:
+        _set(self, "duration", _pos(self.duration, "duration", "segment length, s"))
+        for key in _CORNER_KEYS:
+            x = getattr(self, key)
+            if isinstance(x, bool) or x not in (-1, 1):
+                raise ScenarioError(f"{key} = {_show(x)}: must be -1 or 1 (sign of the error on {key})")
+            _set(self, key, int(x))
+
+
+@dataclass(frozen=True, kw_only=True)
+class MeasurementSpec:
+    """Bounded measurement errors on what the controllers see (the robust certificate's error box).
+
+    The controllers (ACC, CCC, the nominal controller and the saturation ``eq:adeslimits``)
+    compute the command from ``h + n_h``, ``v + n_v``, ``v1 + n_v1`` with ``|n_h| <= e_h``,
+    ``|n_v| <= e_v``, ``|n_v1| <= e_v1``: radar (ACC) and V2X (CCC) have their own errors
+    on ``h`` and ``v1``, the truck's speed error ``n_v`` is shared. On top of the
+    Gaussian noise of :class:`RadarSpec` and :class:`V2XSpec` (unbounded, so outside any
+    certificate).
+
+    Attributes
+    ----------
+    e_h : float
+        Bound on the headway error [m], ``>= 0``.
+    e_v : float
+        Bound on the truck-speed error [m/s], ``>= 0``.
+    e_v1 : float
+        Bound on the preceding-vehicle speed error [m/s], ``>= 0``.
+    mode : ErrorMode
+        ``uniform`` (random in the box per controller sample), ``worst`` (per sample the
+        corner maximising the applied command), ``sequence`` (the corners of ``corners``).
+    corners : tuple of CornerSegment
+        ``sequence``: corners in time order from ``t = 0``; the last one is held.
+    """
+
+    e_h: float = 0.0
+    e_v: float = 0.0
+    e_v1: float = 0.0
+    mode: ErrorMode = ErrorMode.UNIFORM
+    corners: tuple[CornerSegment, ...] = ()
+
+    def __post_init__(self) -> None:
+        _set(self, "e_h", _nonneg(self.e_h, "measurement.e_h", "headway error bound, m"))
+        _set(self, "e_v", _nonneg(self.e_v, "measurement.e_v", "truck-speed error bound, m/s"))
+        _set(self, "e_v1", _nonneg(self.e_v1, "measurement.e_v1", "lead-speed error bound, m/s"))
+        _set(self, "mode", _enum(ErrorMode, self.mode, "measurement.mode"))
+        _set(self, "corners", tuple(self.corners))
+        if self.mode is ErrorMode.SEQUENCE and not self.corners:
+            raise ScenarioError(
+                'measurement.corners = []: mode "sequence" needs at least one corner '
+                '{"duration": s, "h": +-1, "v": +-1, "v1": +-1}'
+            )
+        if self.mode is not ErrorMode.SEQUENCE and self.corners:
+            raise ScenarioError(
+                f"measurement.corners: only for mode \"sequence\" (mode = {_show(self.mode)})"
+            )
+
+    @property
+    def zero(self) -> bool:
+        """No measurement error at all."""
+        return self.e_h == 0 and self.e_v == 0 and self.e_v1 == 0
+
+    def corner_at(self, t: float) -> tuple[int, int, int]:
+        """``sequence``: the signs ``(h, v, v1)`` at time ``t`` [s] (the last corner held)."""
+        end = 0.0
+        for seg in self.corners:
+            end += seg.duration
+            if t + 1e-9 < end:
+                return seg.h, seg.v, seg.v1
+        last = self.corners[-1]
+        return last.h, last.v, last.v1
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -577,6 +697,8 @@ class Scenario:
     v2x : V2XSpec
     nominal : NominalSpec
     implementation : ImplementationSpec
+    measurement : MeasurementSpec
+        Bounded measurement errors (default none).
     check : CheckSpec
     seed : int
         Seed of the sensor noise and packet loss (``>= 0``); the run is deterministic
@@ -595,6 +717,7 @@ class Scenario:
     v2x: V2XSpec = field(default_factory=V2XSpec)
     nominal: NominalSpec = field(default_factory=lambda: NominalSpec(kind=NominalKind.FULL_THROTTLE))
     implementation: ImplementationSpec = field(default_factory=ImplementationSpec)
+    measurement: MeasurementSpec = field(default_factory=MeasurementSpec)
     check: CheckSpec = field(default_factory=CheckSpec)
     seed: int = 0
     name: str = ""
@@ -661,11 +784,26 @@ class Scenario:
             and self.implementation.model is TruckModel.REDUCED
             and self.radar.ideal
             and self.v2x.ideal
+            and self.measurement.zero
         )
 
     def with_(self, **changes: object) -> "Scenario":
         """A copy with fields replaced (validated again)."""
         return replace(self, **changes)
+
+
+def _enum(cls, value: object, name: str):
+    """``value`` as a member of the enum ``cls`` (given as the member or its JSON string)."""
+    if isinstance(value, cls):
+        return value
+    try:
+        return cls(value)
+    except (ValueError, TypeError):
+        options = [k.value for k in cls]
+        raise ScenarioError(
+            f"{name} = {_show(value)}: must be one of {', '.join(repr(k) for k in options)}"
+            + _suggest(str(value), options)
+        ) from None
 
 
 def _bool(value: object, name: str) -> None:
@@ -747,8 +885,8 @@ def _build(cls, where: str, kwargs: dict[str, Any]):
 
 
 _ROOT_KEYS = ["version", "name", "description", "duration", "dt", "seed", "initial", "lead",
-              "cut_ins", "radar", "v2x", "nominal", "implementation", "check", "config",
-              "expected"]
+              "cut_ins", "radar", "v2x", "nominal", "implementation", "measurement", "check",
+              "config", "expected"]
 
 
 def scenario_from_dict(doc: Mapping[str, Any]) -> Scenario:
@@ -802,13 +940,23 @@ def scenario_from_dict(doc: Mapping[str, Any]) -> Scenario:
         kw["nominal"] = _nominal_from(doc["nominal"])
     if "implementation" in doc:
         im = _table(doc["implementation"], "implementation",
-                    ["dt_c", "lag", "model", "grade", "grade_error"])
-        ik = {k: im[k] for k in ("dt_c", "lag", "model", "grade_error") if k in im}
+                    ["dt_c", "lag", "lag_start", "model", "grade", "grade_error"])
+        ik = {k: im[k] for k in ("dt_c", "lag", "lag_start", "model", "grade_error") if k in im}
         if "grade" in im:
             g = _table(im["grade"], "implementation.grade", ["s", "phi"], ("s", "phi"))
             ik["grade_s"] = tuple(_list(g["s"], "implementation.grade.s"))
             ik["grade_phi"] = tuple(_list(g["phi"], "implementation.grade.phi"))
         kw["implementation"] = _build(ImplementationSpec, "implementation", ik)
+    if "measurement" in doc:
+        me = _table(doc["measurement"], "measurement", ["e_h", "e_v", "e_v1", "mode", "corners"])
+        mk = {k: me[k] for k in ("e_h", "e_v", "e_v1", "mode") if k in me}
+        corners = []
+        for i, seg in enumerate(_list(me.get("corners", []), "measurement.corners")):
+            where = f"measurement.corners[{i}]"
+            seg = _table(seg, where, ["duration", *_CORNER_KEYS], ("duration", *_CORNER_KEYS))
+            corners.append(_build(CornerSegment, where, dict(seg)))
+        mk["corners"] = tuple(corners)
+        kw["measurement"] = _build(MeasurementSpec, "measurement", mk)
     if "check" in doc:
         ch = _table(doc["check"], "check", ["tol"])
         kw["check"] = _build(CheckSpec, "check", dict(ch))
@@ -916,6 +1064,7 @@ def scenario_to_dict(sc: Scenario) -> dict[str, Any]:
     elif nom.kind is NominalKind.SCHEDULE:
         nd["segments"] = [{"duration": s.duration, "u": s.u} for s in nom.segments]
     im = sc.implementation
+    me = sc.measurement
     doc: dict[str, Any] = {
         "version": SCENARIO_VERSION,
         "name": sc.name,
@@ -941,9 +1090,13 @@ def scenario_to_dict(sc: Scenario) -> dict[str, Any]:
                 "latency": sc.v2x.latency, "noise_h": sc.v2x.noise_h, "noise_v": sc.v2x.noise_v,
                 "extrapolate": sc.v2x.extrapolate},
         "nominal": nd,
-        "implementation": {"dt_c": im.dt_c, "lag": im.lag, "model": im.model.value,
+        "implementation": {"dt_c": im.dt_c, "lag": im.lag, "lag_start": im.lag_start.value,
+                           "model": im.model.value,
                            "grade": {"s": list(im.grade_s), "phi": list(im.grade_phi)},
                            "grade_error": im.grade_error},
+        "measurement": {"e_h": me.e_h, "e_v": me.e_v, "e_v1": me.e_v1, "mode": me.mode.value,
+                        "corners": [{"duration": c.duration, "h": c.h, "v": c.v, "v1": c.v1}
+                                    for c in me.corners]},
         "check": {"tol": sc.check.tol},
     }
     if sc.config is not None:

@@ -62,7 +62,7 @@ from controllers.safety_filter import safety_filter
 from controllers.saturation import saturate
 from controllers.truck import drive_input, f1, f2
 
-from .scenario import NominalKind, Scenario, TruckModel
+from .scenario import ErrorMode, LagStart, NominalKind, Scenario, TruckModel
 
 __all__ = [
     "TRACE_FIELDS",
@@ -247,6 +247,9 @@ _C_MIX2 = np.uint64(0x94D049BB133111EB)
 _S30, _S27, _S31, _S11 = np.uint64(30), np.uint64(27), np.uint64(31), np.uint64(11)
 # noise channels
 _CH_RADAR_H, _CH_RADAR_V, _CH_V2X_H, _CH_V2X_V, _CH_LOSS = 1, 2, 3, 4, 5
+# bounded measurement errors (uniform mode), drawn directly with _uniform: channels 12..16
+# are used by no Gaussian pair (2 ch, 2 ch + 1 <= 11) and stay below the counter stride 17
+_CH_ERR_RADAR_H, _CH_ERR_RADAR_V1, _CH_ERR_V2X_H, _CH_ERR_V2X_V1, _CH_ERR_V = 12, 13, 14, 15, 16
 
 
 def _uniform(seed: np.ndarray, counter: np.ndarray, channel: int) -> np.ndarray:
@@ -528,6 +531,16 @@ class _Batch:
         with np.errstate(divide="ignore"):
             self.lag_decay = np.where(tau > 0, np.exp(-dt / np.where(tau > 0, tau, 1.0)), 0.0)
         self.lag_avg = np.where(tau > 0, tau / dt * (1.0 - self.lag_decay), 0.0)
+        # Exact position under lag. Within a step a(r) = u + (a0 - u) e^{-r/tau}; the speed
+        # step uses the mean lag_avg exactly, the position adds
+        # int_0^dt int_0^t (a(r) - a_mean) dr dt = (a0 - u) tau (dt (1 + d)/2 - tau (1 - d)),
+        # d = e^{-dt/tau} (written with expm1 so that it keeps its digits for tau >> dt).
+        em1 = np.expm1(-dt / np.where(tau > 0, tau, 1.0))  # d - 1
+        self.lag_pos = np.where(tau > 0, tau * (dt * (2.0 + em1) / 2.0 + tau * em1), 0.0)
+        self.lag_tau = tau
+        self.lag_from_command = np.array(
+            [sc.implementation.lag > 0 and sc.implementation.lag_start is LagStart.COMMAND for sc in scs])
+        self.any_lag_from_command = bool(self.lag_from_command.any())
         self.full = np.array([sc.implementation.model is TruckModel.FULL for sc in scs])
         self.any_full = bool(self.full.any())
         self.grade_error = arr(sc.implementation.grade_error for sc in scs)
@@ -542,11 +555,129 @@ class _Batch:
         self.v1_inside = bool(np.all(self.v1_lo >= f["v1_lo"]) and np.all(self.v1_hi <= f["v1_hi"]))
         a_all = [g.a1 for sc in scs for g in sc.lead.segments] + [c.a for sc in scs for c in sc.cut_ins]
         self.a1_inside = all(f["a1_lo"] <= a <= f["a1_hi"] for a in a_all)
+        # --- bounded measurement errors (MeasurementSpec) --------------------------------
+        me = [sc.measurement for sc in scs]
+        self.e_h = arr(x.e_h for x in me)
+        self.e_v = arr(x.e_v for x in me)
+        self.e_v1 = arr(x.e_v1 for x in me)
+        self.any_meas = not all(x.zero for x in me)
+        self.meas_worst = np.array([x.mode is ErrorMode.WORST and not x.zero for x in me])
+        self.meas_uniform = np.array([x.mode is ErrorMode.UNIFORM and not x.zero for x in me])
+        self.meas_seq = np.array([x.mode is ErrorMode.SEQUENCE and not x.zero for x in me])
+        if self.meas_seq.any():
+            ends_c = [list(np.cumsum([c.duration for c in x.corners])) if x.mode is ErrorMode.SEQUENCE else []
+                      for x in me]
+
+            def signs(key):
+                vals = [[getattr(c, key) for c in x.corners] if x.mode is ErrorMode.SEQUENCE else [] for x in me]
+                tails = [float(getattr(x.corners[-1], key)) if x.mode is ErrorMode.SEQUENCE else 0.0 for x in me]
+                return _TimeTable(ends_c, vals, tails)
+
+            self.corner_h, self.corner_v, self.corner_v1 = signs("h"), signs("v"), signs("v1")
         # with exact sensors and no nCV on the road ACC and CCC see the same vehicle
-        self.same_target = (self.v2x_ideal and not self.radar_noise and not self.radar_limited
+        self.same_target = (not self.any_meas and self.v2x_ideal and not self.radar_noise
+                            and not self.radar_limited
                             and bool(np.all(self.radar_on)) and bool(np.all(self.v2x_on)))
 
     # ---------------------------------------------------------------------------------
+    def _lag_position(self, v0, v_end, a_mean, a0, u, dt: float) -> np.ndarray:
+        """The position correction that makes a lagged reduced-model step exact [m].
+
+        ``_clipped_step`` moves the truck at the step's mean acceleration ``a_mean``: its
+        end speed is exact, its distance misses ``(a0 - u) lag_pos`` (see ``__init__``).
+        Added where the exact speed ``v0 + u r + (a0 - u) tau (1 - e^{-r/tau})`` stays
+        positive through the step (not clipped at the end; for ``a0 < 0 < u`` also at its
+        interior minimum, where ``a(r) = 0``); a row that stops within the step keeps the
+        constant-acceleration stop (off by at most ``|a0 - u| lag_pos``). Full-model rows are
+        first order anyway (their ``f1``, ``f2`` are held over the step) and get no correction.
+        """
+        tau = self.lag_tau
+        lagged = (tau > 0) & ~self.full
+        ok = lagged & (v0 + a_mean * dt > 0) & (v_end > 0)
+        dip = ok & (a0 < 0) & (u > 0)
+        if dip.any():
+            with np.errstate(divide="ignore", invalid="ignore"):
+                r = np.where(dip, tau * np.log(np.where(dip, (u - a0) / np.where(dip, u, 1.0), 1.0)), 0.0)
+                v_min = v0 + u * r + (a0 - u) * tau * (-np.expm1(-r / np.where(tau > 0, tau, 1.0)))
+            ok &= ~dip | ((r >= dt) | (v_min > 0))
+        return np.where(ok, (a0 - u) * self.lag_pos, 0.0)
+
+    def _measured_commands(self, k: int, t: float, v, h_r, v1_r, seen, h_c, v1_c, have_c, v_pcc, u_ff):
+        """ACC, CCC, nominal and filtered commands computed from the measured state ``x + n``.
+
+        ``|n_h| <= e_h``, ``|n_v| <= e_v``, ``|n_v1| <= e_v1`` (:class:`MeasurementSpec`): the
+        radar's (ACC) and the V2X (CCC) errors on ``h`` and ``v1`` are independent, the speed
+        error ``n_v`` is shared by every law and the saturation (the truck knows one speed).
+        A sensor without a target (radar out of range, no V2X packet) has no error to add.
+
+        Modes per row: ``uniform`` draws every error uniformly in its interval at each
+        controller sample; ``sequence`` takes the scheduled corner; ``worst`` takes, per
+        sample, the corner that maximises the applied command ``sat(min(u_ACC, u_CCC,
+        u_nom))`` (eq:safetyfilter): for each sign of ``n_v`` the (h, v1) corner maximising
+        ``u_ACC`` and, independently, ``u_CCC`` (the minimum and the saturation are monotone,
+        so this maximises the filtered command for that ``n_v``), then the better ``n_v``.
+        """
+        cfg, n = self.config, self.n
+        params, limits, v_max = cfg.ccc, cfg.limits, self.f["v_max"]
+        e_h, e_v, e_v1 = self.e_h, self.e_v, self.e_v1
+
+        def commands(nh_r, n1_r, nh_c, n1_c, nv):
+            vm = v + nv
+            u_both = ccc_command(
+                params,
+                np.concatenate((np.where(seen, h_r + nh_r, H_NO_TARGET), np.where(have_c, h_c + nh_c, H_NO_TARGET))),
+                np.concatenate((vm, vm)),
+                np.concatenate((np.where(seen, v1_r + n1_r, v_max), np.where(have_c, v1_c + n1_c, v_max))),
+            )
+            u_acc = np.where(self.radar_on, u_both[:n], np.inf)
+            u_ccc = np.where(have_c, u_both[n:], np.inf)
+            u_pcc = self.pcc_gain * (v_pcc - vm) + u_ff  # eq:nominalcontroller on the measured v
+            u, act = safety_filter(u_acc, u_ccc, u_pcc, vm, limits)  # eq:safetyfilter
+            return u_acc, u_ccc, u_pcc, u, act
+
+        zero = np.zeros(n)
+        nh_r, n1_r, nh_c, n1_c, nv = zero, zero, zero, zero, zero
+        if self.meas_uniform.any():
+            kk = np.full(n, k, dtype=np.int64)
+            uni = self.meas_uniform
+
+            def draw(bound, channel):
+                return np.where(uni, bound * (2.0 * _uniform(self.seed, kk, channel) - 1.0), 0.0)
+
+            nh_r, n1_r = draw(e_h, _CH_ERR_RADAR_H), draw(e_v1, _CH_ERR_RADAR_V1)
+            nh_c, n1_c = draw(e_h, _CH_ERR_V2X_H), draw(e_v1, _CH_ERR_V2X_V1)
+            nv = draw(e_v, _CH_ERR_V)
+        if self.meas_seq.any():
+            seq = self.meas_seq
+            sh, sv, s1 = self.corner_h.at(t), self.corner_v.at(t), self.corner_v1.at(t)
+            nh_r = nh_c = np.where(seq, sh * e_h, nh_r)
+            n1_r = n1_c = np.where(seq, s1 * e_v1, n1_r)
+            nv = np.where(seq, sv * e_v, nv)
+        out = commands(nh_r, n1_r, nh_c, n1_c, nv)
+        if not self.meas_worst.any():
+            return out
+        best = None
+        corners = [(sh, s1) for sh in (-1.0, 1.0) for s1 in (-1.0, 1.0)]
+        for sv in (-1.0, 1.0):
+            vm = v + sv * e_v
+            hh = np.concatenate([np.where(seen, h_r + sh * e_h, H_NO_TARGET) for sh, _ in corners]
+                                + [np.where(have_c, h_c + sh * e_h, H_NO_TARGET) for sh, _ in corners])
+            vv1 = np.concatenate([np.where(seen, v1_r + s1 * e_v1, v_max) for _, s1 in corners]
+                                 + [np.where(have_c, v1_c + s1 * e_v1, v_max) for _, s1 in corners])
+            u_all = ccc_command(params, hh, np.tile(vm, 2 * len(corners)), vv1).reshape(2, len(corners), n)
+            u_acc = np.where(self.radar_on, u_all[0].max(axis=0), np.inf)
+            u_ccc = np.where(have_c, u_all[1].max(axis=0), np.inf)
+            u_pcc = self.pcc_gain * (v_pcc - vm) + u_ff
+            u, act = safety_filter(u_acc, u_ccc, u_pcc, vm, limits)
+            cand = (u_acc, u_ccc, u_pcc, u, act)
+            if best is None:
+                best = cand
+            else:
+                better = cand[3] > best[3]
+                best = tuple(np.where(better, x, y) for x, y in zip(cand, best))
+        w = self.meas_worst
+        return tuple(np.where(w, x, y) for x, y in zip(best, out))
+
     def run(self) -> SimulationResult:
         cfg, f, dt, n, rows = self.config, self.f, self.dt, self.n, self.rows
         # parameter objects cache their own hash (controllers._validate.cached_field_hash)
@@ -693,7 +824,11 @@ class _Batch:
                     h_c = held_s - s + np.where(self.v2x_extrap, held_v * (t - held_t), 0.0)
                     v1_c = held_v
                 # ACC and CCC are the same law (eq:safecontroller) on radar / V2X data
-                if self.same_target and not any_present:  # both see the CV exactly
+                if self.any_meas:  # bounded measurement errors: the command from x + n
+                    v_pcc = self.profile.at(s)
+                    u_acc, u_ccc, u_pcc, u_new, act_new = self._measured_commands(
+                        k, t, v, h_r, v1_r, seen, h_c, v1_c, have_c, v_pcc, self.u_ff.at(t))
+                elif self.same_target and not any_present:  # both see the CV exactly
                     u_acc = u_ccc = ccc_command(params, h, v, v1)
                 else:  # one call on the stacked inputs
                     u_both = ccc_command(
@@ -704,11 +839,12 @@ class _Batch:
                     )
                     u_acc = np.where(self.radar_on, u_both[:n], np.inf)
                     u_ccc = np.where(have_c, u_both[n:], np.inf)
-                # nominal: eq:nominalcontroller alpha_cc (v_PCC(s) - v) (as controllers.pcc_law,
-                # with a per-scenario gain), or the adversarial stand-in's command
-                v_pcc = self.profile.at(s)
-                u_pcc = self.pcc_gain * (v_pcc - v) + self.u_ff.at(t)
-                u_new, act_new = safety_filter(u_acc, u_ccc, u_pcc, v, limits)  # eq:safetyfilter
+                if not self.any_meas:
+                    # nominal: eq:nominalcontroller alpha_cc (v_PCC(s) - v) (as controllers.pcc_law,
+                    # with a per-scenario gain), or the adversarial stand-in's command
+                    v_pcc = self.profile.at(s)
+                    u_pcc = self.pcc_gain * (v_pcc - v) + self.u_ff.at(t)
+                    u_new, act_new = safety_filter(u_acc, u_ccc, u_pcc, v, limits)  # eq:safetyfilter
                 new = (u_acc, u_ccc, u_pcc, u_new, act_new, h_r, seen, h_c, v1_c, have_c, v_pcc)
                 if hold is None or self.all_every_step:
                     hold = new
@@ -716,6 +852,10 @@ class _Batch:
                     mask = (k % self.ratio) == 0
                     hold = tuple(np.where(mask, x, y) for x, y in zip(new, hold))
             u_h, act_h = hold[3], hold[4]
+            if k == 0 and self.any_lag_from_command:
+                # lag_start = "command": the actuator starts at the first applied command,
+                # a(0) = c(0), as the robust certificate assumes
+                a_act = np.where(self.lag_from_command, u_h, a_act)
 
             # --- store the sample ----------------------------------------------------------
             c = k % chunk
@@ -755,6 +895,7 @@ class _Batch:
                 break
             # --- truck ---------------------------------------------------------------------------
             if self.any_lag:
+                a_start = a_act
                 a_des = u_h + (a_act - u_h) * self.lag_avg
                 a_act = u_h + (a_act - u_h) * self.lag_decay
             else:
@@ -768,6 +909,8 @@ class _Batch:
             else:
                 vdot = a_des
             v_new, ds = _clipped_step(v, vdot, dt, 0.0, np.inf)  # no reversing
+            if self.any_lag:
+                ds = ds + self._lag_position(v, v_new, vdot, a_start, u_h, dt)
             v_new = np.where(v_new < _V_STOP, 0.0, v_new)
             # eq:energy with eq:drivetorque_from_accel: w += u_dr * ds, u_dr at the midpoint
             if not self.stop_early:  # (the falsifier's inner loop does not need it)
@@ -893,10 +1036,10 @@ def simulate_loop(config, scenario: Scenario) -> dict[str, object]:
     sc = scenario
     im = sc.implementation
     if (im.lag or im.model is not TruckModel.REDUCED or im.grade_s or not sc.radar.ideal
-            or not (sc.v2x.ideal or not sc.v2x.enabled)):
+            or not (sc.v2x.ideal or not sc.v2x.enabled) or not sc.measurement.zero):
         raise ScenarioError(
             "simulate_loop: models the ideal reduced truck only (no lag, model = 'reduced', "
-            "flat road, exact radar and V2X); use simulate() for this scenario"
+            "flat road, exact radar and V2X, no measurement errors); use simulate() for this scenario"
         )
     f = _floats(config)
     params, limits, rho_fn, vehicle = config.ccc, config.limits, config.rho, config.vehicle
