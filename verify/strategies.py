@@ -14,6 +14,8 @@ so that a run that violates ``b >= 0`` inside ``D`` contradicts the CBF claim:
 * :func:`radar_specs`, :func:`v2x_specs`, :func:`implementations` -- sensor and
   implementation imperfections (range, noise, packet loss, latency, sample period, lag,
   full truck model with a wrong grade estimate);
+* :func:`measurement_specs` -- bounded measurement errors (the robust certificate's error
+  box): uniform in the box, the worst corner per sample, or a drawn sequence of corners;
 * :func:`nominal_controllers` -- PCC on random speed profiles and adversarial stand-ins for
   a misbehaving nominal controller (always full throttle, constant or random commands);
 * :func:`scenarios` / :func:`scenario_batches` -- whole :class:`~verify.scenario.Scenario`
@@ -32,11 +34,14 @@ from hypothesis import assume, strategies as st
 
 from .scenario import (
     CheckSpec,
+    CornerSegment,
     CutIn,
+    ErrorMode,
     ImplementationSpec,
     InitialState,
     LeadProfile,
     LeadSegment,
+    MeasurementSpec,
     NominalKind,
     NominalSpec,
     RadarSpec,
@@ -63,6 +68,7 @@ __all__ = [
     "ideal_v2x",
     "implementations",
     "ideal_implementation",
+    "measurement_specs",
     "nominal_controllers",
     "full_throttle",
     "scenarios",
@@ -275,6 +281,28 @@ def implementations(draw, *, dt: float) -> ImplementationSpec:
     )
 
 
+def measurement_specs(*, e_h: float, e_v: float, e_v1: float, mode: ErrorMode, dt: float,
+                      duration: float, max_corners: int = 8) -> st.SearchStrategy[MeasurementSpec]:
+    """Bounded measurement errors ``|n_h| <= e_h``, ``|n_v| <= e_v``, ``|n_v1| <= e_v1``.
+
+    ``uniform``: uniform in the box at every controller sample. ``worst``: the adversary --
+    either the corner that maximises the applied command at every sample (greedy) or a
+    drawn sequence of corners in time (Hypothesis searches over the switching times and
+    signs; a corner held while the truck closes in can beat the greedy choice).
+    """
+    box = dict(e_h=e_h, e_v=e_v, e_v1=e_v1)
+    if mode is ErrorMode.UNIFORM:
+        return st.just(MeasurementSpec(mode=ErrorMode.UNIFORM, **box))
+    if mode is ErrorMode.SEQUENCE:
+        raise ValueError("measurement_specs: draw 'worst' (greedy corners or sequences), not 'sequence'")
+    sign = st.sampled_from([1, -1])
+    corner = st.builds(lambda d, a, b, c: CornerSegment(duration=d, h=a, v=b, v1=c),
+                       _grid(dt, dt, max(dt, duration / 2)), sign, sign, sign)
+    sequences = st.lists(corner, min_size=1, max_size=max_corners).map(
+        lambda cs: MeasurementSpec(mode=ErrorMode.SEQUENCE, corners=tuple(cs), **box))
+    return st.one_of(st.just(MeasurementSpec(mode=ErrorMode.WORST, **box)), sequences)
+
+
 def full_throttle() -> st.SearchStrategy[NominalSpec]:
     """The nominal controller always asks for full throttle (a misbehaving PCC)."""
     return st.just(NominalSpec(kind=NominalKind.FULL_THROTTLE))
@@ -329,6 +357,7 @@ def scenarios(
     v2x=None,
     implementation=None,
     nominal=None,
+    measurement=None,
     tol: float | None = None,
 ) -> Scenario:
     """A whole scenario inside the configuration's domain.
@@ -338,9 +367,10 @@ def scenarios(
     config : verify.config.Config
     dt, duration : float
         Step and length [s] (fixed, so scenarios batch together).
-    lead, initial, cuts, radar, v2x, implementation, nominal : SearchStrategy, optional
+    lead, initial, cuts, radar, v2x, implementation, nominal, measurement : SearchStrategy, optional
         Override a part; defaults: :func:`lead_profiles`, :func:`initial_states`,
-        :func:`cut_ins`, ideal sensors and implementation, :func:`nominal_controllers`.
+        :func:`cut_ins`, ideal sensors and implementation, :func:`nominal_controllers`, no
+        measurement error.
         Pass ``st.just(())`` as ``cuts`` for no cut-ins.
     tol : float, optional
         ``check.tol`` [m]; default :func:`default_tol`.
@@ -356,6 +386,7 @@ def scenarios(
         v2x=draw(v2x if v2x is not None else ideal_v2x()),
         implementation=draw(implementation if implementation is not None else ideal_implementation()),
         nominal=draw(nominal if nominal is not None else nominal_controllers(config, dt=dt, duration=duration)),
+        measurement=draw(measurement) if measurement is not None else MeasurementSpec(),
         check=CheckSpec(tol=default_tol(dt) if tol is None else tol),
     )
 

@@ -30,8 +30,11 @@ from controllers.errors import ConfigError
 
 from .scenario import (
     EmbeddedConfig,
+    ErrorMode,
     Expected,
     ImplementationSpec,
+    LagStart,
+    MeasurementSpec,
     NominalKind,
     RadarSpec,
     Scenario,
@@ -87,6 +90,15 @@ class StressOptions:
         Largest number of scenarios per Hypothesis example.
     cut_ins : bool
         Draw nCV cut-ins.
+    e_h, e_v, e_v1 : float
+        Bounds on the measurement errors of ``h`` [m], ``v`` [m/s], ``v1`` [m/s]
+        (:class:`verify.scenario.MeasurementSpec`); 0 = exact.
+    error_mode : ErrorMode
+        ``uniform`` (random in the box per sample) or ``worst`` (the greedy worst corner per
+        sample, or a drawn sequence of corners).
+    lag_start : LagStart
+        The lagged actuator's initial state; ``command`` (``a(0) = c(0)``) is what the
+        robust certificate assumes.
     """
 
     trials: int = 200
@@ -103,12 +115,20 @@ class StressOptions:
     tol: float | None = None
     batch: int = 8
     cut_ins: bool = True
+    e_h: float = 0.0
+    e_v: float = 0.0
+    e_v1: float = 0.0
+    error_mode: ErrorMode = ErrorMode.UNIFORM
+    lag_start: LagStart = LagStart.COMMAND
 
     def __post_init__(self) -> None:
         for name in ("trials", "batch", "seed"):
             x = getattr(self, name)
             if isinstance(x, bool) or not isinstance(x, int) or x < (0 if name == "seed" else 1):
                 raise ConfigError(f"{name} = {x!r}: must be an integer >= {0 if name == 'seed' else 1}")
+        if self.error_mode is ErrorMode.SEQUENCE:
+            raise ConfigError("error_mode = 'sequence': stress draws sequences itself under 'worst'; "
+                              "use 'uniform' or 'worst'")
         # the scenario classes validate the rest (multiples of dt, ranges): build one now
         self.template()
 
@@ -119,20 +139,40 @@ class StressOptions:
         return V2XSpec(period=self.v2x_period, loss=self.v2x_loss, latency=self.v2x_delay)
 
     def implementation(self) -> ImplementationSpec:
-        return ImplementationSpec(dt_c=self.dt_c, lag=self.lag, model=self.model)
+        return ImplementationSpec(dt_c=self.dt_c, lag=self.lag, model=self.model, lag_start=self.lag_start)
+
+    def measurement(self) -> MeasurementSpec:
+        """The error box (the mode's corners are drawn by the search)."""
+        return MeasurementSpec(e_h=self.e_h, e_v=self.e_v, e_v1=self.e_v1,
+                               mode=ErrorMode.UNIFORM if self.error_mode is ErrorMode.UNIFORM else ErrorMode.WORST)
 
     def template(self) -> Scenario:
         """A scenario with these settings (checks them: multiples of ``dt`` and so on)."""
         from .scenario import InitialState
 
         return Scenario(duration=self.duration, dt=self.dt, initial=InitialState(h=0, v=0, v1=0),
-                        radar=self.radar(), v2x=self.v2x(), implementation=self.implementation())
+                        radar=self.radar(), v2x=self.v2x(), implementation=self.implementation(),
+                        measurement=self.measurement())
+
+    @classmethod
+    def from_implementation(cls, implementation, **kwargs) -> "StressOptions":
+        """Options simulating a :class:`controllers.implementation.Implementation` (the
+        certificate's settings): ``dt_c`` (0 = every step), ``tau_a``, the error bounds and
+        ``sigma_v2x`` as the V2X latency, with the actuator starting at the first command.
+
+        ``kwargs`` set the other fields (``dt``, ``trials``, ``error_mode``, ...)."""
+        im = implementation
+        return cls(dt_c=None if im.dt_c == 0 else float(im.dt_c), lag=float(im.tau_a),
+                   v2x_delay=float(im.sigma_v2x), e_h=float(im.e_h), e_v=float(im.e_v),
+                   e_v1=float(im.e_v1), **kwargs)
 
     def digest(self) -> bytes:
         """What defines the search space (for the example database key)."""
         keys = ("dt", "duration", "dt_c", "lag", "v2x_loss", "v2x_delay", "v2x_period",
-                "radar_range", "tol", "batch", "cut_ins")
-        text = json.dumps({k: repr(getattr(self, k)) for k in keys} | {"model": self.model.value},
+                "radar_range", "tol", "batch", "cut_ins", "e_h", "e_v", "e_v1")
+        text = json.dumps({k: repr(getattr(self, k)) for k in keys}
+                          | {"model": self.model.value, "error_mode": self.error_mode.value,
+                             "lag_start": self.lag_start.value},
                           sort_keys=True)
         return text.encode()
 
@@ -218,7 +258,7 @@ def run_stress(
     from hypothesis.database import DirectoryBasedExampleDatabase
     from hypothesis.errors import Unsatisfiable
 
-    from .strategies import scenario_batches
+    from .strategies import measurement_specs, scenario_batches
 
     strategy = scenario_batches(
         config,
@@ -228,6 +268,8 @@ def run_stress(
         radar=st.just(options.radar()),
         v2x=st.just(options.v2x()),
         implementation=st.just(options.implementation()),
+        measurement=measurement_specs(e_h=options.e_h, e_v=options.e_v, e_v1=options.e_v1,
+                                      mode=options.error_mode, dt=options.dt, duration=options.duration),
         cuts=None if options.cut_ins else st.just(()),
         tol=options.tol,
     )
@@ -353,13 +395,25 @@ def describe_scenario(sc: Scenario) -> list[str]:
     im, r, x = sc.implementation, sc.radar, sc.v2x
     impl = []
     impl.append("controller every step" if im.dt_c is None else f"controller every {_n(im.dt_c, 's')}")
-    impl.append("no actuator lag" if im.lag == 0 else f"actuator lag {_n(im.lag, 's')}")
+    impl.append("no actuator lag" if im.lag == 0 else
+                f"actuator lag {_n(im.lag, 's')} (a(0) = {'first command' if im.lag_start is LagStart.COMMAND else '0'})")
     impl.append(f"{im.model.value} truck model")
     if im.grade_s:
         impl.append("grade " + ", ".join(f"{_n(p)} rad from {_n(s)} m" for s, p in zip(im.grade_s, im.grade_phi)))
     if im.grade_error:
         impl.append(f"grade estimate off by {_n(im.grade_error, 'rad')}")
     lines.append("implementation: " + ", ".join(impl))
+    me = sc.measurement
+    if not me.zero:
+        box = f"|n_h| <= {_n(me.e_h, 'm')}, |n_v| <= {_n(me.e_v, 'm/s')}, |n_v1| <= {_n(me.e_v1, 'm/s')}"
+        if me.mode is ErrorMode.UNIFORM:
+            how = "uniform in the box per sample"
+        elif me.mode is ErrorMode.WORST:
+            how = "per sample the corner maximising the command"
+        else:
+            how = "corners (h, v, v1) " + ", ".join(
+                f"({c.h:+d}, {c.v:+d}, {c.v1:+d}) for {_n(c.duration, 's')}" for c in me.corners) + ", last held"
+        lines.append(f"measurement errors: {box}; {how}")
     lines.append("radar: " + ("off" if not r.enabled else
                               f"range {_n(r.range, 'm' if r.range != math.inf else '')}, noise "
                               f"{_n(r.noise_h, 'm')} / {_n(r.noise_v, 'm/s')}"))

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import click
 
+from ._implementation import implementation_options, with_implementation
 from ._options import TIGHTNESS, TIME_BUDGET, WORKERS, Real, Whole
 
 __all__ = ["command"]
@@ -22,14 +23,15 @@ __all__ = ["command"]
 @click.option("--trials", default=200, show_default=True, type=Whole(1, 1_000_000),
               help="Hypothesis examples to try (each a batch of up to 8 scenarios).")
 @click.option("--seed", default=0, show_default=True, type=Whole(0, 2**32 - 1), help="Seed of the search.")
-@click.option("--dt-c", "dt_c", default=None, type=Real(0, 10, lo_open=True, unit="s"), metavar="DT",
-              help="Controller sample period [s] (zero-order hold; a multiple of --dt). Default: every step.")
-@click.option("--lag", default=0.0, show_default=True, type=Real(0, 10, unit="s"), metavar="TAU",
-              help="First-order actuator lag tau_a [s].")
+@implementation_options
+@click.option("--error-mode", type=click.Choice(["uniform", "worst"]), default="uniform", show_default=True,
+              help="Measurement errors within the --error-* bounds: uniform in the box per sample, or "
+                   "worst (the corner maximising the command per sample, or searched corner sequences).")
+@click.option("--lag-start", type=click.Choice(["command", "zero"]), default="command", show_default=True,
+              help="Actuator state at t = 0 under --lag: the first applied command (what the robust "
+                   "certificate assumes) or 0.")
 @click.option("--v2x-loss", default=0.0, show_default=True, type=Real(0, 1, hi_open=True), metavar="P",
               help="V2X packet-loss probability.")
-@click.option("--v2x-delay", default=0.0, show_default=True, type=Real(0, 10, unit="s"), metavar="D",
-              help="V2X latency [s] (a multiple of --dt).")
 @click.option("--v2x-period", default=0.0, show_default=True, type=Real(0, 10, unit="s"), metavar="T",
               help="V2X packet period [s] (0.1 = the paper's 10 Hz); 0 = every step.")
 @click.option("--radar-range", default=None, type=Real(0, 10000, lo_open=True, unit="m"), metavar="R",
@@ -47,33 +49,39 @@ __all__ = ["command"]
               help="Output directory: scenario.json, scenario.png, .hypothesis/ (default: out/<config name>/stress).")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object; no progress display.")
 @click.option("--pdf", is_flag=True, help="Also write report.md and report.pdf of DIR/stress.json.")
-def command(config: str, trials: int, seed: int, dt_c: float | None, lag: float, v2x_loss: float,
-            v2x_delay: float, v2x_period: float, radar_range: float | None, model: str, dt: float,
+def command(config: str, trials: int, seed: int, error_mode: str, lag_start: str, v2x_loss: float,
+            v2x_period: float, radar_range: float | None, model: str, dt: float,
             duration: float, tol: float | None, no_cut_ins: bool, out_dir: str | None,
-            as_json: bool, pdf: bool = False) -> int:
+            as_json: bool, pdf: bool = False, implementation: dict | None = None) -> int:
     """Falsify the safety filter of CONFIG in closed-loop simulation (Hypothesis as a search engine).
 
     Scenarios start in the safe set C inside the domain D and the lead respects D; a
     violation is b = h - rho(v, v1) < -tol while the state stays in D. The minimal
     violating scenario is written to DIR/scenario.json (replay it with `cbfcert replay`)
     and plotted in DIR/scenario.png; a rerun replays it first from DIR/.hypothesis.
+
+    The implementation (--dt-c, --lag, --v2x-delay, --error-h, --error-v, --error-v1) is
+    the parameter file's [implementation] table, each given option overriding its key:
+    the settings a robust certificate covers, simulated as docs/implementation.md assumes.
     """
     from controllers.errors import ConfigError
 
     from ..config import load_config
-    from ..scenario import TruckModel
+    from ..scenario import ErrorMode, LagStart, TruckModel
     from ..stress import StressOptions, describe_result, describe_scenario, plot_run, run_stress
 
-    cfg = load_config(config)
+    cfg = with_implementation(load_config(config), implementation or {})
     if trials < 1:
         raise ConfigError(f"--trials = {trials}: must be >= 1")
     if seed < 0:
         raise ConfigError(f"--seed = {seed}: must be >= 0")
-    options = StressOptions(
-        trials=trials, seed=seed, dt=dt, duration=duration, dt_c=dt_c, lag=lag,
-        v2x_loss=v2x_loss, v2x_delay=v2x_delay, v2x_period=v2x_period,
+    options = StressOptions.from_implementation(
+        cfg.implementation,
+        trials=trials, seed=seed, dt=dt, duration=duration,
+        v2x_loss=v2x_loss, v2x_period=v2x_period,
         radar_range=math.inf if radar_range is None else radar_range,
         model=TruckModel(model), tol=tol, cut_ins=not no_cut_ins,
+        error_mode=ErrorMode(error_mode), lag_start=LagStart(lag_start),
     )
     from controllers.files import check_output_dir
 
@@ -177,9 +185,11 @@ def _write_stress_document(cfg, options, result, out: Path, scenario_path, *, pd
         "scenario": None if scenario_path is None else str(scenario_path),
         "scenario_in_words": ([describe_result(result.summary)] + list(describe_scenario(result.scenario))
                               if result.violated else []),
-        "claim": ("The continuous-time CBF certificate covers an ideal implementation; this search adds "
-                  "sampling, actuator lag, sensor noise, V2X loss/delay, radar range and cut-ins, "
-                  "and looks for b = h - rho < -tol while the state stays in D."),
+        "claim": ("This search simulates the implementation (sampling, actuator lag, bounded measurement "
+                  "errors, V2X delay; also V2X loss, radar range and cut-ins when asked) and looks for "
+                  "b = h - rho < -tol while the state stays in D. A certificate of the ideal loop does not "
+                  "cover these effects; a robust certificate (docs/implementation.md) covers the "
+                  "[implementation] settings it names."),
         "figures": ["scenario.png"] if result.violated else [],
     }
     doc["digest"] = canonical_digest(doc)  # `cbfcert report` refuses an edited file
