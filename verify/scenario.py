@@ -545,10 +545,11 @@ class CornerSegment:
 class MeasurementSpec:
     """Bounded measurement errors on what the controllers see (the robust certificate's error box).
 
-    The controllers (ACC, CCC, the nominal controller and the saturation ``eq:adeslimits``)
-    compute the command from ``h + n_h``, ``v + n_v``, ``v1 + n_v1`` with ``|n_h| <= e_h``,
-    ``|n_v| <= e_v``, ``|n_v1| <= e_v1``: radar (ACC) and V2X (CCC) have their own errors
-    on ``h`` and ``v1``, the truck's speed error ``n_v`` is shared. On top of the
+    The controllers (ACC, CCC, the nominal controller) compute their commands from
+    ``h + n_h``, ``v + n_v``, ``v1 + n_v1`` with ``|n_h| <= e_h``, ``|n_v| <= e_v``,
+    ``|n_v1| <= e_v1``: radar (ACC) and V2X (CCC) have their own errors on ``h`` and ``v1``,
+    the truck's speed error ``n_v`` is shared; the saturation ``eq:adeslimits`` (the
+    actuator's limit) acts at the true speed. On top of the
     Gaussian noise of :class:`RadarSpec` and :class:`V2XSpec` (unbounded, so outside any
     certificate).
 

@@ -607,8 +607,10 @@ class _Batch:
 
         ``|n_h| <= e_h``, ``|n_v| <= e_v``, ``|n_v1| <= e_v1`` (:class:`MeasurementSpec`): the
         radar's (ACC) and the V2X (CCC) errors on ``h`` and ``v1`` are independent, the speed
-        error ``n_v`` is shared by every law and the saturation (the truck knows one speed).
-        A sensor without a target (radar out of range, no V2X packet) has no error to add.
+        error ``n_v`` is shared by the laws (the truck knows one speed). The saturation
+        ``eq:adeslimits`` is the actuator's limit: it acts at the true speed of the sample
+        (docs/implementation.md: ``c = sat_{v_p}(u(measured state))``). A sensor without a
+        target (radar out of range, no V2X packet) has no error to add.
 
         Modes per row: ``uniform`` draws every error uniformly in its interval at each
         controller sample; ``sequence`` takes the scheduled corner; ``worst`` takes, per
@@ -632,7 +634,7 @@ class _Batch:
             u_acc = np.where(self.radar_on, u_both[:n], np.inf)
             u_ccc = np.where(have_c, u_both[n:], np.inf)
             u_pcc = self.pcc_gain * (v_pcc - vm) + u_ff  # eq:nominalcontroller on the measured v
-            u, act = safety_filter(u_acc, u_ccc, u_pcc, vm, limits)  # eq:safetyfilter
+            u, act = safety_filter(u_acc, u_ccc, u_pcc, v, limits)  # eq:safetyfilter, sat at the true v
             return u_acc, u_ccc, u_pcc, u, act
 
         zero = np.zeros(n)
@@ -668,7 +670,7 @@ class _Batch:
             u_acc = np.where(self.radar_on, u_all[0].max(axis=0), np.inf)
             u_ccc = np.where(have_c, u_all[1].max(axis=0), np.inf)
             u_pcc = self.pcc_gain * (v_pcc - vm) + u_ff
-            u, act = safety_filter(u_acc, u_ccc, u_pcc, vm, limits)
+            u, act = safety_filter(u_acc, u_ccc, u_pcc, v, limits)
             cand = (u_acc, u_ccc, u_pcc, u, act)
             if best is None:
                 best = cand

@@ -104,7 +104,7 @@ def _first_command(tz, h, v, v1, nh_r, n1_r, nh_c, n1_c, nv):
     vm = v + nv
     u_acc = ccc_command(tz.ccc, h + nh_r, vm, v1 + n1_r)
     u_ccc = ccc_command(tz.ccc, h + nh_c, vm, v1 + n1_c)
-    u, _ = safety_filter(u_acc, u_ccc, 1e3, vm, tz.limits)
+    u, _ = safety_filter(u_acc, u_ccc, 1e3, v, tz.limits)  # the actuator's limit: the true speed
     return float(u)
 
 
