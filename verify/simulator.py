@@ -580,16 +580,18 @@ class _Batch:
                             and bool(np.all(self.radar_on)) and bool(np.all(self.v2x_on)))
 
     # ---------------------------------------------------------------------------------
-    def _lag_position(self, v0, v_end, a_mean, a0, u, dt: float) -> np.ndarray:
-        """The position correction that makes a lagged reduced-model step exact [m].
+    def _lag_position(self, v0, v_end, a_mean, a0, u, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """The position correction that makes a lagged reduced-model step exact [m], and the
+        rows that need sub-steps instead.
 
         ``_clipped_step`` moves the truck at the step's mean acceleration ``a_mean``: its
         end speed is exact, its distance misses ``(a0 - u) lag_pos`` (see ``__init__``).
         Added where the exact speed ``v0 + u r + (a0 - u) tau (1 - e^{-r/tau})`` stays
         positive through the step (not clipped at the end; for ``a0 < 0 < u`` also at its
-        interior minimum, where ``a(r) = 0``); a row that stops within the step keeps the
-        constant-acceleration stop (off by at most ``|a0 - u| lag_pos``). Full-model rows are
-        first order anyway (their ``f1``, ``f2`` are held over the step) and get no correction.
+        interior minimum, where ``a(r) = 0``). The other lagged reduced-model rows (the truck
+        stops, or stands and the lagged acceleration turns positive) are returned as
+        ``stops`` for :func:`_lagged_substeps`. Full-model rows are first order anyway (their
+        ``f1``, ``f2`` are held over the step) and get neither.
         """
         tau = self.lag_tau
         lagged = (tau > 0) & ~self.full
@@ -600,7 +602,9 @@ class _Batch:
                 r = np.where(dip, tau * np.log(np.where(dip, (u - a0) / np.where(dip, u, 1.0), 1.0)), 0.0)
                 v_min = v0 + u * r + (a0 - u) * tau * (-np.expm1(-r / np.where(tau > 0, tau, 1.0)))
             ok &= ~dip | ((r >= dt) | (v_min > 0))
-        return np.where(ok, (a0 - u) * self.lag_pos, 0.0)
+        # standing still with a <= 0 all through the step (a0 <= 0, u <= 0) is exact already
+        stops = lagged & ~ok & ~((v0 == 0) & (a0 <= 0) & (u <= 0))
+        return np.where(ok, (a0 - u) * self.lag_pos, 0.0), stops
 
     def _measured_commands(self, k: int, t: float, v, h_r, v1_r, seen, h_c, v1_c, have_c, v_pcc, u_ff):
         """ACC, CCC, nominal and filtered commands computed from the measured state ``x + n``.
@@ -912,7 +916,14 @@ class _Batch:
                 vdot = a_des
             v_new, ds = _clipped_step(v, vdot, dt, 0.0, np.inf)  # no reversing
             if self.any_lag:
-                ds = ds + self._lag_position(v, v_new, vdot, a_start, u_h, dt)
+                corr, stops = self._lag_position(v, v_new, vdot, a_start, u_h, dt)
+                ds = ds + corr
+                if stops.any():  # the truck stops (or starts) within a lagged step: sub-steps
+                    i = np.nonzero(stops)[0]
+                    v_i, ds_i = _lagged_substeps(v[i], a_start[i], u_h[i], self.lag_tau[i], dt)
+                    v_new = v_new.copy()
+                    ds = ds.copy()
+                    v_new[i], ds[i] = v_i, ds_i
             v_new = np.where(v_new < _V_STOP, 0.0, v_new)
             # eq:energy with eq:drivetorque_from_accel: w += u_dr * ds, u_dr at the midpoint
             if not self.stop_early:  # (the falsifier's inner loop does not need it)
@@ -933,6 +944,39 @@ class _Batch:
                 rec = {name: np.ascontiguousarray(x.T) for name, x in buf.items()}
             trace = Trace(t=np.arange(n_rec) * self.record_every * dt, data=rec)
         return acc.result(dt=dt, tol=self.tol, energy=w if acc.uniform else w_end, trace=trace)
+
+
+#: sub-steps of a lagged step in which the truck stops or starts (:func:`_lagged_substeps`)
+_LAG_SUBSTEPS = 64
+
+
+def _lagged_substeps(v0: np.ndarray, a0: np.ndarray, u: np.ndarray, tau: np.ndarray,
+                     dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """One lagged reduced-model step of rows that stop or start in it: ``(v_end, ds)``.
+
+    The step is cut into ``_LAG_SUBSTEPS`` sub-steps, each moved exactly as in the main loop
+    (mean acceleration plus the lag's position term) when the speed stays positive, and at
+    the sub-step's mean acceleration with the stop (``v >= 0``, no reversing) otherwise. Only
+    the sub-step in which the truck stops or starts is approximate: its distance is off by at
+    most ``|a| h^2`` and its end speed by ``|a'| h^2`` with ``h = dt/_LAG_SUBSTEPS`` (for
+    ``dt = 0.05`` s, 3 m/s^2 and ``tau = 0.1`` s: below 2e-6 m and 4e-5 m/s per stop).
+    """
+    h = dt / _LAG_SUBSTEPS
+    em1 = np.expm1(-h / tau)
+    decay = 1.0 + em1
+    avg = -tau / h * em1
+    pos = tau * (h * (2.0 + em1) / 2.0 + tau * em1)
+    v, a, ds = v0.copy(), a0.copy(), np.zeros_like(v0)
+    for _ in range(_LAG_SUBSTEPS):
+        a_mean = u + (a - u) * avg
+        v_free = v + a_mean * h
+        v_end, d = _clipped_step(v, a_mean, h, 0.0, np.inf)
+        # exact where the truck moves all through the sub-step (from a stop only if a >= 0 throughout)
+        free = (v_free > 0) & ((v > 0) | ((a >= 0) & (u >= 0)))
+        ds = ds + np.where(free, d + (a - u) * pos, d)
+        v = np.where(v_end < _V_STOP, 0.0, v_end)
+        a = u + (a - u) * decay
+    return v, ds
 
 
 _DTYPES = {"active": np.int8, "in_domain": np.bool_, "checked": np.bool_}

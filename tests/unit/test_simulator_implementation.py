@@ -215,3 +215,37 @@ _BASE = {"version": 1, "duration": 1.0, "dt": 0.01, "initial": {"h": 30.0, "v": 
 def test_errors_name_key_value_and_rule(changes, pattern):
     with pytest.raises(ScenarioError, match=pattern):
         scenario_from_dict({**_BASE, **changes})
+
+
+def _bisect(f, lo, hi, n=200):
+    for _ in range(n):
+        mid = 0.5 * (lo + hi)
+        if f(lo) * f(mid) <= 0:
+            hi = mid
+        else:
+            lo = mid
+    return 0.5 * (lo + hi)
+
+
+@pytest.mark.parametrize("start", [LagStart.ZERO, LagStart.COMMAND])
+def test_lagged_stop_is_accurate(tz, start):
+    """Braking to a stop through the lag: the truck stops where the exact solution stops.
+
+    v(t) = v0 + u t + (a0 - u) tau (1 - e^{-t/tau}) until v = 0 (a stays negative, so it stays
+    stopped); the stop falls inside a step, which the sub-steps resolve."""
+    tau, u, v0 = 0.5, -0.8, 1.0  # u within the braking limit
+    a0 = 0.0 if start is LagStart.ZERO else u
+    sc = _open_loop(nominal=NominalSpec(kind=NominalKind.CONSTANT, u=u), duration=4.0,
+                    initial=InitialState(h=100.0, v=v0, v1=12.0),
+                    implementation=ImplementationSpec(lag=tau, lag_start=start))
+    tr = simulate(tz, [sc]).trace.row(0)
+
+    def vel(t):
+        return v0 + u * t + (a0 - u) * tau * (-math.expm1(-t / tau))
+
+    def dist(t):
+        return v0 * t + u * t * t / 2 + (a0 - u) * tau * (t - tau * (-math.expm1(-t / tau)))
+
+    t_stop = _bisect(vel, 0.0, 4.0)
+    assert tr["v"][-1] == 0.0
+    assert tr["s"][-1] == pytest.approx(dist(t_stop), abs=1e-10)  # one step without sub-steps: 4e-7
