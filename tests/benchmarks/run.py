@@ -147,6 +147,22 @@ def _table(rows: list[dict]) -> list[str]:
     return out
 
 
+def _grouped_tables(rows: list[dict]) -> list[str]:
+    """One table per ``benchmark`` kind (rows of different kinds share few columns), each with
+    only the columns its rows fill."""
+    kinds = list(dict.fromkeys(r.get("benchmark") for r in rows))
+    if len(kinds) <= 1:
+        return _table(rows)
+    out: list[str] = []
+    for kind in kinds:
+        group = [r for r in rows if r.get("benchmark") == kind]
+        filled = [{k: v for k, v in r.items() if k != "benchmark"} for r in group]
+        cols = [c for c in dict.fromkeys(k for r in filled for k in r)
+                if any(r.get(c) not in (None, "") for r in filled)]
+        out += ["", f"**{kind}**", ""] + _table([{c: r.get(c) for c in cols} for r in filled])
+    return out[1:]
+
+
 def _is_scalar(x) -> bool:
     return x is None or isinstance(x, (str, int, float, bool))
 
@@ -180,7 +196,7 @@ def render_result(path: Path) -> list[str]:
     lines = [f"## {title}", "", f"Source: `tests/benchmarks/results/{path.name}`", ""]
     if isinstance(doc, dict) and isinstance(doc.get("rows"), list):
         rows = [r if isinstance(r, dict) else {"value": r} for r in doc["rows"]]
-        lines += _table(rows) if rows else ["(no rows)"]
+        lines += _grouped_tables(rows) if rows else ["(no rows)"]
         extra = {k: v for k, v in doc.items() if k not in ("name", "rows", "notes")}
         if extra:
             lines += [""] + render_generic(extra)

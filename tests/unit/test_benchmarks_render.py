@@ -38,3 +38,11 @@ def test_nested_cells_and_columns_are_left_to_the_json_file():
 def test_committed_benchmarks_md_has_no_raw_json():
     text = (ROOT / "BENCHMARKS.md").read_text(encoding="utf-8")
     assert '{"' not in text and "```json" not in text
+
+
+def test_rows_of_different_kinds_get_their_own_tables_without_empty_columns():
+    rows = [{"benchmark": "certify", "instance": "track", "engine_s": 0.2, "checker_s": None},
+            {"benchmark": "verify-certificate", "instance": "track", "engine_s": None, "checker_s": 0.06}]
+    lines = run._grouped_tables(rows)
+    assert "**certify**" in lines and "**verify-certificate**" in lines
+    assert "| instance | engine_s |" in lines and "| instance | checker_s |" in lines
