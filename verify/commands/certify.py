@@ -112,6 +112,8 @@ def command(config: str, out_dir: str | None, as_json: bool, tolerance: str | No
     else:
         click.echo(f"{config}: {result.verdict.value.upper()} ({len(result.piece_set.pieces)} pieces, "
                    f"{result.seconds:.2f} s)")
+        if not cfg.implementation.is_ideal:
+            click.echo("  " + _implementation_line(cfg, result))
         a1 = result.assumption1
         if a1 is not None:
             click.echo(f"  Assumption 1: {a1.verdict.value}")
@@ -137,3 +139,18 @@ def command(config: str, out_dir: str | None, as_json: bool, tolerance: str | No
         click.echo(f"  certificate: {cert_path}")
         click.echo(f"  report:      {written['md']}" + (f", {written['pdf']}" if "pdf" in written else ""))
     return result.verdict.exit_code
+
+
+def _implementation_line(cfg, result) -> str:
+    """The implementation the verdict is about (docs/implementation.md), in one line."""
+    from controllers.implementation import IMPLEMENTATION_KEYS
+
+    from ..robust import robust_condition
+
+    rc = robust_condition(cfg)
+    im = ", ".join(f"{k} = {fraction_str(x)} {IMPLEMENTATION_KEYS[k][1]}"
+                   for k, x in cfg.implementation.as_mapping().items() if x)
+    eps = fraction_str(rc.eps) if len(fraction_str(rc.eps)) <= 12 else f"{float(rc.eps):.4g} (exact rational)"
+    line = f"implementation: {im}: robust condition (R), command age A = {fraction_str(rc.age)} s, lag weight eps = {eps}"
+    bad = next((n for n in result.notes if n.startswith("the robust condition (R) fails exactly")), None)
+    return line + (f"; {bad.split(':')[0]}" if bad else "")
