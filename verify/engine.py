@@ -251,6 +251,9 @@ def certify(config, *, tolerance: Fraction | None = None, time_budget: float = 1
             counterexample, verdict = tcx, Verdict.FALSIFIED
     if verdict is Verdict.INCONCLUSIVE and not pset.pieces:
         notes.append("no pieces were generated")
+    if verdict is Verdict.FALSIFIED and not config.implementation.is_ideal:
+        notes.append("the counterexample violates the ideal condition (every error 0); (R) at e = 0 implies the "
+                     "ideal condition, so (R) fails there too (docs/implementation.md)")
     if verdict is Verdict.INCONCLUSIVE and not config.implementation.is_ideal:
         from .robust import robust_violation_note  # an exact violation of (R), in words
 
