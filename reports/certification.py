@@ -326,8 +326,20 @@ def _assumptions_section(doc: Mapping[str, Any]) -> M.Section:
         f"All headways h >= 0 are covered: {d.get('tail_argument', 'tail argument')} "
         f"(H* = {num(d['H_star'])} m).",
     ]
+    imp = (doc.get("claim") or {}).get("implementation")
+    if isinstance(imp, Mapping):
+        # the robust condition of an [implementation] (docs/implementation.md) replaces the first item
+        items[0] = ("Implemented loop: the command is sampled and held, passes a first-order actuator lag and "
+                    "uses measurements with bounded errors and V2X data of bounded age, as the claim's "
+                    "implementation block states; " + "; ".join(str(a) for a in imp.get("assumptions") or []) + ".")
     s = M.SectionBuilder("Assumptions")
     s.add(M.bullets(items))
+    if isinstance(imp, Mapping):
+        s.add(M.para(bold("Not covered by this certificate: "),
+                     "errors beyond the stated bounds, V2X data older than sigma_v2x (e.g. after packet loss), "
+                     "actuator dynamics other than first-order lag, road grade and drag not compensated by the "
+                     "low-level controller, and lead vehicles outside D."))
+        return s.build()
     s.add(M.para(bold("Not covered by this certificate: "),
                  "controller sampling and zero-order hold, actuator and powertrain lag, sensor noise, "
                  "bias and delay, V2X packet loss and latency, road grade and drag not compensated by "

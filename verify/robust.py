@@ -440,7 +440,8 @@ def robust_claim_json(config, tolerance: Fraction | None) -> dict:
         f"b' + gamma b >= {fraction_str(-eta * config.gamma)} there and {{b >= {fraction_str(-eta)}}} ∩ D is invariant "
         "relative to D along the implemented closed loop, under these assumptions: the errors stay within their "
         "bounds, the V2X data is never older than sigma_v2x, and the state stays in D (also during the last "
-        "A + sigma_v2x seconds). (R) is sufficient, not necessary: a violation of (R) is no trajectory violation."
+        "A + sigma_v2x seconds). (R) is sufficient, not necessary: a violation of (R) need not be a violation along "
+        "a trajectory."
     )
     return {
         "words": words,
