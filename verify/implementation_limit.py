@@ -134,6 +134,7 @@ def largest_certified(config, key: str, lo: Fraction, hi: Fraction, *, rel_width
     if not 0 < rel_width < 1:
         raise ConfigError(f"--rel-width = {fraction_str(rel_width)}: must be in (0, 1)")
     unit = next(u for k, u in LIMIT_KEYS.values() if k == key)
+    config_with(config, **{key: hi})  # a value outside the plausible range is bad input, before any work
     if key == "tau_a" and config.implementation.lag_window is None:
         monotone = ("not proven: the default lag window s0 is chosen per value of tau_a, so the error boxes of two "
                     "values need not be nested; the bracket is as evaluated (fix --lag-window for a proven-monotone "
