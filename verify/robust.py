@@ -50,6 +50,8 @@ ERROR_SYMBOLS = (E_H, E_V1, E_P, E_V)
 WINDOW_FACTORS = (Fraction(1, 2), *(Fraction(k) for k in range(1, 13)))
 #: The truncated series stops when its next term is below this fraction of the partial sum.
 _SERIES_RELATIVE = Fraction(1, 10**4)
+#: The series argument ``s0/tau`` is capped here (:func:`lag_weight`).
+_SERIES_CAP = Fraction(40)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -132,7 +134,8 @@ class RobustCondition:
 
 
 def lag_weight(s0: Fraction, tau: Fraction) -> tuple[Fraction, int]:
-    """``(eps, n)``: ``eps = 1 / sum_{k=0}^{n} (s0/tau)^k / k!``, a rational ``>= exp(-s0/tau)``.
+    """``(eps, n)``: ``eps = 1 / sum_{k=0}^{n} r^k / k!`` with ``r = min(s0/tau, 40)``, a rational
+    ``>= exp(-r) >= exp(-s0/tau)``.
 
     The partial sum of the exponential series is ``<= exp(s0/tau)`` (all terms are positive), so
     its reciprocal bounds ``exp(-s0/tau)`` from above. ``n`` is the first index whose next term
@@ -140,7 +143,9 @@ def lag_weight(s0: Fraction, tau: Fraction) -> tuple[Fraction, int]:
     """
     if tau <= 0 or s0 <= 0:
         return Fraction(0), 0
-    r = s0 / tau
+    # beyond 40, exp(-40) < 5e-18 is weight enough, and larger eps stays sound (eps >= exp(-40)
+    # >= exp(-s0/tau)); the cap keeps the rationals short for absurd windows
+    r = min(s0 / tau, _SERIES_CAP)
     total, term, k = Fraction(1), Fraction(1), 0
     while True:
         nxt = term * r / (k + 1)

@@ -101,15 +101,15 @@ def _pieces(cfg):
 
 
 @settings(max_examples=200, deadline=None)
-@given(p=st.integers(1, 400), q=st.integers(1, 100))
+@given(p=st.integers(1, 1200), q=st.integers(1, 100))
 def test_lag_weight_bounds_the_exponential(p, q):
     s0, tau = F(p, 20), F(q, 20)
     eps, n = lag_weight(s0, tau)
     assert eps >= F(math.exp(-float(s0 / tau))) * (1 - F(1, 10**12))  # float exp: 1e-12 slack
     # exactly: 1/eps is a partial sum of the exponential series, so 1/eps <= e^r
-    r = s0 / tau
+    r = min(s0 / tau, F(40))
     assert 1 / eps == sum(r ** k / math.factorial(k) for k in range(n + 1))
-    assert float(eps) <= math.exp(-float(r)) * (1 + 1e-3) or n == 200  # and tight
+    assert float(eps) <= math.exp(-float(r)) * (1 + 1e-3)  # and tight
 
 
 @settings(max_examples=60, deadline=None)
