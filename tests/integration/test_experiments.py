@@ -33,7 +33,7 @@ from verify.experiments import (
 )
 
 FAST = {"runs": 2, "dt": 0.1}
-JSON_KEYS = {"experiment", "rows", "ordering_ok", "min_b_filter", "seconds", "result"}
+JSON_KEYS = {"experiment", "rows", "ordering_ok", "min_b_filter", "seconds", "result", "files"}
 
 
 @pytest.fixture(scope="module", params=EXPERIMENT_NAMES)
@@ -185,6 +185,8 @@ def test_cli_json_files_and_report(capsys: pytest.CaptureFixture[str], tmp_path:
         assert r["energy"]["mean"] > 0 and r["energy"]["n"] == 1
     full = json.loads(Path(doc["result"]).read_text())
     assert Path(doc["result"]) == out_dir / "experiment.json"
+    assert set(doc["files"]) >= {str(out_dir / n) for n in ("experiment.json", "traces.png", "energy.png",
+                                                             "report.md", "report.pdf")}
     assert full["kind"] == "experiment" and full["name"] == "track"
     assert full["rows"] == doc["rows"]
     assert full["figures"] == ["traces.png", "energy.png"]
