@@ -170,7 +170,8 @@ def test_region_cli_json_and_verify_certificate(tmp_path):
     assert res.exception is None, res.output
     assert res.return_value == 0
     data = json.loads(res.output)
-    assert set(data) == {"empty", "inner", "outer", "tightness", "seconds", "certificate"}
+    assert set(data) == {"empty", "inner", "outer", "tightness", "seconds", "certificate", "files"}
+    assert data["files"] == [str(out / n) for n in ("region.json", "region.png", "region.svg")]
     assert data["empty"] is False and len(data["inner"]) >= 3 and data["tightness"] >= 0.98
     res = CliRunner().invoke(cli, ["verify-certificate", data["certificate"]], standalone_mode=False)
     assert res.return_value == 0, res.output
