@@ -174,6 +174,17 @@ def test_completion_completes_commands_and_options(tmp_path):
     res = _run([], tmp_path, env={"_CBFCERT_COMPLETE": "bash_complete", "COMP_WORDS": "cbfcert sweep --ov",
                                   "COMP_CWORD": "2"})
     assert "--over" in res.stdout
+    # CONFIG: the shipped names, then the shell's file completion
+    res = _run([], tmp_path, env={"_CBFCERT_COMPLETE": "bash_complete", "COMP_WORDS": "cbfcert certify hi",
+                                  "COMP_CWORD": "2"})
+    assert res.stdout.splitlines() == ["plain,highway", "file,hi"]
+    res = _run([], tmp_path, env={"_CBFCERT_COMPLETE": "bash_complete", "COMP_WORDS": "cbfcert pcc track --config tr",
+                                  "COMP_CWORD": "4"})
+    assert "plain,track" in res.stdout.splitlines()
+    # sweep axes: the entries of the CONFIG typed before
+    res = _run([], tmp_path, env={"_CBFCERT_COMPLETE": "bash_complete",
+                                  "COMP_WORDS": "cbfcert sweep track --over rho.t", "COMP_CWORD": "4"})
+    assert res.stdout.splitlines() == ["plain,rho.tau="]
 
 
 def test_help_shows_the_conventions():

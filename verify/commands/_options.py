@@ -278,3 +278,39 @@ def output_options(json_help: str | None = JSON_HELP):
         return run
 
     return decorate
+
+
+# ---------------------------------------------------------------------------------------
+# shell completion (docs/cli.md#shell-completion)
+# ---------------------------------------------------------------------------------------
+
+__all__ += ["complete_config", "complete_over"]
+
+
+def complete_config(ctx, param, incomplete: str):
+    """Complete a CONFIG: the shipped preset and example names (``cbfcert presets``), then
+    the shell's own file completion."""
+    from click.shell_completion import CompletionItem
+
+    from ..shipped import shipped_files
+
+    names = [CompletionItem(f.name, help=f.summary) for f in shipped_files() if f.name.startswith(incomplete)]
+    return [*names, CompletionItem(incomplete, type="file")]
+
+
+def complete_over(ctx, param, incomplete: str):
+    """Complete a sweep axis ``table.key=``: the entries of the CONFIG already typed."""
+    from click.shell_completion import CompletionItem
+
+    # while an option waits for its value click leaves the positional CONFIG in ctx.args
+    config = (ctx.params or {}).get("config") or next((a for a in ctx.args if not a.startswith("-")), None)
+    if not config or "=" in incomplete:
+        return []
+    try:
+        from ..config import load_config
+        from ..sweep_axes import sweep_keys
+
+        keys = sweep_keys(load_config(config))
+    except Exception:  # an unreadable CONFIG while typing: no suggestions, never a traceback
+        return []
+    return [CompletionItem(f"{k}=") for k in keys if k.startswith(incomplete)]

@@ -34,7 +34,10 @@ from typing import Any
 
 import click
 
-from ._options import TIME_BUDGET, Real, Whole, default_out, headline, output_options, progress_enabled
+from ._options import (
+    TIME_BUDGET, Real, Whole, default_out, headline, output_options, progress_enabled,
+    complete_config,
+)
 
 __all__ = ["command", "NOT_COVERED"]
 
@@ -93,7 +96,7 @@ def _previous(out: Path, sha: str) -> dict[str, dict]:
 
 
 @click.command("case")
-@click.argument("config", metavar="CONFIG")  # a TOML file or a preset name (track, highway)
+@click.argument("config", metavar="CONFIG", shell_complete=complete_config)  # a TOML file or a preset name (track, highway)
 @click.option("--out", "out_dir", default=None, metavar="DIR",
               help="Directory of the safety case. Default: out/<name>/case.")
 @click.option("--pdf", is_flag=True, help="Also write DIR/case.pdf (typst, offline).")

@@ -16,7 +16,10 @@ import click
 from controllers.errors import ConfigError
 from controllers.exact import fraction_str, parse_fraction
 
-from ._options import TIME_BUDGET, default_out, detail, headline, output_options, progress_enabled
+from ._options import (
+    TIME_BUDGET, default_out, detail, headline, output_options, progress_enabled,
+    complete_config,
+)
 
 __all__ = ["command"]
 
@@ -27,7 +30,7 @@ def _three(holds: bool | None) -> str:
 
 
 @click.command("certify")
-@click.argument("config", metavar="CONFIG")
+@click.argument("config", metavar="CONFIG", shell_complete=complete_config)
 @click.option("--out", "out_dir", default=None, metavar="DIR",
               help="Directory for certificate.json and report.md. Default: out/<name>/certify.")
 @click.option("--tolerance", default=None, metavar="EPS",

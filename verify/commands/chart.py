@@ -20,7 +20,10 @@ from pathlib import Path
 
 import click
 
-from ._options import TIGHTNESS, TIME_BUDGET, WORKERS, Real, default_out, headline, output_options, progress
+from ._options import (
+    TIGHTNESS, TIME_BUDGET, WORKERS, Real, default_out, headline, output_options, progress,
+    complete_config,
+)
 
 __all__ = ["command"]
 
@@ -34,7 +37,7 @@ def _nice_range(lo: float, hi: float) -> tuple[Fraction, Fraction]:
 
 
 @click.command("chart")
-@click.argument("config", metavar="CONFIG")
+@click.argument("config", metavar="CONFIG", shell_complete=complete_config)
 @click.option("--delay", "sigma", default=0.0, show_default=True, type=Real(0, 10, unit="s"),
               help="Feedback delay sigma [s] of the stability analysis.")
 @click.option("--range", "ranges", multiple=True, metavar="NAME=LO:HI",

@@ -11,7 +11,7 @@ import click
 
 from controllers.exact import fraction_str
 
-from ._options import headline, output_options
+from ._options import headline, output_options, complete_config
 
 __all__ = ["command"]
 
@@ -25,7 +25,7 @@ def _range(r: tuple) -> str:
 
 
 @click.command("check-rho")
-@click.argument("config", metavar="CONFIG")
+@click.argument("config", metavar="CONFIG", shell_complete=complete_config)
 @output_options('Print one JSON object {"assumption1": {...}} instead of text.')
 def command(config: str, as_json: bool = False) -> int:
     """Check Assumption 1: d rho/dv > 0 on the domain of CONFIG (a TOML parameter file, or a

@@ -29,7 +29,10 @@ import click
 from controllers.errors import ConfigError
 from controllers.exact import parse_fraction
 
-from ._options import TIME_BUDGET, Real, Whole, default_out, headline, output_options, progress_enabled
+from ._options import (
+    TIME_BUDGET, Real, Whole, default_out, headline, output_options, progress_enabled,
+    complete_config,
+)
 
 __all__ = ["command", "parse_grid"]
 
@@ -59,7 +62,7 @@ def parse_grid(text: str) -> tuple[str, list]:
 
 
 @click.command("envelope")
-@click.argument("config", metavar="CONFIG")
+@click.argument("config", metavar="CONFIG", shell_complete=complete_config)
 @click.option("--over", "overs", multiple=True, required=True, metavar="KEY",
               help="Axis section.key (domain.closing_max, domain.v.lo, rho.T, ccc.h_st, ...); twice for a staircase.")
 @click.option("--direction", type=click.Choice(["up", "down"]), default=None,

@@ -24,7 +24,10 @@ from pathlib import Path
 
 import click
 
-from ._options import Real, Whole, default_out, headline, output_options, progress, verbosity, Verbosity
+from ._options import (
+    Real, Whole, default_out, headline, output_options, progress, verbosity, Verbosity,
+    complete_config,
+)
 
 __all__ = ["command"]
 
@@ -72,7 +75,7 @@ def _verdict_line(result, *, markup: bool = False) -> str:
 
 @click.command("experiment")
 @click.argument("name", metavar="track|highway")
-@click.option("--config", "config", default=None, metavar="CONFIG",
+@click.option("--config", "config", shell_complete=complete_config, default=None, metavar="CONFIG",
               help="Parameter file (TOML) or preset name; needs a [pcc] section. "
                    "Default: the experiment's preset (track or highway).")
 @click.option("--runs", type=Whole(0, 1000), default=8, show_default=True,

@@ -17,7 +17,10 @@ from pathlib import Path
 
 import click
 
-from ._options import TIGHTNESS, TIME_BUDGET, WORKERS, Real, Whole, default_out, headline, output_options, progress_enabled
+from ._options import (
+    TIGHTNESS, TIME_BUDGET, WORKERS, Real, Whole, default_out, headline, output_options,
+    progress_enabled, complete_config,
+)
 
 __all__ = ["command", "region_figure"]
 
@@ -42,7 +45,7 @@ def _frac(text: str):
 
 
 @click.command("region")
-@click.argument("config", metavar="CONFIG")
+@click.argument("config", metavar="CONFIG", shell_complete=complete_config)
 @click.option("--axes", "axes_text", default="alpha,beta", show_default=True,
               help="Two of alpha, beta, alpha_cc, gamma; the other gains stay as in CONFIG.")
 @click.option("--range", "ranges", multiple=True, metavar="NAME=LO:HI",

@@ -21,13 +21,16 @@ import click
 
 from controllers.exact import parse_fraction
 
-from ._options import TIME_BUDGET, Real, Whole, default_out, headline, output_options, progress_enabled
+from ._options import (
+    TIME_BUDGET, Real, Whole, default_out, headline, output_options, progress_enabled,
+    complete_config,
+)
 
 __all__ = ["command"]
 
 
 @click.command("repair")
-@click.argument("config", metavar="CONFIG")
+@click.argument("config", metavar="CONFIG", shell_complete=complete_config)
 @click.option("--vary", required=True, metavar="KEY,KEY,...",
               help="Parameters to change (section.key: ccc.alpha, cbf.gamma, domain.closing_max, rho.tau, ...).")
 @click.option("--domain", "domains", multiple=True, metavar="KEY=LO:HI",

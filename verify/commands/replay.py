@@ -11,14 +11,14 @@ from pathlib import Path
 
 import click
 
-from ._options import headline, output_options
+from ._options import headline, output_options, complete_config
 
 __all__ = ["command"]
 
 
 @click.command("replay")
 @click.argument("scenario", metavar="SCENARIO")
-@click.option("--config", "config_path", default=None, metavar="CONFIG",
+@click.option("--config", "config_path", shell_complete=complete_config, default=None, metavar="CONFIG",
               help="Use this parameter file (or preset name) instead of the one embedded in SCENARIO. "
                    "Default: the embedded one.")
 @click.option("--out", "out_dir", default=None, metavar="DIR",

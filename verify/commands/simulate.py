@@ -11,14 +11,14 @@ from pathlib import Path
 import click
 import numpy as np
 
-from ._options import default_out, headline, output_options
+from ._options import default_out, headline, output_options, complete_config
 
 __all__ = ["command"]
 
 
 @click.command("simulate")
 @click.argument("scenario", metavar="SCENARIO")
-@click.option("--config", "config_path", default=None, metavar="CONFIG",
+@click.option("--config", "config_path", shell_complete=complete_config, default=None, metavar="CONFIG",
               help="Parameter file (TOML) or preset name. Required unless SCENARIO embeds one.")
 @click.option("--out", "out_dir", default=None, metavar="DIR",
               help="Output directory for <name>.png, <name>.npz (trace) and <name>.summary.json "

@@ -12,13 +12,15 @@ from pathlib import Path
 
 import click
 
-from ._options import Real, Whole, default_out, headline, output_options, progress_enabled
+from ._options import (
+    Real, Whole, default_out, headline, output_options, progress_enabled, complete_config,
+)
 
 __all__ = ["command"]
 
 
 @click.command("stress")
-@click.argument("config", metavar="CONFIG")
+@click.argument("config", metavar="CONFIG", shell_complete=complete_config)
 @click.option("--trials", default=200, show_default=True, type=Whole(1, 1_000_000),
               help="Hypothesis examples to try (each a batch of up to 8 scenarios).")
 @click.option("--seed", default=0, show_default=True, type=Whole(0, 2**32 - 1), help="Seed of the search.")

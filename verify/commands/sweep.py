@@ -20,7 +20,10 @@ from pathlib import Path
 
 import click
 
-from ._options import TIGHTNESS, TIME_BUDGET, WORKERS, default_out, detail, headline, output_options, progress
+from ._options import (
+    TIGHTNESS, TIME_BUDGET, WORKERS, default_out, detail, headline, output_options, progress,
+    complete_config, complete_over,
+)
 
 __all__ = ["command", "sweep_task"]
 
@@ -96,8 +99,8 @@ def _heatmap(records: list[dict], axes_list: list, values_of, path: Path, *, tit
 
 
 @click.command("sweep")
-@click.argument("config", metavar="CONFIG")
-@click.option("--over", "overs", multiple=True, required=True, metavar="KEY=VALUES",
+@click.argument("config", metavar="CONFIG", shell_complete=complete_config)
+@click.option("--over", "overs", multiple=True, required=True, metavar="KEY=VALUES", shell_complete=complete_over,
               help="A sweep axis (repeatable): table.key of the parameter file (rho.T, ccc.variant, "
                    "limits.max_accel, domain.closing_max, domain.v.lo; a bare key such as T when one "
                    "table has it) = lo:hi:n, v1,v2,... or one value.")
