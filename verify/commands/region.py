@@ -18,8 +18,8 @@ from pathlib import Path
 import click
 
 from ._options import (
-    TIGHTNESS, TIME_BUDGET, WORKERS, Real, Whole, default_out, headline, output_options,
-    progress_enabled, complete_config,
+    TIGHTNESS, TIME_BUDGET, WORKERS, Real, Whole, complete_config, default_out, detail, headline,
+    output_options, progress_enabled,
 )
 
 __all__ = ["command", "region_figure"]
@@ -132,6 +132,8 @@ def command(config: str, axes_text: str, ranges: tuple[str, ...], tightness: flo
         st = result.stats
         headline(f"{config}: region over ({axes[0]}, {axes[1]}) is {result.status.value.upper()} "
                  f"({seconds:.1f} s, {st['engine_calls']} engine calls)")
+        for key, value in sorted(st.items()):  # --verbose: the search's counters and timings
+            detail(f"  {key}: {value:.3f}" if isinstance(value, float) else f"  {key}: {value}")
         if result.empty:
             click.echo(f"  {result.empty_reason}")
         else:
