@@ -67,6 +67,12 @@ def _shown(x: Any) -> str:
     return C.dec_exact(x) if _val(x)[0] == 0 else str(x)
 
 
+def _axis_label(a: str) -> str:
+    """``T [s]  (rho.T)``; a key without a symbol (``ccc.variant``) once."""
+    shown = C.with_unit(a)
+    return shown if shown == a else f"{shown}  ({a})"
+
+
 def _label(k: tuple) -> str:
     return str(k[1]) if k[0] == 0 else k[2]
 
@@ -104,7 +110,7 @@ def draw_sweep(records: Sequence[Mapping[str, Any]], axes: Sequence[str], stem: 
                 ax.set_ylabel("engine verdict")
             if not numeric:
                 ax.set_xticks(range(len(keys)), [_label(k) for k in keys])
-            ax.set_xlabel(f"{C.with_unit(a)}  ({a})")
+            ax.set_xlabel(_axis_label(a))
             ax.grid(True, lw=0.4, alpha=0.5)
             return save(fig, stem)
         xa, ya = axes[0], axes[1]
@@ -122,7 +128,7 @@ def draw_sweep(records: Sequence[Mapping[str, Any]], axes: Sequence[str], stem: 
         from ..charts import heatmap
 
         heatmap(ax, x_values=[_label(x) for x in xs], y_values=[_label(y) for y in ys], values=grid,
-                x_name=f"{C.with_unit(xa)}  ({xa})", y_name=f"{C.with_unit(ya)}  ({ya})",
+                x_name=_axis_label(xa), y_name=_axis_label(ya),
                 colors=_COLORS, value_label="certified area [(1/s)²]" if region else None,
                 annotate=len(xs) * len(ys) <= 64, labels=_WORDS)
         return save(fig, stem)
@@ -144,7 +150,8 @@ def _axis_words(a: str, records: Sequence[Mapping[str, Any]]) -> str:
     if all(k[0] == 0 for k in keys):
         return (f"{C.symbol_text(a)} ({a}) in [{C.dec(keys[0][1])}, {C.dec(keys[-1][1])}] "
                 f"{C.unit_of(a)}").rstrip()
-    return f"{C.symbol_text(a)} ({a}) in {{{', '.join(_label(k) for k in keys)}}}"
+    name = a if C.symbol_text(a) == a else f"{C.symbol_text(a)} ({a})"
+    return f"{name} in {{{', '.join(_label(k) for k in keys)}}}"
 
 
 def sweep_model(doc: Mapping[str, Any], ctx: C.Context) -> M.Report:
