@@ -12,8 +12,8 @@ entry ends with it; the paper's symbols ``u_low`` / ``u_up`` / ``gamma`` name
 
 Values: ``lo:hi:n`` (n equally spaced exact values, both ends included), a comma list
 (``0.2,0.4,0.8``; words for text entries: ``plain,molnar``; ``inf`` for a limit) or one
-value. Every value is checked against the file's rules before any work
-(:func:`check_axes`), so ``--over kappa=-1`` fails at once, naming the key and the rule
+value. Every value, and every grid point, is checked against the file's rules before any
+work (:func:`check_axes`), so ``--over kappa=-1`` fails at once, naming the key and the rule
 (exit code 2).
 
 A grid point is ``{canonical key: value}``; :func:`config_at` applies it to the base
@@ -254,12 +254,13 @@ def config_at(config, point: Mapping[str, Any]):
     return config_from_document(doc, label=label)
 
 
-def check_axes(config, axes: Sequence[SweepAxis], *, max_points_checked: int = 400) -> None:
+def check_axes(config, axes: Sequence[SweepAxis]) -> None:
     """Refuse, before any work, a value the parameter file's rules reject.
 
-    Every value of every axis is applied alone; when the grid has at most
-    ``max_points_checked`` points every point is applied too (two range ends swept
-    together can cross). The error names the axis, the value and the rule.
+    Every value of every axis is applied alone (the message names that axis), then every
+    grid point (two entries swept together can break a rule only jointly, e.g. range ends
+    that cross). A point costs about a millisecond to check and seconds to certify, so
+    the whole grid is checked. The error names the axis or point, the value and the rule.
     """
     import itertools
 
@@ -269,8 +270,7 @@ def check_axes(config, axes: Sequence[SweepAxis], *, max_points_checked: int = 4
                 config_at(config, {axis.key: value})
             except CbfcertError as err:
                 raise ConfigError(f"--over {axis.key}={axis_value_text(value)}: {err}") from None
-    size = math.prod(len(a.values) for a in axes)
-    if len(axes) > 1 and size <= max_points_checked:
+    if len(axes) > 1:
         for combo in itertools.product(*(a.values for a in axes)):
             point = dict(zip((a.key for a in axes), combo))
             try:
