@@ -158,7 +158,8 @@ def command(config: str, overs: tuple[str, ...], axes_text: str | None, ranges: 
             raise ConfigError(f"--over {o}: {a.key} is already an axis (--over {seen[a.key]}); "
                               "give each parameter once")
         seen[a.key] = o
-    check_axes(cfg, axes_list)
+    with progress("sweep: checking the grid", as_json=as_json):  # ~1 ms a point
+        check_axes(cfg, axes_list)
     points = grid([(a.key, list(a.values)) for a in axes_list])
     names = [a.key for a in axes_list]
     axes = box = None
