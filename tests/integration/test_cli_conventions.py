@@ -185,6 +185,13 @@ def test_completion_completes_commands_and_options(tmp_path):
     res = _run([], tmp_path, env={"_CBFCERT_COMPLETE": "bash_complete",
                                   "COMP_WORDS": "cbfcert sweep track --over rho.t", "COMP_CWORD": "4"})
     assert res.stdout.splitlines() == ["plain,rho.tau="]
+    # ROUTE of pcc: the bundled routes, then files; the experiment names
+    res = _run([], tmp_path, env={"_CBFCERT_COMPLETE": "bash_complete", "COMP_WORDS": "cbfcert pcc h",
+                                  "COMP_CWORD": "2"})
+    assert res.stdout.splitlines() == ["plain,highway", "file,h"]
+    res = _run([], tmp_path, env={"_CBFCERT_COMPLETE": "bash_complete", "COMP_WORDS": "cbfcert experiment ",
+                                  "COMP_CWORD": "2"})
+    assert res.stdout.splitlines() == ["plain,track", "plain,highway"]
 
 
 def test_help_shows_the_conventions():

@@ -314,3 +314,25 @@ def complete_over(ctx, param, incomplete: str):
     except Exception:  # an unreadable CONFIG while typing: no suggestions, never a traceback
         return []
     return [CompletionItem(f"{k}=") for k in keys if k.startswith(incomplete)]
+
+
+__all__ += ["complete_route", "complete_experiment"]
+
+
+def complete_route(ctx, param, incomplete: str):
+    """Complete a ROUTE: the bundled route names, then the shell's file completion."""
+    from click.shell_completion import CompletionItem
+
+    from controllers.routes import ROUTE_NAMES
+
+    return [*(CompletionItem(n) for n in ROUTE_NAMES if n.startswith(incomplete)),
+            CompletionItem(incomplete, type="file")]
+
+
+def complete_experiment(ctx, param, incomplete: str):
+    """Complete the experiment name of ``cbfcert experiment``."""
+    from click.shell_completion import CompletionItem
+
+    from ..experiments import EXPERIMENT_NAMES
+
+    return [CompletionItem(n) for n in EXPERIMENT_NAMES if n.startswith(incomplete)]

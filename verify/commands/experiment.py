@@ -25,8 +25,8 @@ from pathlib import Path
 import click
 
 from ._options import (
-    Real, Whole, default_out, headline, output_options, progress, verbosity, Verbosity,
-    complete_config,
+    Real, Verbosity, Whole, complete_config, complete_experiment, default_out, headline, output_options,
+    progress, verbosity,
 )
 
 __all__ = ["command"]
@@ -74,7 +74,7 @@ def _verdict_line(result, *, markup: bool = False) -> str:
 
 
 @click.command("experiment")
-@click.argument("name", metavar="track|highway")
+@click.argument("name", metavar="track|highway", shell_complete=complete_experiment)
 @click.option("--config", "config", shell_complete=complete_config, default=None, metavar="CONFIG",
               help="Parameter file (TOML) or preset name; needs a [pcc] section. "
                    "Default: the experiment's preset (track or highway).")

@@ -19,7 +19,9 @@ from pathlib import Path
 
 import click
 
-from ._options import Real, default_out, headline, output_options, progress, complete_config
+from ._options import (
+    Real, complete_config, complete_route, default_out, headline, output_options, progress,
+)
 
 __all__ = ["command", "DEFAULT_T_MAX_FACTOR"]
 
@@ -80,7 +82,7 @@ def _plot(route, solution, v_min: float | None, path: Path) -> None:
 
 
 @click.command("pcc")
-@click.argument("route", metavar="ROUTE")
+@click.argument("route", metavar="ROUTE", shell_complete=complete_route)
 @click.option("--config", "config", shell_complete=complete_config, required=True, metavar="CONFIG",
               help="Parameter file (TOML; a preset name such as 'track' works too): the "
                    "truck, [limits] max_power, and [pcc] v_min, u_dr_max, u_br_max "
