@@ -96,7 +96,7 @@ def _previous(out: Path, sha: str) -> dict[str, dict]:
 
 
 @click.command("case")
-@click.argument("config", metavar="CONFIG", shell_complete=complete_config)  # a TOML file or a preset name (track, highway)
+@click.argument("config", metavar="CONFIG", shell_complete=complete_config)  # a TOML file or a preset name
 @click.option("--out", "out_dir", default=None, metavar="DIR",
               help="Directory of the safety case. Default: out/<name>/case.")
 @click.option("--pdf", is_flag=True, help="Also write DIR/case.pdf (typst, offline).")

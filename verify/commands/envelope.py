@@ -30,8 +30,7 @@ from controllers.errors import ConfigError
 from controllers.exact import parse_fraction
 
 from ._options import (
-    TIME_BUDGET, Real, Whole, default_out, headline, output_options, progress_enabled,
-    complete_config,
+    TIME_BUDGET, Real, Whole, complete_config, default_out, headline, output_options, progress_enabled,
 )
 
 __all__ = ["command", "parse_grid"]
@@ -68,8 +67,9 @@ def parse_grid(text: str) -> tuple[str, list]:
 @click.option("--direction", type=click.Choice(["up", "down"]), default=None,
               help="down: least certified value (tightest rho.T); up: largest (widest domain.closing_max). "
                    "Default: the meaningful one for monotone axes, else down.")
-@click.option("--range", "ranges", multiple=True, metavar="[KEY=]LO:HI", help="Search range (per axis, in order), in the axis's unit. Default: from the current value to "
-                   "the plausible end of the axis.")
+@click.option("--range", "ranges", multiple=True, metavar="[KEY=]LO:HI",
+              help="Search range (per axis, in order), in the axis's unit. Default: from the current value "
+                   "to the plausible end of the axis.")
 @click.option("--rel-width", default="1e-3", show_default=True,
               help="Relative width of the bracket (exact decimal or p/q).")
 @click.option("--samples", default=9, show_default=True, type=Whole(1, 10000),

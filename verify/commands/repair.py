@@ -40,8 +40,10 @@ __all__ = ["command"]
 @click.option("--steps", default=8, show_default=True, type=Whole(1, 1000), help="Distance levels scanned on each ray.")
 @click.option("--rel-width", default="1e-2", show_default=True,
               help="Relative width of the distance bracket (exact decimal or p/q).")
-@click.option("--set", "sets", multiple=True, metavar="KEY=VALUE", help="Fix a parameter first (repeatable). Default: CONFIG as it is.")
-@click.option("--time-budget", default=30.0, show_default=True, type=TIME_BUDGET, help="Engine budget per candidate [s].")
+@click.option("--set", "sets", multiple=True, metavar="KEY=VALUE",
+              help="Fix a parameter first (repeatable). Default: CONFIG as it is.")
+@click.option("--time-budget", default=30.0, show_default=True, type=TIME_BUDGET,
+              help="Engine budget per candidate [s].")
 @click.option("--max-seconds", default=None, type=Real(0, 86400 * 30, lo_open=True, unit="s"),
               help="Stop evaluating new candidates after this long [s]. Default: no limit.")
 @click.option("--out", "out_dir", default=None, metavar="DIR",
