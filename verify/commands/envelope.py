@@ -30,7 +30,9 @@ from controllers.errors import ConfigError
 from controllers.exact import parse_fraction
 
 from ._implementation import implementation_options, with_implementation
-from ._options import TIME_BUDGET, Real, Whole, default_out, headline, output_options, progress_enabled
+from ._options import (
+    TIME_BUDGET, Real, Whole, complete_config, default_out, headline, output_options, progress_enabled,
+)
 
 __all__ = ["command", "parse_grid"]
 
@@ -60,15 +62,16 @@ def parse_grid(text: str) -> tuple[str, list]:
 
 
 @click.command("envelope")
-@click.argument("config", metavar="CONFIG")
+@click.argument("config", metavar="CONFIG", shell_complete=complete_config)
 @implementation_options
 @click.option("--over", "overs", multiple=True, required=True, metavar="KEY",
               help="Axis section.key (domain.closing_max, domain.v.lo, rho.T, ccc.h_st, ...); twice for a staircase.")
 @click.option("--direction", type=click.Choice(["up", "down"]), default=None,
               help="down: least certified value (tightest rho.T); up: largest (widest domain.closing_max). "
                    "Default: the meaningful one for monotone axes, else down.")
-@click.option("--range", "ranges", multiple=True, metavar="[KEY=]LO:HI", help="Search range (per axis, in order), in the axis's unit. Default: from the current value to "
-                   "the plausible end of the axis.")
+@click.option("--range", "ranges", multiple=True, metavar="[KEY=]LO:HI",
+              help="Search range (per axis, in order), in the axis's unit. Default: from the current value "
+                   "to the plausible end of the axis.")
 @click.option("--rel-width", default="1e-3", show_default=True,
               help="Relative width of the bracket (exact decimal or p/q).")
 @click.option("--samples", default=9, show_default=True, type=Whole(1, 10000),

@@ -24,7 +24,10 @@ from pathlib import Path
 
 import click
 
-from ._options import Real, Whole, default_out, headline, output_options, progress, verbosity, Verbosity
+from ._options import (
+    Real, Verbosity, Whole, complete_config, complete_experiment, default_out, headline, output_options,
+    progress, verbosity,
+)
 
 __all__ = ["command"]
 
@@ -71,8 +74,8 @@ def _verdict_line(result, *, markup: bool = False) -> str:
 
 
 @click.command("experiment")
-@click.argument("name", metavar="track|highway")
-@click.option("--config", "config", default=None, metavar="CONFIG",
+@click.argument("name", metavar="track|highway", shell_complete=complete_experiment)
+@click.option("--config", "config", shell_complete=complete_config, default=None, metavar="CONFIG",
               help="Parameter file (TOML) or preset name; needs a [pcc] section. "
                    "Default: the experiment's preset (track or highway).")
 @click.option("--runs", type=Whole(0, 1000), default=8, show_default=True,

@@ -18,7 +18,10 @@ from pathlib import Path
 import click
 
 from ._implementation import implementation_options, with_implementation
-from ._options import TIGHTNESS, TIME_BUDGET, WORKERS, Real, Whole, default_out, headline, output_options, progress_enabled
+from ._options import (
+    TIGHTNESS, TIME_BUDGET, WORKERS, Real, Whole, complete_config, default_out, detail, headline,
+    output_options, progress_enabled,
+)
 
 __all__ = ["command", "region_figure"]
 
@@ -43,7 +46,7 @@ def _frac(text: str):
 
 
 @click.command("region")
-@click.argument("config", metavar="CONFIG")
+@click.argument("config", metavar="CONFIG", shell_complete=complete_config)
 @implementation_options
 @click.option("--axes", "axes_text", default="alpha,beta", show_default=True,
               help="Two of alpha, beta, alpha_cc, gamma; the other gains stay as in CONFIG.")
@@ -131,6 +134,8 @@ def command(config: str, axes_text: str, ranges: tuple[str, ...], tightness: flo
         st = result.stats
         headline(f"{config}: region over ({axes[0]}, {axes[1]}) is {result.status.value.upper()} "
                  f"({seconds:.1f} s, {st['engine_calls']} engine calls)")
+        for key, value in sorted(st.items()):  # --verbose: the search's counters and timings
+            detail(f"  {key}: {value:.3f}" if isinstance(value, float) else f"  {key}: {value}")
         if result.empty:
             click.echo(f"  {result.empty_reason}")
         else:

@@ -16,13 +16,15 @@ from __future__ import annotations
 
 import functools
 import time
-from fractions import Fraction
 from pathlib import Path
 
 import click
 
 from ._implementation import implementation_options, with_implementation
-from ._options import TIGHTNESS, TIME_BUDGET, WORKERS, default_out, detail, headline, output_options, progress
+from ._options import (
+    TIGHTNESS, TIME_BUDGET, WORKERS, default_out, detail, headline, output_options, progress,
+    complete_config, complete_over,
+)
 
 __all__ = ["command", "sweep_task"]
 
@@ -98,9 +100,9 @@ def _heatmap(records: list[dict], axes_list: list, values_of, path: Path, *, tit
 
 
 @click.command("sweep")
-@click.argument("config", metavar="CONFIG")
+@click.argument("config", metavar="CONFIG", shell_complete=complete_config)
 @implementation_options
-@click.option("--over", "overs", multiple=True, required=True, metavar="KEY=VALUES",
+@click.option("--over", "overs", multiple=True, required=True, metavar="KEY=VALUES", shell_complete=complete_over,
               help="A sweep axis (repeatable): table.key of the parameter file (rho.T, ccc.variant, "
                    "limits.max_accel, domain.closing_max, domain.v.lo; a bare key such as T when one "
                    "table has it) = lo:hi:n, v1,v2,... or one value.")
@@ -159,7 +161,8 @@ def command(config: str, overs: tuple[str, ...], axes_text: str | None, ranges: 
             raise ConfigError(f"--over {o}: {a.key} is already an axis (--over {seen[a.key]}); "
                               "give each parameter once")
         seen[a.key] = o
-    check_axes(cfg, axes_list)
+    with progress("sweep: checking the grid", as_json=as_json):  # ~1 ms a point
+        check_axes(cfg, axes_list)
     points = grid([(a.key, list(a.values)) for a in axes_list])
     names = [a.key for a in axes_list]
     axes = box = None
