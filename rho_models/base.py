@@ -32,6 +32,7 @@ Every model provides, and the conformance tests check they agree:
 from __future__ import annotations
 
 import difflib
+import math
 from dataclasses import dataclass, fields
 from fractions import Fraction
 from typing import ClassVar, Iterator
@@ -277,7 +278,21 @@ def _pdict(expr: sympy.Expr) -> dict[tuple[int, int], Fraction]:
 
 
 def _peval(p: dict[tuple[int, int], Fraction], v: Fraction, v1: Fraction) -> Fraction:
-    total = Fraction(0)
-    for (i, j), c in p.items():
-        total += c * v ** i * v1 ** j
-    return total
+    """``p(v, v1)`` exactly, in integers: with ``v = a/c``, ``v1 = b/d`` and degrees ``I, J``,
+    ``p = sum c_ij a^i c^(I-i) b^j d^(J-j) / (c^I d^J)`` (one ``Fraction`` at the end; the same
+    value as term-by-term ``Fraction`` sums, faster: the checker's coverage test calls this
+    thousands of times)."""
+    if not p:
+        return Fraction(0)
+    a, c, b, d = v.numerator, v.denominator, v1.numerator, v1.denominator
+    I = max(i for i, _ in p)
+    J = max(j for _, j in p)
+    L = 1
+    for k in p.values():
+        L = L * k.denominator // math.gcd(L, k.denominator)
+    pv = [a ** i * c ** (I - i) for i in range(I + 1)]
+    pw = [b ** j * d ** (J - j) for j in range(J + 1)]
+    num = 0
+    for (i, j), k in p.items():
+        num += k.numerator * (L // k.denominator) * pv[i] * pw[j]
+    return Fraction(num, L * c ** I * d ** J)

@@ -231,3 +231,20 @@ def test_interval_bounds_on_fmpq_equal_the_fraction_bounds(p, lo, w):
     exact = {e: type(c)(c.lo, c.lo) for e, c in p.items()}
     assert ipoly_eval_exact(exact, lo[0], lo[1]) == sum(
         (c.lo * lo[0] ** i * lo[1] ** j for (i, j), c in exact.items()), F(0))
+
+
+@given(st.sampled_from(sorted(CONFIGS)),
+       st.fractions(min_value=0, max_value=32, max_denominator=997),
+       st.fractions(min_value=0, max_value=32, max_denominator=997))
+def test_exact_rho_equals_sympy_substitution(name, v, v1):
+    # rho.exact evaluates its polynomial branches in integers: the values must be those of
+    # substituting the rational point into the branch expressions
+    rho = CONFIGS[name].rho
+    V, V1 = sympy.symbols("v v1", real=True)
+    got = rho.exact(v, v1)
+    for br in rho.branches():
+        if br.contains(v, v1):
+            subs = {V: sympy.Rational(v.numerator, v.denominator), V1: sympy.Rational(v1.numerator, v1.denominator)}
+            want = [e.subs(subs) for e in (br.expr, br.rho_v(), br.rho_v1())]
+            assert got == tuple(F(int(x.p), int(x.q)) for x in want)
+            break
