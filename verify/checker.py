@@ -316,15 +316,21 @@ def _coverage_check(config, pset, n: int) -> tuple[str, bool, str]:
     Only states that belong to the set are drawn: ``(v, v1)`` in D, ``b`` in ``[b_lo, b_max]`` and
     ``h = rho + b >= 0`` (rho evaluated exactly).
     """
-    from .polynomial import nonneg_tester
+    from .polynomial import sign_oracle
 
     rng = random.Random(12345)
     dom = config.domain
     bad = tried = 0
-    # the 3-variable pieces with their exact region tests, compiled once (same decisions as
-    # evaluating every constraint with poly_eval)
-    regions = [(tuple((lo.numerator, lo.denominator, hi.numerator, hi.denominator) for lo, hi in pc.box),
-                nonneg_tester(pc.constraints, 3)) for pc in pset.pieces if pc.variables == ("b", "v", "v1")]
+    # the 3-variable pieces with their exact region tests, compiled once: each distinct
+    # constraint is evaluated at most once per state (same decisions as poly_eval per piece)
+    unique: dict[tuple, int] = {}
+    regions = []
+    for pc in pset.pieces:
+        if pc.variables == ("b", "v", "v1"):
+            ks = tuple(unique.setdefault(tuple(sorted(g.items())), len(unique)) for g in pc.constraints)
+            regions.append((tuple((lo.numerator, lo.denominator, hi.numerator, hi.denominator)
+                                  for lo, hi in pc.box), ks))
+    signs_at = sign_oracle([dict(k) for k in unique], 3)
 
     def in_box(pt, box) -> bool:
         # lo <= n/d <= hi in integers (d > 0): the same decision as Fraction comparisons
@@ -349,7 +355,8 @@ def _coverage_check(config, pset, n: int) -> tuple[str, bool, str]:
         tried += 1
         pt = (b, v, v1)
         nd = tuple((x.numerator, x.denominator) for x in pt)
-        if not any(in_box(nd, box) and inside(pt) for box, inside in regions):
+        nonneg = signs_at(pt)
+        if not any(in_box(nd, box) and all(map(nonneg, ks)) for box, ks in regions):
             bad += 1
     ok = bad == 0 and tried > 0
     return ("coverage", ok, f"{tried} random exact states of the set each lie in a piece region" if ok else

@@ -37,6 +37,7 @@ __all__ = [
     "poly_from_json",
     "poly_eval",
     "nonneg_tester",
+    "sign_oracle",
     "poly_degrees",
     "UnitPolynomial",
     "to_unit_box",
@@ -269,7 +270,14 @@ def poly_eval(p: Poly, point: Sequence[Fraction]) -> Fraction:
 
 
 def nonneg_tester(polys: Sequence[Poly], n: int):
-    """``point -> bool``: is every polynomial of ``polys`` ``>= 0`` at ``point`` (exactly)?
+    """``point -> bool``: is every polynomial of ``polys`` ``>= 0`` at ``point`` (exactly)?"""
+    signs = sign_oracle(polys, n)
+    idx = range(len(polys))
+    return lambda point: all(map(signs(point), idx))
+
+
+def sign_oracle(polys: Sequence[Poly], n: int):
+    """``point -> (k -> polys[k](point) >= 0)``, exact, each sign computed at most once per point.
 
     Each polynomial is scaled by the positive lcm of its denominators once, and a point's
     powers ``n_i^k d_i^(D_i - k)`` (a positive factor ``prod d_i^(D_i)`` away from ``x^k``) are
@@ -287,23 +295,28 @@ def nonneg_tester(polys: Sequence[Poly], n: int):
                 if e[i] > degs[i]:
                     degs[i] = e[i]
 
-    def test(point: Sequence[Fraction]) -> bool:
+    def at(point: Sequence[Fraction]):
         powers = []
         for x, dmax in zip(point, degs):
             x = Fraction(x)
             nu, de = x.numerator, x.denominator
             powers.append([nu ** k * de ** (dmax - k) for k in range(dmax + 1)])
-        for form in forms:
-            total = 0
-            for e, k in form:
-                for i in range(n):
-                    k *= powers[i][e[i]]
-                total += k
-            if total < 0:
-                return False
-        return True
+        memo: dict[int, bool] = {}
 
-    return test
+        def nonneg(k: int) -> bool:
+            hit = memo.get(k)
+            if hit is None:
+                total = 0
+                for e, c in forms[k]:
+                    for i in range(n):
+                        c *= powers[i][e[i]]
+                    total += c
+                hit = memo[k] = total >= 0
+            return hit
+
+        return nonneg
+
+    return at
 
 
 def poly_eval_reference(p: Poly, point: Sequence[Fraction]) -> Fraction:
