@@ -20,11 +20,13 @@ from __future__ import annotations
 import functools
 from dataclasses import dataclass
 from fractions import Fraction
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from .ccc import CCCParams, CCCVariant
 from .exact import to_fraction
+
+if TYPE_CHECKING:  # numpy is imported where it is used: `cbfcert --help` does not load it
+    import numpy as np
 
 __all__ = ["range_policy", "speed_policy", "range_policy_exact", "speed_policy_exact"]
 
@@ -62,6 +64,7 @@ def _floats(params: CCCParams) -> _FloatParams:
 
 
 def _arr(x: object) -> np.ndarray:
+    import numpy as np  # lazily: `cbfcert --help` must not pay for numpy
     return np.asarray(x, dtype=np.float64)
 
 
@@ -81,6 +84,7 @@ def range_policy(h: np.ndarray, params: CCCParams) -> np.ndarray:
         ``V(h)`` [m/s], float64, same shape as ``h``. ``tapered``/``plain``: clipped to
         ``[0, v_max]``; ``molnar``: ``min(kappa (h - h_st), v_max)`` (no floor).
     """
+    import numpy as np  # lazily: `cbfcert --help` must not pay for numpy
     p = _floats(params)
     h = _arr(h)
     lin = p.kappa * (h - p.h_st)
@@ -107,6 +111,7 @@ def speed_policy(v1: np.ndarray, params: CCCParams) -> np.ndarray:
     numpy.ndarray
         ``W(v1)`` [m/s], float64.
     """
+    import numpy as np  # lazily: `cbfcert --help` must not pay for numpy
     return np.asarray(np.minimum(_arr(v1), _floats(params).v_max), dtype=np.float64)
 
 

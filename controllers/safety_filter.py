@@ -24,14 +24,16 @@ from __future__ import annotations
 
 import enum
 from fractions import Fraction
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from .errors import ConfigError
 from .exact import to_fraction
 from .limits import InputLimits
 from .range_policy import _arr
 from .saturation import saturate, saturate_exact
+
+if TYPE_CHECKING:  # numpy is imported where it is used: `cbfcert --help` does not load it
+    import numpy as np
 
 __all__ = ["ActiveController", "safety_filter", "safety_filter_exact"]
 
@@ -87,6 +89,7 @@ def safety_filter(
         ``int8`` codes (0 ACC, 1 CCC, 2 PCC; :attr:`ActiveController.code`) of the
         minimiser; ties go to the lowest code.
     """
+    import numpy as np  # lazily: `cbfcert --help` must not pay for numpy
     given = [(code, _arr(x)) for code, x in enumerate((u_acc, u_ccc, u_pcc)) if x is not None]
     if not given:
         raise ConfigError("safety_filter: u_acc, u_ccc and u_pcc are all None: give at least one")

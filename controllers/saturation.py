@@ -16,12 +16,14 @@ from __future__ import annotations
 
 import functools
 from fractions import Fraction
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from .exact import to_fraction
 from .limits import InputLimits
 from .range_policy import _arr
+
+if TYPE_CHECKING:  # numpy is imported where it is used: `cbfcert --help` does not load it
+    import numpy as np
 
 __all__ = [
     "lower_limit",
@@ -36,6 +38,7 @@ __all__ = [
 
 @functools.lru_cache(maxsize=64)
 def _float_limits(limits: InputLimits) -> tuple[float, float, float | None]:
+    import numpy as np  # lazily: `cbfcert --help` must not pay for numpy
     u_low = np.inf if limits.u_low is None else float(limits.u_low)
     u_up = np.inf if limits.u_up is None else float(limits.u_up)
     ppm = None if limits.power_per_mass is None else float(limits.power_per_mass)
@@ -62,6 +65,7 @@ def upper_limit(v: np.ndarray, limits: InputLimits) -> np.ndarray:
     numpy.ndarray
         float64, shape of ``v``; ``+inf`` where nothing bounds the acceleration.
     """
+    import numpy as np  # lazily: `cbfcert --help` must not pay for numpy
     _, u_up, ppm = _float_limits(limits)
     v = _arr(v)
     up = np.full(v.shape, u_up, dtype=np.float64)
@@ -90,6 +94,7 @@ def saturate(u: np.ndarray, v: np.ndarray, limits: InputLimits) -> np.ndarray:
     numpy.ndarray
         float64, the broadcast shape of ``u`` and ``v``.
     """
+    import numpy as np  # lazily: `cbfcert --help` must not pay for numpy
     u, v = np.broadcast_arrays(_arr(u), _arr(v))
     lo = lower_limit(limits)
     up = upper_limit(v, limits)
@@ -116,6 +121,7 @@ def effective_input(u: np.ndarray, v: np.ndarray, limits: InputLimits) -> np.nda
     numpy.ndarray
         float64, the broadcast shape of ``u`` and ``v``.
     """
+    import numpy as np  # lazily: `cbfcert --help` must not pay for numpy
     u, v = np.broadcast_arrays(_arr(u), _arr(v))
     s = saturate(u, v, limits)
     return np.asarray(np.where(v == 0, np.maximum(s, 0.0), s), dtype=np.float64)

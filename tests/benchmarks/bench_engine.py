@@ -148,17 +148,19 @@ def _cold() -> None:
 
 
 def bench_certify(name, cfg, runs: int = 3) -> tuple[dict, object]:
-    times, verdict, pieces, result = [], None, None, None
+    times, cpu, verdict, pieces, result = [], [], None, None, None
     for _ in range(runs):
         _cold()
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         result = certify(cfg, time_budget=60)
         times.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
         verdict, pieces = result.verdict.value, len(result.piece_set.pieces)
     med, worst = statistics.median(times), max(times)
     target = FALSIFIED_TARGET_S if verdict == "falsified" else CERTIFY_TARGET_S
     return {"benchmark": "certify", "instance": name, "pieces": pieces, "engine_verdict": verdict,
-            "engine_s": round(med, 3), "engine_worst_s": round(worst, 3), "runs": runs,
+            "engine_s": round(med, 3), "engine_worst_s": round(worst, 3),
+            "engine_cpu_s": round(statistics.median(cpu), 3), "runs": runs,
             "target": f"< {target:g} s", "meets_target": worst < target}, result
 
 
@@ -208,19 +210,22 @@ def _reference_primitives():
          poly_mod.nonneg_tester, poly_mod.poly_eval) = saved
 
 
-def _median_cold(fn, runs: int):
+def _median_cold(fn, runs: int, cpu: list | None = None):
     times, out = [], None
     for _ in range(runs):
         _cold()
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         out = fn()
         times.append(time.perf_counter() - t0)
+        if cpu is not None:
+            cpu.append(time.process_time() - c0)
     return statistics.median(times), out
 
 
 def bench_verify(name, result, runs: int = 3) -> dict:
     doc = json.loads(json.dumps(certificate_from_result(result)))
-    t_fast, rep = _median_cold(lambda: verify_certificate(doc), runs)
+    cpu: list = []
+    t_fast, rep = _median_cold(lambda: verify_certificate(doc), runs, cpu)
     before = exact_backend()
     set_exact_backend("python")
     try:
@@ -233,7 +238,8 @@ def bench_verify(name, result, runs: int = 3) -> dict:
         raise AssertionError(f"{name}: the three checker paths disagree")
     preset = name in ("track", "highway", "touching_zero") or name.startswith("touching_zero/")
     return {"benchmark": "verify-certificate", "instance": name, "verdict": doc["verdict"],
-            "checker_s": round(t_fast, 3), "pure_python_s": round(t_pure, 3),
+            "checker_s": round(t_fast, 3), "checker_cpu_s": round(statistics.median(cpu), 3),
+            "pure_python_s": round(t_pure, 3),
             "reference_s": round(t_ref, 3), "speedup_vs_reference": round(t_ref / t_fast, 1),
             "runs": runs, "target": f"< {VERIFY_TARGET_S:g} s" if preset else "",
             "meets_target": (t_fast < VERIFY_TARGET_S) if preset else None}
@@ -362,7 +368,9 @@ def main(argv=None) -> int:
              "verify-certificate: median of 3 cold runs of verify.checker.verify_certificate on the "
              "instance's certificate; pure_python_s with CBFCERT_EXACT_BACKEND=python (no python-flint); "
              "reference_s with the reference primitives of verify.polynomial (sympy Poly, Fraction "
-             "tensors: the pre-issue-14 code path); all three give the same checks. falsifier-kernel: margin_batched on 2e6 uniform random "
+             "tensors: the pre-issue-14 code path); all three give the same checks. *_cpu_s: the "
+             "process CPU time of the same runs (all threads; the machine was shared with other "
+             "jobs, so wall times include waiting for a core). falsifier-kernel: margin_batched on 2e6 uniform random "
              "(b, v, v1, a1), median of 5, versus margin_numpy called once per state in a Python loop "
              "on 2e4 states (extrapolated rate); both give the same margins.")
     doc = {"name": "engine", "rows": rows, "notes": notes}

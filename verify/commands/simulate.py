@@ -9,7 +9,6 @@ import json
 from pathlib import Path
 
 import click
-import numpy as np
 
 __all__ = ["command"]
 
@@ -24,6 +23,8 @@ __all__ = ["command"]
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as one JSON object.")
 def command(scenario: str, config_path: str | None, out_dir: str | None, as_json: bool) -> int:
     """Simulate SCENARIO (docs/scenario-format.md) in closed loop with the safety filter and plot it."""
+    import numpy as np  # here, not at import: `cbfcert --help` loads every command module
+
     from controllers.errors import ScenarioError
 
     from ..config import load_config
