@@ -182,6 +182,11 @@ class AbstractRhoModel:
     def rho_v1(self, v: np.ndarray, v1: np.ndarray) -> np.ndarray:  # pragma: no cover
         raise NotImplementedError
 
+    def rho_and_partials(self, v: np.ndarray, v1: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(rho, rho_v, rho_v1)`` [m, s, s] as float arrays: the same values as the three
+        methods; a model may share work between them (the falsifier evaluates all three)."""
+        return self(v, v1), self.rho_v(v, v1), self.rho_v1(v, v1)
+
     # ---- helpers ----------------------------------------------------------------------
     def parameter_values(self) -> dict[str, object]:
         """The model's parameters by name (the dataclass fields)."""

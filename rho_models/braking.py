@@ -151,27 +151,39 @@ class Braking(AbstractRhoModel):
 
     def __call__(self, v: np.ndarray, v1: np.ndarray) -> np.ndarray:
         v, v1 = _as_arrays(v, v1)
+        return self._rho(v, v1, *self._cases(v, v1))
+
+    def rho_v(self, v: np.ndarray, v1: np.ndarray) -> np.ndarray:
+        v, v1 = _as_arrays(v, v1)
+        return self._rho_v(v, v1, *self._cases(v, v1))
+
+    def rho_v1(self, v: np.ndarray, v1: np.ndarray) -> np.ndarray:
+        v, v1 = _as_arrays(v, v1)
+        return self._rho_v1(v, v1, *self._cases(v, v1))
+
+    def rho_and_partials(self, v: np.ndarray, v1: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        # the branch masks once for all three (same formulas, so the same floats)
+        v, v1 = _as_arrays(v, v1)
+        cases = self._cases(v, v1)
+        return self._rho(v, v1, *cases), self._rho_v(v, v1, *cases), self._rho_v1(v, v1, *cases)
+
+    def _rho(self, v, v1, w, mid, full):
         d0, tau, a_e, a_l = self._floats()
-        w, mid, full = self._cases(v, v1)
         extra = np.zeros(v.shape)
         if self.a_e > self.a_l:
             extra = np.where(mid, (w - v1) ** 2 / (2 * (a_e - a_l)), extra)
         extra = np.where(full, w**2 / (2 * a_e) - v1**2 / (2 * a_l), extra)
         return d0 + tau * v + extra
 
-    def rho_v(self, v: np.ndarray, v1: np.ndarray) -> np.ndarray:
-        v, v1 = _as_arrays(v, v1)
+    def _rho_v(self, v, v1, w, mid, full):
         d0, tau, a_e, a_l = self._floats()
-        w, mid, full = self._cases(v, v1)
         out = np.full(v.shape, tau)
         if self.a_e > self.a_l:
             out = np.where(mid, tau + (w - v1) / (a_e - a_l), out)
         return np.where(full, tau + w / a_e, out)
 
-    def rho_v1(self, v: np.ndarray, v1: np.ndarray) -> np.ndarray:
-        v, v1 = _as_arrays(v, v1)
+    def _rho_v1(self, v, v1, w, mid, full):
         d0, tau, a_e, a_l = self._floats()
-        w, mid, full = self._cases(v, v1)
         out = np.zeros(v.shape)
         if self.a_e > self.a_l:
             out = np.where(mid, -(w - v1) / (a_e - a_l), out)

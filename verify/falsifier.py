@@ -48,11 +48,11 @@ def margin_numpy(config, b, v, v1, a1):
 
 def _margin_base(config, b, v, v1):
     """``((v1 - v) - rho_v u_eff, rho_v1, gamma b)``: the a1-free parts of :func:`margin_numpy`."""
-    rho = config.rho(v, v1)
+    rho, rho_v, rho_v1 = config.rho.rho_and_partials(v, v1)
     h = rho + b
     u = ccc_command(config.ccc, h, v, v1)
     ueff = effective_input(u, v, config.limits)
-    return (v1 - v) - config.rho.rho_v(v, v1) * ueff, config.rho.rho_v1(v, v1), float(config.gamma) * b
+    return (v1 - v) - rho_v * ueff, rho_v1, float(config.gamma) * b
 
 
 def margins_at_ends(config, b, v, v1, a1s: list) -> list:

@@ -248,3 +248,13 @@ def test_exact_rho_equals_sympy_substitution(name, v, v1):
             want = [e.subs(subs) for e in (br.expr, br.rho_v(), br.rho_v1())]
             assert got == tuple(F(int(x.p), int(x.q)) for x in want)
             break
+
+
+@given(st.sampled_from(sorted(CONFIGS)), st.integers(1, 5000), st.integers(0, 2**32 - 1))
+def test_rho_and_partials_are_the_three_methods_bit_for_bit(name, n, seed):
+    rho = CONFIGS[name].rho
+    rng = np.random.default_rng(seed)
+    v, v1 = rng.uniform(0, 40, n), rng.uniform(0, 40, n)
+    got = rho.rho_and_partials(v, v1)
+    for a, b in zip(got, (rho(v, v1), rho.rho_v(v, v1), rho.rho_v1(v, v1))):
+        assert np.array_equal(a, b)
