@@ -234,7 +234,7 @@ def certify(config, *, tolerance: Fraction | None = None, time_budget: float = 1
             t0 = time.perf_counter()
             outcomes, prover_cx = _prove_all(config, pset, deadline, progress, tolerance=None)
             tick("provers", t0)
-            if not _all_proven(outcomes, pset) or prover_cx is not None:
+            if not pset.pieces or not _all_proven(outcomes, pset) or prover_cx is not None:
                 t0 = time.perf_counter()
                 counterexample = search.finish(deadline=min(deadline, time.perf_counter() + 10))
                 tick("falsifier", t0)
