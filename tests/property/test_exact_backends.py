@@ -115,14 +115,14 @@ def test_bernstein_vertex_coefficients_are_the_values_at_the_vertices(case):
     # defining property of the Bernstein form: the coefficient at a vertex of the unit cube is
     # the value of the polynomial there (times the positive scales); on both backends
     (n, degs, p), (lo, hi) = case
-    from verify.bernstein import _bern_matrix_int
+    from math import comb, lcm
 
     for name in BACKENDS:
         up = _with_backend(name, P.to_unit_box, p, lo, hi, degs)
         B = bernstein_int(up)
-        L = 1
+        L = 1  # bernstein_int scales axis by axis by lcm_m C(d, m) (verify/bernstein.py)
         for d in degs:
-            L *= _bern_matrix_int(d)[1]
+            L *= lcm(*(comb(d, m) for m in range(d + 1)))
         for corner in range(2 ** n):
             idx = tuple(degs[i] if corner >> i & 1 else 0 for i in range(n))
             pt = [hi[i] if corner >> i & 1 else lo[i] for i in range(n)]
