@@ -115,14 +115,14 @@ def test_bernstein_vertex_coefficients_are_the_values_at_the_vertices(case):
     # defining property of the Bernstein form: the coefficient at a vertex of the unit cube is
     # the value of the polynomial there (times the positive scales); on both backends
     (n, degs, p), (lo, hi) = case
-    from verify.bernstein import _bern_matrix_int
+    from math import comb, lcm
 
     for name in BACKENDS:
         up = _with_backend(name, P.to_unit_box, p, lo, hi, degs)
         B = bernstein_int(up)
-        L = 1
+        L = 1  # bernstein_int scales axis by axis by lcm_m C(d, m) (verify/bernstein.py)
         for d in degs:
-            L *= _bern_matrix_int(d)[1]
+            L *= lcm(*(comb(d, m) for m in range(d + 1)))
         for corner in range(2 ** n):
             idx = tuple(degs[i] if corner >> i & 1 else 0 for i in range(n))
             pt = [hi[i] if corner >> i & 1 else lo[i] for i in range(n)]
@@ -231,3 +231,30 @@ def test_interval_bounds_on_fmpq_equal_the_fraction_bounds(p, lo, w):
     exact = {e: type(c)(c.lo, c.lo) for e, c in p.items()}
     assert ipoly_eval_exact(exact, lo[0], lo[1]) == sum(
         (c.lo * lo[0] ** i * lo[1] ** j for (i, j), c in exact.items()), F(0))
+
+
+@given(st.sampled_from(sorted(CONFIGS)),
+       st.fractions(min_value=0, max_value=32, max_denominator=997),
+       st.fractions(min_value=0, max_value=32, max_denominator=997))
+def test_exact_rho_equals_sympy_substitution(name, v, v1):
+    # rho.exact evaluates its polynomial branches in integers: the values must be those of
+    # substituting the rational point into the branch expressions
+    rho = CONFIGS[name].rho
+    V, V1 = sympy.symbols("v v1", real=True)
+    got = rho.exact(v, v1)
+    for br in rho.branches():
+        if br.contains(v, v1):
+            subs = {V: sympy.Rational(v.numerator, v.denominator), V1: sympy.Rational(v1.numerator, v1.denominator)}
+            want = [e.subs(subs) for e in (br.expr, br.rho_v(), br.rho_v1())]
+            assert got == tuple(F(int(x.p), int(x.q)) for x in want)
+            break
+
+
+@given(st.sampled_from(sorted(CONFIGS)), st.integers(1, 5000), st.integers(0, 2**32 - 1))
+def test_rho_and_partials_are_the_three_methods_bit_for_bit(name, n, seed):
+    rho = CONFIGS[name].rho
+    rng = np.random.default_rng(seed)
+    v, v1 = rng.uniform(0, 40, n), rng.uniform(0, 40, n)
+    got = rho.rho_and_partials(v, v1)
+    for a, b in zip(got, (rho(v, v1), rho.rho_v(v, v1), rho.rho_v1(v, v1))):
+        assert np.array_equal(a, b)

@@ -9,7 +9,6 @@ import json
 from pathlib import Path
 
 import click
-import numpy as np
 
 from ._options import default_out, headline, output_options, complete_config
 
@@ -28,6 +27,8 @@ __all__ = ["command"]
 def command(scenario: str, config_path: str | None, out_dir: str | None, pdf: bool = False,
             as_json: bool = False) -> int:
     """Simulate SCENARIO (docs/scenario-format.md) in closed loop with the safety filter and plot it."""
+    import numpy as np  # here, not at import: `cbfcert --help` loads every command module
+
     from controllers.errors import ScenarioError
 
     from ..config import load_config
