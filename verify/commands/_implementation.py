@@ -28,7 +28,7 @@ OPTION_KEYS: dict[str, tuple[str, str, str, float, str]] = {
     "error_v": ("e_v", "EV", "m/s", 10, "Bound on the own-speed measurement error e_v [m/s]."),
     "error_v1": ("e_v1", "EV1", "m/s", 10, "Bound on the lead-speed measurement error e_v1 [m/s]."),
     "lag_window": ("lag_window", "S0", "s", 60,
-                   "Window s0 [s] of the actuator-lag bound (docs/implementation.md); default: chosen."),
+                   "Window s0 [s] of the actuator-lag bound (docs/implementation.md)."),
 }
 
 
@@ -51,7 +51,10 @@ def implementation_options(func: Callable[..., Any]) -> Callable[..., Any]:
         lo_open = opt == "lag_window"
         wrapper = click.option(flag, opt, default=None, metavar=metavar,
                                type=Real(0, most, lo_open=lo_open, unit=unit),
-                               help=text + " Overrides [implementation] " + key + ".")(wrapper)
+                               help=text + " Overrides [implementation] " + key + ". Default: "
+                               + ("the file's value, else chosen by the tool."
+                                  if opt == "lag_window" else "the file's value, else 0.")
+                               )(wrapper)
     return wrapper
 
 

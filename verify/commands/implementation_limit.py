@@ -19,28 +19,29 @@ from pathlib import Path
 import click
 
 from ._implementation import implementation_options, with_implementation
-from ._options import TIME_BUDGET
+from ._options import TIME_BUDGET, complete_config, default_out, headline, output_options, progress_enabled
 
 __all__ = ["command"]
 
 
 @click.command("implementation-limit")
-@click.argument("config", metavar="CONFIG")
+@click.argument("config", metavar="CONFIG", shell_complete=complete_config)
 @implementation_options
 @click.option("--over", "over", required=True,
               type=click.Choice(["lag", "dt-c", "v2x-delay", "error-h", "error-v", "error-v1"]),
-              help="The implementation parameter to bisect (same names and units as the options).")
+              help="The implementation parameter to bisect (same names and units [s, m, m/s] as the options).")
 @click.option("--range", "range_text", default=None, metavar="LO:HI",
               help="Search range (exact decimals or p/q). Default: 0 to 1 (s, m or m/s).")
 @click.option("--rel-width", default="1/20", show_default=True, metavar="W",
-              help="Stop when the bracket is narrower than W times its upper end.")
+              help="Stop when the bracket is narrower than W times its upper end (exact rational).")
 @click.option("--tolerance", default=None, metavar="EPS",
-              help="Certify m >= -EPS on b >= -EPS/gamma at every point (exact rational, m/s).")
+              help="Certify m >= -EPS [m/s] on b >= -EPS/gamma at every point (exact rational). "
+                   "Default: exact (no tolerance).")
 @click.option("--time-budget", default=60.0, show_default=True, type=TIME_BUDGET,
               help="Engine budget per evaluated value [s]; undecided counts as not certified.")
 @click.option("--out", "out_dir", default=None, metavar="DIR",
-              help="Directory for limit.json and certificate.json (default: out/<config name>-limit-<key>).")
-@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+              help="Directory for limit.json and certificate.json. Default: out/<name>/implementation-limit/<key>.")
+@output_options()
 def command(config: str, over: str, range_text: str | None, rel_width: str, tolerance: str | None,
             time_budget: float, out_dir: str | None, as_json: bool, implementation: dict | None = None) -> int:
     """Bracket the largest value of one implementation parameter for which CONFIG is certified."""
@@ -61,8 +62,8 @@ def command(config: str, over: str, range_text: str | None, rel_width: str, tole
         if eps <= 0:
             raise ConfigError(f"--tolerance = {tolerance}: must be > 0 (m/s)")
     width = parse_fraction(rel_width, "--rel-width")
-    out = check_output_dir(Path(out_dir) if out_dir else Path("out") / f"{cfg.name}-limit-{key}")
-    progress = None if as_json or not sys.stderr.isatty() else (lambda msg: click.echo(f"  {msg}", err=True))
+    out = check_output_dir(Path(out_dir) if out_dir else default_out(cfg.name, "implementation-limit", key))
+    progress = (lambda msg: click.echo(f"  {msg}", err=True)) if progress_enabled(as_json) else None
     res = largest_certified(cfg, key, lo, hi, rel_width=width, tolerance=eps, time_budget=time_budget,
                             progress=progress)
     command_line = "cbfcert " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv else ""
@@ -76,12 +77,13 @@ def command(config: str, over: str, range_text: str | None, rel_width: str, tole
     doc["digest"] = canonical_digest(doc)
     atomic_write_text(out / "limit.json", json.dumps(doc, indent=1, ensure_ascii=False))
     if as_json:
-        click.echo(json.dumps(res.to_json()))
+        files = [str(out / "limit.json")] + ([str(cert_path)] if cert_path is not None else [])
+        click.echo(json.dumps({**res.to_json(), "files": files}))
         return res.status.exit_code
     c = "none" if res.certified is None else f"{fraction_str(res.certified)} {unit}"
     n = "none found" if res.not_certified is None else f"{fraction_str(res.not_certified)} {unit}"
-    click.echo(f"{config}: largest {over} ({key}) certified: {res.status.value}; certified at {c}, "
-               f"not certified at {n} ({len(res.points)} values, {res.seconds:.1f} s)")
+    headline(f"{config}: largest {over} ({key}) certified: {res.status.value}; certified at {c}, "
+             f"not certified at {n} ({len(res.points)} values, {res.seconds:.1f} s)")
     for p in res.points:
         click.echo(f"  {key} = {fraction_str(p.value)} {unit}: {p.verdict} ({p.seconds:.1f} s)")
     if cert_path is not None:
