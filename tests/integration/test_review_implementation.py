@@ -381,3 +381,35 @@ def test_zero_perturbation_gives_the_ideal_pieces(tmp_path):
     zero.write_text(text + "\n[implementation]\ndt_c = 0.0\ntau_a = 0.0\ne_h = 0.0\n", encoding="utf-8")
     a, b = build_pieces(load_config(zero)), build_pieces(load_config(EXAMPLE))
     assert a.pieces == b.pieces and a.b_max == b.b_max and a.error_box == ()
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "review: docs/implementation.md (and the comment of examples/touching_zero_moving_lead.toml) say no "
+    "nonzero implementation certifies touching_zero, but touching_zero --error-h 0.1 is CERTIFIED (exactly, "
+    "no tolerance): with h_st = 5 m > d0 + e_h the stopped truck's measured headway stays in the stop band"))
+def test_docs_do_not_deny_the_certified_headway_error_of_touching_zero():
+    res = certify(config_with(load_config("touching_zero"), e_h=0.1), time_budget=120.0)
+    assert res.verdict.value == "certified"
+    # the reviewer's own pointwise model agrees: the worst margin is >= 0 (0 at standstill)
+    assert _pointwise_min_touching_zero_eh(0.1) > -1e-9
+    text = (ROOT / "docs" / "implementation.md").read_text(encoding="utf-8")
+    assert "no nonzero implementation certifies" not in text.replace("\n", " ")
+
+
+def _pointwise_min_touching_zero_eh(e_h: float, n=200_000) -> float:
+    cfg = load_config("touching_zero")
+    rng = np.random.default_rng(0)
+    lim = cfg.limits
+    ulo, uup, ppm = float(lim.u_low), float(lim.u_up), float(lim.power_per_mass)
+    v = rng.uniform(0, 6, n)
+    v[: n // 4] = 0.0
+    v1 = np.clip(v + rng.uniform(-2, 2, n), 0, 32)
+    v1[: n // 8] = 0.0
+    b = rng.exponential(0.2, n)
+    e = rng.choice([-e_h, e_h], n)
+    h = 2 + 2.25 * v + b
+    c = np.clip(ccc_command(cfg.ccc, h + e, v, v1), -ulo, uup)
+    c = np.minimum(c, np.where(v > 0, ppm / np.maximum(v, 1e-300), np.inf))
+    a = np.where((v <= 0) & (c < 0), 0.0, c)
+    m = (v1 - v) - 2.25 * a + 0.5 * b
+    return float(np.min(np.where(np.abs(v - v1) <= 2, m, np.inf)))
