@@ -413,3 +413,23 @@ def _pointwise_min_touching_zero_eh(e_h: float, n=200_000) -> float:
     a = np.where((v <= 0) & (c < 0), 0.0, c)
     m = (v1 - v) - 2.25 * a + 0.5 * b
     return float(np.min(np.where(np.abs(v - v1) <= 2, m, np.inf)))
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "review: with lag and no lag_window the default window s0 (hence eps and the box E) depends on the "
+    "gains (default_lag_window uses alpha, alpha_cc, beta, kappa), so the vertices of a gain region prove (R) "
+    "for DIFFERENT (E, eps); the convexity argument of docs/implementation.md (half-planes at a fixed "
+    "(x, e, a1, a_w)) needs one common (E, eps), and check_convexity does not refuse this case"))
+def test_gain_region_under_lag_has_one_condition_for_all_gains():
+    from controllers.errors import ConfigError
+    from verify.regions import check_convexity
+
+    base = _cfg(tau_a=0.028)
+    r1 = robust_condition(config_with(base, beta=0.4))
+    r2 = robust_condition(config_with(base, beta=0.5))
+    if r1.s0 == r2.s0 and r1.box == r2.box and r1.eps == r2.eps:
+        return  # one condition for every gain point: the convexity argument applies
+    # today: s0 = 14/125 s (eps ~ 0.0183) at beta = 0.4 but 21/250 s (eps ~ 0.0498) at beta = 0.5;
+    # then a region over beta must be refused (or use one window for the whole box)
+    with pytest.raises(ConfigError):
+        check_convexity(base, ("alpha", "beta"))
