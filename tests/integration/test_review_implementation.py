@@ -433,3 +433,20 @@ def test_gain_region_under_lag_has_one_condition_for_all_gains():
     # then a region over beta must be refused (or use one window for the whole box)
     with pytest.raises(ConfigError):
         check_convexity(base, ("alpha", "beta"))
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "review: the options are not one set: `certify --dt-c 0` means continuous time, `stress --dt-c 0` is "
+    "refused (stress keeps its own options; its --v2x-delay is the latency, so with --v2x-period the data "
+    "age exceeds what `certify --v2x-delay` certifies)"))
+def test_dt_c_zero_means_the_same_for_certify_and_stress(tmp_path):
+    from click.testing import CliRunner
+
+    from verify.cli import cli
+
+    runner = CliRunner()
+    cert = runner.invoke(cli, ["certify", EXAMPLE, "--dt-c", "0", "--out", str(tmp_path / "c")])
+    assert cert.exit_code == 0, cert.output  # certified: continuous time, the ideal loop
+    stress = runner.invoke(cli, ["stress", EXAMPLE, "--dt-c", "0", "--trials", "1", "--duration", "1",
+                                 "--no-cut-ins", "--out", str(tmp_path / "s")])
+    assert stress.exit_code == 0, stress.output  # today: exit 2, "--dt-c ... 0" out of range
