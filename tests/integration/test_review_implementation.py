@@ -171,15 +171,12 @@ def test_error_box_covers_extrapolation_with_the_measured_lead_speed():
 
 
 # ---------------------------------------------------------------------------------------------
-# Finding 3: the trusted base grew (verify/robust.py) without docs/trusted-base.md
+# Checked (fixed on issue-16a during the review): the trusted base lists the robust modules
 # ---------------------------------------------------------------------------------------------
 
-@pytest.mark.xfail(strict=True, reason=(
-    "review: verify-certificate now rebuilds robust pieces through verify/robust.py (and "
-    "controllers/implementation.py), but docs/trusted-base.md does not list them"))
 def test_trusted_base_doc_lists_the_robust_modules():
     text = (ROOT / "docs" / "trusted-base.md").read_text(encoding="utf-8")
-    assert "verify/robust.py" in text
+    assert "verify/robust.py" in text and "controllers/implementation.py" in text
 
 
 _RUNNER = r"""
