@@ -216,10 +216,14 @@ def robust_condition(config) -> RobustCondition:
     closing = max(Fraction(0), vhi - v1lo if cm is None else min(vhi - v1lo, cm))
     opening = max(Fraction(0), v1hi - vlo if cm is None else min(v1hi - vlo, cm))
     # h(t_k) - h(t) = int (v - v1) in [-A opening, A closing]; V2X position sigma' <= sigma old:
-    # not extrapolated it is short by int v1 in [0, sigma v1_max]; extrapolated with v1 its error
-    # is -int (v1(s) - v1(t0)) in [-a1_max sigma^2/2, -a1_min sigma^2/2]. E covers both.
-    dh_minus = impl.e_h + age * opening + max(sigma * v1hi, sigma * sigma * a1hi / 2)
-    dh_plus = impl.e_h + age * closing + sigma * sigma * (-a1lo) / 2
+    # not extrapolated it is short by int v1 in [0, sigma v1_max]; extrapolated with the packet's
+    # MEASURED speed v1(t0) + n, |n| <= e_v1 (verify/simulator.py: held_s + held_v (t - held_t)),
+    # its error is n sigma' - int (v1(s) - v1(t0)), in
+    # [-(e_v1 sigma + a1_max^+ sigma^2/2), e_v1 sigma + a1_min^- sigma^2/2]. E covers both.
+    extrap_minus = impl.e_v1 * sigma + max(Fraction(0), a1hi) * sigma * sigma / 2
+    extrap_plus = impl.e_v1 * sigma + max(Fraction(0), -a1lo) * sigma * sigma / 2
+    dh_minus = impl.e_h + age * opening + max(sigma * v1hi, extrap_minus)
+    dh_plus = impl.e_h + age * closing + extrap_plus
     # v1(t_k - sigma') - v1(t) in [-(A + sigma) a1_max, -(A + sigma) a1_min]
     dv1_minus = impl.e_v1 + (age + sigma) * a1hi
     dv1_plus = impl.e_v1 + (age + sigma) * (-a1lo)

@@ -148,10 +148,6 @@ def test_own_loop_locates_the_lag_gap_in_the_initial_actuator_state(lag_certific
 # Finding 2: V2X position extrapolated with the MEASURED lead speed is outside the box E
 # ---------------------------------------------------------------------------------------------
 
-@pytest.mark.xfail(strict=True, reason=(
-    "review: the error box assumes the V2X position is extrapolated with the exact v1; the project's "
-    "simulator (v2x.extrapolate) extrapolates with the received (noisy) speed, which adds up to "
-    "e_v1 * sigma_v2x to e_h; robust_condition's Dh_plus omits it"))
 def test_error_box_covers_extrapolation_with_the_measured_lead_speed():
     # Admissible implementation history: both vehicles at 10 m/s (no closing, so the ZOH term
     # A * closing is 0 with dt_c = 0), the packet is sigma old and its speed reads 10 + e_v1
