@@ -951,6 +951,12 @@ def certified_envelope(config, keys: Sequence[str], *, direction: str | None = N
         raise ConfigError(f"--over given {len(keys)} times: give one axis, or two for a staircase")
     if len(set(keys)) != len(keys):
         raise ConfigError(f"--over {keys[0]}: given twice; give two different axes")
+    # under lag: one window for every point (chosen at the configuration's own values), so the
+    # monotone/interval structure is about one robust condition (docs/implementation.md)
+    from .robust import with_common_lag_window
+
+    chosen = config.implementation.tau_a > 0 and config.implementation.lag_window is None
+    config = with_common_lag_window(config)
     axes = [parse_axis(config, k) for k in keys]
     if direction is None:
         a = axes[0]
@@ -986,6 +992,9 @@ def certified_envelope(config, keys: Sequence[str], *, direction: str | None = N
                    deadline=None if max_seconds is None else t0 + max_seconds, progress=progress)
     rows: list[EnvelopeRow] = []
     notes: list[str] = []
+    if chosen:
+        notes.append(f"lag window s0 = {fraction_str(config.implementation.lag_window)} s chosen once, at the "
+                     "configuration's own values, for every point (one robust condition along the axes)")
     row_changed = False  # the first axis's structure differs in some row
     lo, hi = rng[keys[0]]
     if len(keys) == 1:

@@ -148,6 +148,34 @@ def _read_pt(axes, d) -> tuple[Fraction, Fraction]:
     return (parse_fraction(d[axes[0]], axes[0]), parse_fraction(d[axes[1]], axes[1]))
 
 
+def _check_one_condition(rep: VerificationReport, base, vertices) -> None:
+    """Every vertex certificate states the same implementation block (parameters, ``s0``,
+    ``eps``, ``E``) and it is the base configuration's: the half-plane argument at a fixed
+    ``(x, e, a1, a_w)`` (docs/implementation.md#regions-sweeps-envelopes-the-largest-lag) needs one
+    robust condition for every gain of the region."""
+    if base.implementation.is_ideal:
+        rep.add("one-condition", all("implementation" not in vx.get("certificate", {}).get("claim", {})
+                                     for vx in vertices if isinstance(vx, dict)),
+                "ideal loop: no vertex claims an implementation")
+        return
+    from .robust import robust_condition
+
+    want = robust_condition(base).to_json(base)
+    bad = []
+    for i, vx in enumerate(vertices):
+        try:
+            got = vx["certificate"]["claim"]["implementation"]
+            diff = sorted(k for k in want if got.get(k) != want[k])
+        except (KeyError, TypeError, AttributeError):
+            diff = ["implementation"]
+        if diff:
+            bad.append(f"vertex {i}: {', '.join(diff)} differ from the base configuration's")
+    s0 = want["lag_window_s0"]
+    rep.add("one-condition", not bad,
+            f"every vertex states the base's implementation (s0 = {s0} s, eps = {want['lag_weight_eps']}, the same E)"
+            if not bad else "the vertices prove different robust conditions: " + "; ".join(bad[:3]))
+
+
 def verify_region_certificate(data: dict, *, recheck_vertices: bool = True) -> VerificationReport:
     """Re-check a region certificate exactly (no solver).
 
@@ -224,6 +252,7 @@ def verify_region_certificate(data: dict, *, recheck_vertices: bool = True) -> V
     rep.add("vertex-certificates", not bad,
             f"{len(verts)} vertex certificates re-verified, each for config_with(base, {axes[0]}, {axes[1]} = vertex)"
             if not bad else "; ".join(bad[:3]))
+    _check_one_condition(rep, base, data.get("vertices", []))
 
     # the inner polygon is exactly the convex hull of the certified vertices
     try:

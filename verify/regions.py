@@ -222,6 +222,16 @@ def check_convexity(config, axes: tuple[str, str]) -> None:
     finite), the passing ``(theta, gamma)`` at one state form a non-convex union (module
     docstring), so certified vertices would not certify a polygon.
     """
+    impl = config.implementation
+    if impl.tau_a > 0 and impl.lag_window is None:
+        # the default window s0 depends on the gains (verify.robust.default_lag_window), so the
+        # vertices would prove (R) for different (s0, eps, E); the half-plane argument at a fixed
+        # (x, e, a1, a_w) needs one condition for every gain (docs/implementation.md)
+        raise ConfigError(
+            f"[implementation] tau_a = {_short(impl.tau_a)} without lag_window: the default lag window depends on "
+            f"the gains, so the vertices of a region over ({axes[0]}, {axes[1]}) would prove different robust "
+            "conditions and would not certify the polygon; give lag_window (compute_region chooses one for the "
+            "whole box with verify.robust.with_common_lag_window)")
     if "gamma" in axes:
         # the argument needs rho_v > 0: where rho_v < 0 the passing set at a state is
         # {sat(u) >= y}, and the LOWER limit then makes it a non-convex union in (theta, gamma)
@@ -1481,8 +1491,17 @@ def compute_region(config, axes: Sequence[str] | str = ("alpha", "beta"), box: B
     """
     axes_t = parse_axes(axes)
     box = region_box(axes_t) if box is None else region_box(axes_t, {axes_t[0]: box[0], axes_t[1]: box[1]})
+    # one lag window for the whole box (chosen at the configuration's own gains), so that every
+    # vertex proves the same (R) (docs/implementation.md#regions-sweeps-envelopes-the-largest-lag)
+    from .robust import with_common_lag_window
+
+    chosen = config.implementation.tau_a > 0 and config.implementation.lag_window is None
+    config = with_common_lag_window(config)
     check_convexity(config, axes_t)
     s = _Search(config, axes_t, box, workers=workers, call_budget=call_budget, seed=seed, progress=progress)
+    if chosen:
+        s.notes.append(f"lag window s0 = {fraction_str(config.implementation.lag_window)} s chosen once, at the "
+                       "configured gains, for every gain pair of the box (one robust condition for the region)")
     try:
         s.run(tightness=tightness, budget=time_budget, min_vertices=min_vertices)
     except BaseException as exc:  # Ctrl-C / SIGTERM: stop the workers now, not after their tasks

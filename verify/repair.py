@@ -362,9 +362,10 @@ _REGION_AXES = {"ccc.alpha": "alpha", "ccc.beta": "beta", "ccc.alpha_cc": "alpha
 
 def _region_refused(config, gains: tuple[str, str]) -> bool:
     from .regions import check_convexity
+    from .robust import with_common_lag_window
 
     try:
-        check_convexity(config, gains)
+        check_convexity(with_common_lag_window(config), gains)  # compute_region fixes the window
     except ConfigError:
         return True
     return False

@@ -39,7 +39,7 @@ from controllers.exact import fraction_str
 from controllers.symbols import as_expr, b as B, h as H, rational as rat, v as V, v1 as V1
 
 __all__ = ["ErrorBox", "RobustCondition", "robust_condition", "lag_weight", "measured_law_pieces",
-           "build_robust_pieces", "ERROR_SYMBOLS", "WINDOW_FACTORS", "default_lag_window",
+           "build_robust_pieces", "ERROR_SYMBOLS", "WINDOW_FACTORS", "default_lag_window", "with_common_lag_window",
            "robust_claim_json", "robust_margin_exact"]
 
 #: The error variables of the robust pieces, in this order after ``(b, v, v1)``.
@@ -180,6 +180,24 @@ def default_lag_window(config, tau: Fraction) -> Fraction:
         if best is None or loss < best[0]:
             best = (loss, k)
     return best[1] * tau
+
+
+def with_common_lag_window(config):
+    """``config`` with its lag window stated: ``lag_window = default_lag_window(config, tau_a)``
+    when ``tau_a > 0`` and no window is given, else ``config`` unchanged.
+
+    The default window depends on the gains, the limits and ``D``, so the points of a gain
+    region, a sweep's region or an envelope would otherwise prove (R) for different
+    ``(s0, eps, E)``. Their convexity and monotonicity arguments (docs/implementation.md#regions-
+    sweeps-envelopes-the-largest-lag) need ONE condition, so these searches choose the window
+    once, at the configuration's own values, and every point's certificate states it.
+    """
+    impl = config.implementation
+    if impl.tau_a == 0 or impl.lag_window is not None:
+        return config
+    from .config import config_with
+
+    return config_with(config, lag_window=default_lag_window(config, impl.tau_a))
 
 
 def _require(config) -> None:

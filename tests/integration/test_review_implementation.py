@@ -376,10 +376,6 @@ def test_zero_perturbation_gives_the_ideal_pieces(tmp_path):
     assert a.pieces == b.pieces and a.b_max == b.b_max and a.error_box == ()
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "review: docs/implementation.md (and the comment of examples/touching_zero_moving_lead.toml) say no "
-    "nonzero implementation certifies touching_zero, but touching_zero --error-h 0.1 is CERTIFIED (exactly, "
-    "no tolerance): with h_st = 5 m > d0 + e_h the stopped truck's measured headway stays in the stop band"))
 def test_docs_do_not_deny_the_certified_headway_error_of_touching_zero():
     res = certify(config_with(load_config("touching_zero"), e_h=0.1), time_budget=120.0)
     assert res.verdict.value == "certified"
@@ -387,6 +383,8 @@ def test_docs_do_not_deny_the_certified_headway_error_of_touching_zero():
     assert _pointwise_min_touching_zero_eh(0.1) > -1e-9
     text = (ROOT / "docs" / "implementation.md").read_text(encoding="utf-8")
     assert "no nonzero implementation certifies" not in text.replace("\n", " ")
+    example = (ROOT / "examples" / f"{EXAMPLE}.toml").read_text(encoding="utf-8")
+    assert "no implementation with a nonzero perturbation" not in example.replace("\n# ", " ")
 
 
 def _pointwise_min_touching_zero_eh(e_h: float, n=200_000) -> float:
@@ -408,11 +406,6 @@ def _pointwise_min_touching_zero_eh(e_h: float, n=200_000) -> float:
     return float(np.min(np.where(np.abs(v - v1) <= 2, m, np.inf)))
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "review: with lag and no lag_window the default window s0 (hence eps and the box E) depends on the "
-    "gains (default_lag_window uses alpha, alpha_cc, beta, kappa), so the vertices of a gain region prove (R) "
-    "for DIFFERENT (E, eps); the convexity argument of docs/implementation.md (half-planes at a fixed "
-    "(x, e, a1, a_w)) needs one common (E, eps), and check_convexity does not refuse this case"))
 def test_gain_region_under_lag_has_one_condition_for_all_gains():
     from controllers.errors import ConfigError
     from verify.regions import check_convexity

@@ -71,7 +71,10 @@ def command(config: str, axes_text: str, ranges: tuple[str, ...], tightness: flo
     from ..region_certificate import region_certificate
     from ..regions import check_convexity, compute_region, parse_axes, parse_range, region_box
 
-    cfg = with_implementation(load_config(config), implementation or {})
+    from ..robust import with_common_lag_window
+
+    # under lag: one window for the whole box, stated in every vertex certificate
+    cfg = with_common_lag_window(with_implementation(load_config(config), implementation or {}))
     axes = parse_axes(axes_text)
     rng = dict(parse_range(r) for r in ranges)
     box = region_box(axes, rng)

@@ -168,7 +168,9 @@ def command(config: str, overs: tuple[str, ...], axes_text: str | None, ranges: 
         clash = set(axes) & set(names)
         if clash:
             raise ConfigError(f"--over {sorted(clash)[0]}: also a region axis (--axes {axes_text}); sweep other parameters")
-        check_convexity(cfg, axes)
+        from ..robust import with_common_lag_window
+
+        check_convexity(with_common_lag_window(cfg), axes)  # each point's region fixes its window
     elif ranges:
         raise ConfigError("--range: only used with --axes (the region box)")
     from controllers.files import check_output_dir
