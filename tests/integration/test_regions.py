@@ -251,3 +251,43 @@ def test_touching_zero_region_tight_within_a_minute():
     assert r.tightness >= F(98, 100) and r.seconds < 60
     rep = verify_region_certificate(region_certificate(r))
     assert rep.ok, rep.failures()
+
+
+@functools.lru_cache(maxsize=None)
+def lag_region():
+    """A region under lag (tau_a = 0.02 s) without lag_window: the search fixes one window."""
+    cfg = config_with(load_config("touching_zero_moving_lead"), tau_a=0.02)
+    return compute_region(cfg, ("alpha", "beta"), None, time_budget=30, workers=1, call_budget=10)
+
+
+def test_region_under_lag_proves_one_condition_for_every_vertex():
+    from controllers.errors import ConfigError
+    from verify.regions import check_convexity
+    from verify.robust import default_lag_window, robust_condition
+
+    r = lag_region()
+    assert r.status is RegionStatus.NONEMPTY and len(r.vertices) >= 3
+    base = load_config("touching_zero_moving_lead")
+    s0 = default_lag_window(config_with(base, tau_a=0.02), F(1, 50))  # at the configured gains
+    assert r.config.implementation.lag_window == s0
+    want = robust_condition(r.config).to_json(r.config)
+    for vx in r.vertices:
+        assert vx.certificate["claim"]["implementation"]["lag_window_s0"] == want["lag_window_s0"]
+        assert vx.certificate["claim"]["implementation"]["error_box"] == want["error_box"]
+    doc = region_certificate(r)
+    rep = verify_region_certificate(doc)
+    assert rep.ok, rep.failures()
+    assert any(n == "one-condition" for n, _ok, _m in rep.checks)
+
+    def resealed(d):
+        d["digest"] = canonical_digest(d)
+        return d
+
+    # a vertex stating another window is refused (also without re-checking the vertices)
+    bad = copy.deepcopy(doc)
+    bad["vertices"][0]["certificate"]["claim"]["implementation"]["lag_window_s0"] = "1/10"
+    rep = verify_region_certificate(resealed(bad), recheck_vertices=False)
+    assert not rep.ok and any(n == "one-condition" for n, _ in rep.failures())
+    # a base configuration without the window (each vertex its own default) is refused
+    with pytest.raises(ConfigError, match="lag_window"):
+        check_convexity(config_with(r.config, lag_window=None), r.axes)

@@ -16,7 +16,7 @@ import math
 from fractions import Fraction as F
 
 import pytest
-from hypothesis import assume, given, settings, strategies as st
+from hypothesis import assume, example, given, settings, strategies as st
 
 from controllers.ccc_law import ccc_command_exact
 from verify.config import config_with, load_config
@@ -126,6 +126,45 @@ def test_error_box_is_nested_in_the_period_and_the_lag(name, a, b, tau):
         lo_t = robust_condition(config_with(base, dt_c=lo, tau_a=F(tau, 10), lag_window=1))
         hi_t = robust_condition(config_with(base, dt_c=lo, tau_a=F(tau, 10) + F(1, 10), lag_window=1))
         assert lo_t.eps <= hi_t.eps and lo_t.box == hi_t.box
+
+
+@settings(max_examples=60, deadline=None)
+@given(name=st.sampled_from(ROBUST_CONFIGS), tau=st.integers(1, 50), alpha=st.integers(1, 24),
+       beta=st.integers(0, 24), alpha_cc=st.integers(1, 24))
+def test_common_lag_window_gives_one_condition_for_every_gain(name, tau, alpha, beta, alpha_cc):
+    # a gain region (or an envelope) under lag proves ONE (s0, eps, E) for all its gains: the
+    # half-plane argument at a fixed (x, e, a1, a_w) needs it (docs/implementation.md)
+    from verify.robust import with_common_lag_window
+
+    base = with_common_lag_window(config_with(_base(name), tau_a=F(tau, 100)))
+    assert base.implementation.lag_window is not None
+    assert with_common_lag_window(base) is base  # a stated window is kept
+    other = config_with(base, alpha=F(alpha, 20), beta=F(beta, 20), alpha_cc=F(alpha_cc, 20))
+    assert robust_condition(other) == robust_condition(base)
+
+
+@settings(max_examples=200, deadline=None)
+@given(name=st.sampled_from(ROBUST_CONFIGS), e_v1=st.integers(0, 20), sigma=st.integers(0, 20),
+       age=st.integers(0, 20), n=st.integers(-100, 100), c=st.integers(0, 100), a=st.integers(0, 100),
+       b=st.integers(0, 100))
+@example(name="touching_zero", e_v1=10, sigma=10, age=20, n=100, c=0, a=0, b=0)  # the worst case, upper end
+@example(name="touching_zero", e_v1=10, sigma=10, age=20, n=-100, c=0, a=100, b=100)  # lower end
+def test_error_box_covers_v2x_extrapolation_with_the_measured_lead_speed(name, e_v1, sigma, age, n, c, a, b):
+    # the V2X position s1(t0) + (v1(t0) + noise) sigma' (verify/simulator.py extrapolates with
+    # the received speed), sigma' <= sigma_v2x, |noise| <= e_v1, the lead's acceleration
+    # piecewise constant in [a1_min, a1_max]: its headway error lies in E's e_h range
+    base = _base(name)
+    cfg = config_with(base, e_v1=F(e_v1, 10), sigma_v2x=F(sigma, 10))
+    box = robust_condition(cfg).box
+    a1lo, a1hi = cfg.domain.a1
+    s1 = F(sigma, 10) * F(age, 20)  # the packet's age sigma'
+    noise = F(e_v1, 10) * F(n, 100)
+    cut = s1 * F(c, 100)
+    acc1, acc2 = a1lo + (a1hi - a1lo) * F(a, 100), a1lo + (a1hi - a1lo) * F(b, 100)
+    # int_0^s1 (v1(u) - v1(t0)) du with v1' = acc1 on [0, cut], acc2 on [cut, s1]
+    drift = acc1 * (s1 * cut - cut * cut / 2) + acc2 * (s1 - cut) ** 2 / 2
+    error = noise * s1 - drift
+    assert -box.h[0] <= error <= box.h[1], (error, box.h)
 
 
 @pytest.mark.parametrize("name", CONFIGS + ("touching_zero_moving_lead", "ttc", "molnar_tolerance"))
