@@ -36,3 +36,18 @@ def test_json_keeps_undecided_distinct_from_false(tmp_path: Path, capsys: pytest
         cli.main(["certify", "touching_zero", "--out", str(tmp_path / "b")])
     out = capsys.readouterr().out
     assert "rho valid CBF under limits: holds; collision-free set: undecided" in out
+
+
+def test_json_names_the_implementation(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as ei:
+        cli.main(["certify", "touching_zero", "--error-h", "0.1", "--out", str(tmp_path / "a"), "--json"])
+    assert ei.value.code == 0
+    doc = json.loads(capsys.readouterr().out)
+    cert = json.loads((tmp_path / "a" / "certificate.json").read_text())
+    impl = doc["implementation"]
+    assert impl == cert["claim"]["implementation"]
+    assert impl["parameters"]["e_h"] == "1/10" and impl["error_box"]["e_h"] == ["-1/10", "1/10"]
+    assert {"lag_window_s0", "series_terms_n", "lag_weight_eps", "command_age_A"} <= set(impl)
+    with pytest.raises(SystemExit):
+        cli.main(["certify", "touching_zero", "--out", str(tmp_path / "b"), "--json"])
+    assert json.loads(capsys.readouterr().out)["implementation"] is None

@@ -103,6 +103,9 @@ def command(config: str, out_dir: str | None, as_json: bool, tolerance: str | No
             "cbf_valid_under_limits": result.cbf_valid.holds,
             "collision_free_set": result.collision_free.holds,
             "pieces": len(result.piece_set.pieces),
+            # what the verdict is about: the certificate's implementation block (parameters, E,
+            # s0, n, eps, A; docs/implementation.md), null for the ideal loop
+            "implementation": doc["claim"].get("implementation"),
             "seconds": round(result.seconds, 4),
             "certificate": str(cert_path),
             **({} if xcheck is None else {"cross_check": {
