@@ -84,6 +84,14 @@ def test_robust_pieces_are_the_condition(name, dt_c, tau, e_h, e_v, e_v1, sigma,
     assert hits, (name, pt)
     if at_jump:
         return
+    from controllers.symbols import v as V, v1 as V1
+
+    on_branches = [br for br in cfg.rho.branches() if all(g.subs({V: v, V1: v1}) >= 0 for g in br.region)]
+    if len(on_branches) > 1:
+        # on a boundary of rho's branches (e.g. highway's v1 = v - 3/2) the branches agree in
+        # rho but not in rho_v, rho_v1; robust_margin_exact uses the branch rho.exact picks, a
+        # piece its own: each piece is checked against its branch at the interior points
+        return
     for pc in hits:
         a_w = None
         if "/aw-low/" in pc.id:
