@@ -188,9 +188,9 @@ def with_common_lag_window(config):
 
     The default window depends on the gains, the limits and ``D``, so the points of a gain
     region, a sweep's region or an envelope would otherwise prove (R) for different
-    ``(s0, eps, E)``. Their convexity and monotonicity arguments (docs/implementation.md#regions-
-    sweeps-envelopes-the-largest-lag) need ONE condition, so these searches choose the window
-    once, at the configuration's own values, and every point's certificate states it.
+    ``(s0, eps, E)``. Their convexity and monotonicity arguments need ONE condition
+    (docs/implementation.md#regions-sweeps-envelopes-the-largest-lag), so these searches choose
+    the window once, at the configuration's own values, and every point's certificate states it.
     """
     impl = config.implementation
     if impl.tau_a == 0 or impl.lag_window is not None:
