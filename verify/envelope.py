@@ -216,6 +216,13 @@ def parse_axis(config, key: str) -> Axis:
         return Axis(key=key, unit=unit, structure=AxisStructure.MONOTONE, persists="up",
                     why="proven monotone: m = ... + gamma b with b = h - rho >= 0 on C, so m grows with gamma")
     if key in _LIMIT_PERSISTS:
+        impl = config.implementation
+        if key == "limits.max_decel" and (impl.dt_c > 0 or impl.tau_a > 0):
+            # (R): the command age A > 0 and E's e_p range [-A u_up, A u_low] grows with u_low
+            # (docs/implementation.md, step 1), so a larger braking limit also enlarges E
+            return Axis(key=key, unit=unit, structure=AxisStructure.UNKNOWN, persists=None,
+                        why=("not known to be monotone under the implementation: a larger braking limit lowers "
+                             "sat(u_CCC) but enlarges the error box E (e_p up to A u_low); evaluated values only"))
         if _assumption1_proven(config):
             return Axis(key=key, unit=unit, structure=AxisStructure.MONOTONE, persists=_LIMIT_PERSISTS[key],
                         why=("proven monotone: Assumption 1 (rho_v > 0 on D) is proven, m is affine in the "

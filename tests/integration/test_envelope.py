@@ -276,6 +276,19 @@ def test_axis_structures_are_stated_only_where_proven():
         assert parse_axis(cfg, key).structure is AxisStructure.UNKNOWN
 
 
+def test_braking_limit_is_not_monotone_under_an_implementation_with_age():
+    # (R) quantifies over e_p in [-A u_up, A u_low]: a larger u_low enlarges E (docs/implementation.md)
+    from verify.config import config_with, load_config
+    from verify.envelope import AxisStructure, parse_axis
+
+    cfg = load_config("touching_zero")
+    assert parse_axis(cfg, "limits.max_decel").structure is AxisStructure.MONOTONE
+    for impl in ({"dt_c": 0.1}, {"tau_a": 0.02}):
+        robust = config_with(cfg, **impl)
+        assert parse_axis(robust, "limits.max_decel").structure is AxisStructure.UNKNOWN
+        assert parse_axis(robust, "limits.max_accel").structure is AxisStructure.MONOTONE
+
+
 def test_tightest_time_headway_of_a_controller(tmp_path):
     """Synthesis: switch a braking rho to the time-headway family and tighten T (molnar law).
 
