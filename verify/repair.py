@@ -129,6 +129,10 @@ def nearest_repair(config, keys: Sequence[str], *, box: dict | None = None, max_
         ``repair.jsonl`` (resumable log) and ``certificates/``.
     """
     t0 = time.perf_counter()
+    # under lag: one window for every evaluated point (interval/convexity arguments need one (R))
+    from .robust import with_common_lag_window
+
+    config = with_common_lag_window(config)
     keys = [k.strip() for k in keys]
     if not keys:
         raise ConfigError("--vary: give at least one parameter, e.g. --vary ccc.alpha,cbf.gamma")
