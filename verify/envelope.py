@@ -216,6 +216,13 @@ def parse_axis(config, key: str) -> Axis:
         return Axis(key=key, unit=unit, structure=AxisStructure.MONOTONE, persists="up",
                     why="proven monotone: m = ... + gamma b with b = h - rho >= 0 on C, so m grows with gamma")
     if key in _LIMIT_PERSISTS:
+        impl = config.implementation
+        if key == "limits.max_decel" and (impl.dt_c > 0 or impl.tau_a > 0):
+            # (R): the command age A > 0 and E's e_p range [-A u_up, A u_low] grows with u_low
+            # (docs/implementation.md, step 1), so a larger braking limit also enlarges E
+            return Axis(key=key, unit=unit, structure=AxisStructure.UNKNOWN, persists=None,
+                        why=("not known to be monotone under the implementation: a larger braking limit lowers "
+                             "sat(u_CCC) but enlarges the error box E (e_p up to A u_low); evaluated values only"))
         if _assumption1_proven(config):
             return Axis(key=key, unit=unit, structure=AxisStructure.MONOTONE, persists=_LIMIT_PERSISTS[key],
                         why=("proven monotone: Assumption 1 (rho_v > 0 on D) is proven, m is affine in the "
@@ -951,6 +958,12 @@ def certified_envelope(config, keys: Sequence[str], *, direction: str | None = N
         raise ConfigError(f"--over given {len(keys)} times: give one axis, or two for a staircase")
     if len(set(keys)) != len(keys):
         raise ConfigError(f"--over {keys[0]}: given twice; give two different axes")
+    # under lag: one window for every point (chosen at the configuration's own values), so the
+    # monotone/interval structure is about one robust condition (docs/implementation.md)
+    from .robust import with_common_lag_window
+
+    chosen = config.implementation.tau_a > 0 and config.implementation.lag_window is None
+    config = with_common_lag_window(config)
     axes = [parse_axis(config, k) for k in keys]
     if direction is None:
         a = axes[0]
@@ -986,6 +999,9 @@ def certified_envelope(config, keys: Sequence[str], *, direction: str | None = N
                    deadline=None if max_seconds is None else t0 + max_seconds, progress=progress)
     rows: list[EnvelopeRow] = []
     notes: list[str] = []
+    if chosen:
+        notes.append(f"lag window s0 = {fraction_str(config.implementation.lag_window)} s chosen once, at the "
+                     "configuration's own values, for every point (one robust condition along the axes)")
     row_changed = False  # the first axis's structure differs in some row
     lo, hi = rng[keys[0]]
     if len(keys) == 1:

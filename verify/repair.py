@@ -129,6 +129,10 @@ def nearest_repair(config, keys: Sequence[str], *, box: dict | None = None, max_
         ``repair.jsonl`` (resumable log) and ``certificates/``.
     """
     t0 = time.perf_counter()
+    # under lag: one window for every evaluated point (interval/convexity arguments need one (R))
+    from .robust import with_common_lag_window
+
+    config = with_common_lag_window(config)
     keys = [k.strip() for k in keys]
     if not keys:
         raise ConfigError("--vary: give at least one parameter, e.g. --vary ccc.alpha,cbf.gamma")
@@ -362,9 +366,10 @@ _REGION_AXES = {"ccc.alpha": "alpha", "ccc.beta": "beta", "ccc.alpha_cc": "alpha
 
 def _region_refused(config, gains: tuple[str, str]) -> bool:
     from .regions import check_convexity
+    from .robust import with_common_lag_window
 
     try:
-        check_convexity(config, gains)
+        check_convexity(with_common_lag_window(config), gains)  # compute_region fixes the window
     except ConfigError:
         return True
     return False

@@ -39,7 +39,7 @@ from controllers.exact import fraction_str
 from controllers.symbols import as_expr, b as B, h as H, rational as rat, v as V, v1 as V1
 
 __all__ = ["ErrorBox", "RobustCondition", "robust_condition", "lag_weight", "measured_law_pieces",
-           "build_robust_pieces", "ERROR_SYMBOLS", "WINDOW_FACTORS", "default_lag_window",
+           "build_robust_pieces", "ERROR_SYMBOLS", "WINDOW_FACTORS", "default_lag_window", "with_common_lag_window",
            "robust_claim_json", "robust_margin_exact"]
 
 #: The error variables of the robust pieces, in this order after ``(b, v, v1)``.
@@ -182,6 +182,24 @@ def default_lag_window(config, tau: Fraction) -> Fraction:
     return best[1] * tau
 
 
+def with_common_lag_window(config):
+    """``config`` with its lag window stated: ``lag_window = default_lag_window(config, tau_a)``
+    when ``tau_a > 0`` and no window is given, else ``config`` unchanged.
+
+    The default window depends on the gains, the limits and ``D``, so the points of a gain
+    region, a sweep's region or an envelope would otherwise prove (R) for different
+    ``(s0, eps, E)``. Their convexity and monotonicity arguments need ONE condition
+    (docs/implementation.md#regions-sweeps-envelopes-the-largest-lag), so these searches choose
+    the window once, at the configuration's own values, and every point's certificate states it.
+    """
+    impl = config.implementation
+    if impl.tau_a == 0 or impl.lag_window is not None:
+        return config
+    from .config import config_with
+
+    return config_with(config, lag_window=default_lag_window(config, impl.tau_a))
+
+
 def _require(config) -> None:
     lim = config.limits
     if lim.u_low is None or lim.u_up is None:
@@ -216,10 +234,14 @@ def robust_condition(config) -> RobustCondition:
     closing = max(Fraction(0), vhi - v1lo if cm is None else min(vhi - v1lo, cm))
     opening = max(Fraction(0), v1hi - vlo if cm is None else min(v1hi - vlo, cm))
     # h(t_k) - h(t) = int (v - v1) in [-A opening, A closing]; V2X position sigma' <= sigma old:
-    # not extrapolated it is short by int v1 in [0, sigma v1_max]; extrapolated with v1 its error
-    # is -int (v1(s) - v1(t0)) in [-a1_max sigma^2/2, -a1_min sigma^2/2]. E covers both.
-    dh_minus = impl.e_h + age * opening + max(sigma * v1hi, sigma * sigma * a1hi / 2)
-    dh_plus = impl.e_h + age * closing + sigma * sigma * (-a1lo) / 2
+    # not extrapolated it is short by int v1 in [0, sigma v1_max]; extrapolated with the packet's
+    # MEASURED speed v1(t0) + n, |n| <= e_v1 (verify/simulator.py: held_s + held_v (t - held_t)),
+    # its error is n sigma' - int (v1(s) - v1(t0)), in
+    # [-(e_v1 sigma + a1_max^+ sigma^2/2), e_v1 sigma + a1_min^- sigma^2/2]. E covers both.
+    extrap_minus = impl.e_v1 * sigma + max(Fraction(0), a1hi) * sigma * sigma / 2
+    extrap_plus = impl.e_v1 * sigma + max(Fraction(0), -a1lo) * sigma * sigma / 2
+    dh_minus = impl.e_h + age * opening + max(sigma * v1hi, extrap_minus)
+    dh_plus = impl.e_h + age * closing + extrap_plus
     # v1(t_k - sigma') - v1(t) in [-(A + sigma) a1_max, -(A + sigma) a1_min]
     dv1_minus = impl.e_v1 + (age + sigma) * a1hi
     dv1_plus = impl.e_v1 + (age + sigma) * (-a1lo)
