@@ -189,7 +189,10 @@ def lead_profiles(config, *, dt: float = 0.02, duration: float = 20.0) -> st.Sea
 def initial_states(draw, config, *, b_max: float = 30.0) -> InitialState:
     """A state in ``C ∩ D``: speeds in the ranges (closing bound respected), ``h = rho + b0``."""
     f = domain_floats(config)
-    v1 = draw(st.one_of(st.sampled_from([f["v1_lo"], f["v1_hi"]]), _floats(f["v1_lo"], f["v1_hi"])))
+    # the ends of the range, and slow leads just above the lowest speed: near standstill the
+    # margin of the CBF condition is smallest (touching_zero's is 0 there)
+    slow = [min(f["v1_lo"] + d, f["v1_hi"]) for d in (0.5, 1.0, 2.0)]
+    v1 = draw(st.one_of(st.sampled_from(sorted({f["v1_lo"], f["v1_hi"], *slow})), _floats(f["v1_lo"], f["v1_hi"])))
     lo = max(f["v_lo"], v1 - f["closing"])
     hi = min(f["v_hi"], v1 + f["closing"])
     assume(lo <= hi)  # no admissible truck speed for this lead speed (a narrow domain)

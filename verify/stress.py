@@ -99,6 +99,9 @@ class StressOptions:
     lag_start : LagStart
         The lagged actuator's initial state; ``command`` (``a(0) = c(0)``) is what the
         robust certificate assumes.
+    shrink : bool
+        Shrink a violating batch to a minimal scenario (``False``: stop at the first
+        violation, as a campaign that only asks *whether* there is one).
     """
 
     trials: int = 200
@@ -120,6 +123,7 @@ class StressOptions:
     e_v1: float = 0.0
     error_mode: ErrorMode = ErrorMode.UNIFORM
     lag_start: LagStart = LagStart.COMMAND
+    shrink: bool = True
 
     def __post_init__(self) -> None:
         for name in ("trials", "batch", "seed"):
@@ -312,7 +316,8 @@ def run_stress(
         suppress_health_check=list(HealthCheck),
         print_blob=False,
         # no explain phase: it re-runs the shrunk example many times only to annotate a report
-        phases=(Phase.explicit, Phase.reuse, Phase.generate, Phase.target, Phase.shrink),
+        phases=(Phase.explicit, Phase.reuse, Phase.generate, Phase.target)
+        + ((Phase.shrink,) if options.shrink else ()),
     )(test)
 
     t0 = time.perf_counter()
