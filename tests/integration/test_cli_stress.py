@@ -78,10 +78,11 @@ def test_replay_detects_a_tampered_record(highway_violation, capsys, tmp_path):
 
 
 def test_stress_human_output_describes_the_scenario(capsys, tmp_path):
+    # a(0) = 0 (not the certificate's a(0) = c(0)): the lag then starts from coasting, found fast
     code, stdout, _ = run(capsys, "stress", TOUCHING, "--trials", "60", "--lag", "0.6", "--dt-c", "0.5",
-                          "--out", str(tmp_path))
+                          "--lag-start", "zero", "--out", str(tmp_path))
     assert code == 1
-    assert "VIOLATION" in stdout and "actuator lag 0.6 s" in stdout and "controller every 0.5 s" in stdout
+    assert "VIOLATION" in stdout and "actuator lag 0.6 s (a(0) = 0)" in stdout and "controller every 0.5 s" in stdout
     assert re.search(r"smallest checked b = -[0-9.]+ m at t = ", stdout)
     assert "cbfcert replay" in stdout
 
