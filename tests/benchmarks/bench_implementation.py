@@ -1,0 +1,204 @@
+"""Benchmark: conservatism of the robust certificate of an implementation (docs/implementation.md).
+
+For ``examples/touching_zero_moving_lead.toml`` (``touching_zero`` with a lead that never
+stops; ``touching_zero`` itself is certified for no nonzero lag, period or speed error), one
+implementation parameter at a time, the others ideal except the controller period: it is the
+simulation step ``dt_c = 0.05`` s (the simulation samples every step, so a continuous-time
+certificate, ``dt_c = 0``, would not cover what is simulated; bisecting ``dt_c`` itself, the
+others are 0):
+
+* **largest certified**: :func:`verify.implementation_limit.largest_certified` (bisection of
+  exact robust certificates, brackets to 5 %);
+* **smallest violating**: bisection over ``stress`` campaigns (fixed seed, ``--trials``
+  Hypothesis examples of up to 8 scenarios each, no cut-ins, the worst-case measurement error
+  for the error bounds, violation = a checked ``b < -1e-4`` m, confirmed by replaying the
+  scenario) between the largest certified value and a cap; "none up to the cap" when the cap's
+  campaign finds nothing. A campaign that finds nothing is no proof, so the bracket's lower end
+  is only "no violation found";
+* the **ratio** smallest violating / largest certified (how much the certificate gives away).
+
+Also the time of the robust ``certify`` against the ideal one (medians of ``--repeats``).
+
+Run from the repository root::
+
+    PYTHONPATH=. python tests/benchmarks/bench_implementation.py [--out tests/benchmarks/results/implementation.json] [--trials 100]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import time
+from fractions import Fraction
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+from controllers.exact import fraction_str  # noqa: E402
+from verify.config import config_with, load_config  # noqa: E402
+from verify.engine import certify  # noqa: E402
+from verify.implementation_limit import largest_certified  # noqa: E402
+from verify.scenario import ErrorMode, parse_scenario, scenario_to_json  # noqa: E402
+from verify.simulator import simulate  # noqa: E402
+from verify.stress import StressOptions, run_stress  # noqa: E402
+
+CONFIG = ROOT / "examples" / "touching_zero_moving_lead.toml"
+DT = 0.05  # simulation step [s]; dt_c and sigma_v2x are bisected on its multiples
+TOL = 1e-4  # violation threshold [m] (tests/property/test_implementation_cross_check.py: TOL_NUM)
+DURATION = 12.0
+
+#: key -> (option name, unit, certify range, stress cap, error mode of the campaigns)
+PARAMETERS = {
+    "tau_a": ("--lag", "s", (Fraction(0), Fraction(1, 2)), Fraction(8), ErrorMode.UNIFORM),
+    "dt_c": ("--dt-c", "s", (Fraction(0), Fraction(1)), Fraction(3), ErrorMode.UNIFORM),
+    "e_v": ("--error-v", "m/s", (Fraction(0), Fraction(1)), Fraction(2), ErrorMode.WORST),
+    "e_v1": ("--error-v1", "m/s", (Fraction(0), Fraction(2)), Fraction(3), ErrorMode.WORST),
+}
+
+
+def base_config(cfg, key: str):
+    """The configuration a key is bisected on: ``dt_c = DT`` unless ``dt_c`` is the key."""
+    return cfg if key == "dt_c" else config_with(cfg, dt_c=Fraction(DT).limit_denominator(1000))
+
+
+def campaign(cfg, key: str, value: Fraction, *, trials: int, seed: int, mode: ErrorMode) -> tuple[bool, float]:
+    """``(violated (confirmed by replay), min_b)`` of one stress campaign at ``key = value``."""
+    c = config_with(cfg, **{key: value})
+    opts = StressOptions.from_implementation(c.implementation, dt=DT, duration=DURATION, trials=trials,
+                                             seed=seed, error_mode=mode, tol=TOL, cut_ins=False, shrink=False)
+    res = run_stress(c, opts)
+    if not res.violated:
+        return False, res.min_b
+    again = parse_scenario(scenario_to_json(res.scenario))
+    rep = simulate(again.config.load(), [again], record=False)
+    return bool(rep.violated[0]), float(rep.min_b[0])
+
+
+def _on_grid(key: str, x: Fraction) -> Fraction:
+    if key in ("dt_c", "sigma_v2x"):  # a multiple of the simulation step
+        k = max(1, round(x / Fraction(DT).limit_denominator(1000)))
+        return k * Fraction(DT).limit_denominator(1000)
+    return x
+
+
+def smallest_violating(cfg, key: str, lo: Fraction, cap: Fraction, *, trials: int, seed: int, mode: ErrorMode,
+                       rel: Fraction = Fraction(1, 20)) -> dict:
+    """Bisection of stress campaigns on ``(lo, cap]``: the smallest value found violating."""
+    points = []
+
+    def run(x):
+        t = time.perf_counter()
+        v, mb = campaign(cfg, key, x, trials=trials, seed=seed, mode=mode)
+        points.append({"value": fraction_str(x), "violated": v, "min_b": mb, "seconds": round(time.perf_counter() - t, 1)})
+        return v
+
+    hi = _on_grid(key, cap)
+    if not run(hi):
+        return {"smallest_violating": None, "no_violation_found_at": fraction_str(hi), "campaigns": points}
+    a = _on_grid(key, lo) if lo > 0 else Fraction(0)
+    if a > 0 and run(a):  # violated at the certified value: a soundness bug (see the cross-check test)
+        return {"smallest_violating": fraction_str(a), "no_violation_found_at": None, "campaigns": points,
+                "SOUNDNESS_BUG": True}
+    b = hi
+    while b - a > rel * b:
+        x = _on_grid(key, (a + b) / 2)
+        if x in (a, b):
+            break
+        if run(x):
+            b = x
+        else:
+            a = x
+    return {"smallest_violating": fraction_str(b), "no_violation_found_at": fraction_str(a), "campaigns": points}
+
+
+def _median_time(fn, repeats: int) -> float:
+    times = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t)
+    return statistics.median(times)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default=str(ROOT / "tests" / "benchmarks" / "results" / "implementation.json"))
+    ap.add_argument("--trials", type=int, default=100, help="Hypothesis examples per stress campaign")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--keys", default=",".join(PARAMETERS), help="comma-separated [implementation] keys")
+    args = ap.parse_args(argv)
+    cfg0 = load_config(CONFIG)
+    rows, details = [], {}
+    for key in args.keys.split(","):
+        option, unit, (lo, hi), cap, mode = PARAMETERS[key]
+        cfg = base_config(cfg0, key)
+        t0 = time.perf_counter()
+        lim = largest_certified(cfg, key, lo, hi, rel_width=Fraction(1, 20))
+        t_cert = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        start = lim.certified if lim.certified is not None else Fraction(0)
+        sv = smallest_violating(cfg, key, start, cap, trials=args.trials, seed=args.seed, mode=mode)
+        t_stress = time.perf_counter() - t0
+        cert = lim.certified
+        viol = None if sv["smallest_violating"] is None else Fraction(sv["smallest_violating"])
+        ratio = None
+        if cert is not None and cert > 0 and viol is not None:
+            ratio = float(viol / cert)
+        rows.append({
+            "parameter": f"{key} ({option}) [{unit}]",
+            "others": "ideal" if key == "dt_c" else f"dt_c = {DT} s",
+            "largest certified": None if cert is None else fraction_str(cert),
+            "not certified at": None if lim.not_certified is None else fraction_str(lim.not_certified),
+            "stress: no violation found at": sv["no_violation_found_at"],
+            "stress: smallest violating": sv["smallest_violating"] or f"none up to {fraction_str(_on_grid(key, cap))}",
+            "ratio violating/certified": ratio if ratio is not None else (
+                f"> {float(_on_grid(key, cap) / cert):.3g}" if cert else None),
+            "error mode": mode.value,
+            "certify s": round(t_cert, 1),
+            "stress s": round(t_stress, 1),
+        })
+        details[key] = {"certify": lim.to_json(), "stress": sv}
+        print(json.dumps(rows[-1]), flush=True)
+
+    # robust certify time vs ideal
+    cfg = cfg0
+    timing = []
+    for label, changes in (("ideal", {}), ("dt_c = 0.1 s", {"dt_c": Fraction(1, 10)}),
+                           ("tau_a = 0.02 s", {"tau_a": Fraction(1, 50)}),
+                           ("dt_c = 0.05 s, e_h = 0.5 m, e_v = e_v1 = 0.05 m/s, sigma_v2x = 0.05 s",
+                            {"dt_c": Fraction(1, 20), "e_h": Fraction(1, 2), "e_v": Fraction(1, 20),
+                             "e_v1": Fraction(1, 20), "sigma_v2x": Fraction(1, 20)})):
+        c = config_with(cfg, **changes) if changes else cfg
+        verdict = certify(c).verdict.value
+        med = _median_time(lambda: certify(c), args.repeats)
+        timing.append({"implementation": label, "verdict": verdict, "certify s (median)": round(med, 3)})
+    base = timing[0]["certify s (median)"]
+    for r in timing:
+        r["ratio to ideal"] = round(r["certify s (median)"] / base, 2) if base else None
+
+    doc = {
+        "name": "Conservatism of the robust certificate (touching_zero_moving_lead)",
+        "rows": rows,
+        "certify_time": timing,
+        "details": details,
+        "notes": (f"Largest certified value of one [implementation] key (exact robust certificates, bisection to 5 %) "
+                  f"against the smallest value at which a stress campaign ({args.trials} Hypothesis examples of up to 8 "
+                  f"scenarios, seed {args.seed}, dt = {DT} s, {DURATION} s scenarios, no cut-ins, a(0) = c(0), violation "
+                  f"b < -{TOL} m confirmed by replay) finds a violation, bisected to 5 % between the certified value and "
+                  "a cap. A campaign that finds nothing proves nothing, so the stress side is an upper bound of the true "
+                  "limit only where it found a violation. certify_time: median of "
+                  f"{args.repeats} runs of the robust certify against the ideal one, same process."),
+    }
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
