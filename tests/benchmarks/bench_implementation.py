@@ -115,6 +115,37 @@ def smallest_violating(cfg, key: str, lo: Fraction, cap: Fraction, *, trials: in
     return {"smallest_violating": fraction_str(b), "no_violation_found_at": fraction_str(a), "campaigns": points}
 
 
+def _dec(text: str | None) -> str | None:
+    """An exact value as a short decimal (the exact fraction stays in ``details``)."""
+    return None if text is None else f"{float(Fraction(text)):.4g}"
+
+
+def make_row(key: str, cert: dict, sv: dict, *, t_cert: float, t_stress: float) -> dict:
+    """The table row of one key from its ``details`` (``LimitResult.to_json()``, the stress bisection)."""
+    option, unit, _range, cap, mode = PARAMETERS[key]
+    certified = None if cert["certified"] is None else Fraction(cert["certified"])
+    viol = None if sv["smallest_violating"] is None else Fraction(sv["smallest_violating"])
+    capv = _on_grid(key, cap)
+    if certified and viol is not None:
+        ratio = f"{float(viol / certified):.3g}"
+    elif certified and viol is None:
+        ratio = f"> {float(capv / certified):.3g}"
+    else:
+        ratio = None
+    return {
+        "parameter": f"{key} ({option}) [{unit}]",
+        "others": "ideal" if key == "dt_c" else f"dt_c = {DT} s",
+        "largest certified": _dec(cert["certified"]),
+        "not certified at": _dec(cert["not_certified"]),
+        "stress: no violation found at": _dec(sv["no_violation_found_at"]),
+        "stress: smallest violating": _dec(sv["smallest_violating"]) or f"none up to {float(capv):.4g}",
+        "ratio violating/certified": ratio,
+        "error mode": mode.value,
+        "certify s": round(t_cert, 1),
+        "stress s": round(t_stress, 1),
+    }
+
+
 def _median_time(fn, repeats: int) -> float:
     times = []
     for _ in range(repeats):
@@ -144,24 +175,7 @@ def main(argv=None) -> int:
         start = lim.certified if lim.certified is not None else Fraction(0)
         sv = smallest_violating(cfg, key, start, cap, trials=args.trials, seed=args.seed, mode=mode)
         t_stress = time.perf_counter() - t0
-        cert = lim.certified
-        viol = None if sv["smallest_violating"] is None else Fraction(sv["smallest_violating"])
-        ratio = None
-        if cert is not None and cert > 0 and viol is not None:
-            ratio = float(viol / cert)
-        rows.append({
-            "parameter": f"{key} ({option}) [{unit}]",
-            "others": "ideal" if key == "dt_c" else f"dt_c = {DT} s",
-            "largest certified": None if cert is None else fraction_str(cert),
-            "not certified at": None if lim.not_certified is None else fraction_str(lim.not_certified),
-            "stress: no violation found at": sv["no_violation_found_at"],
-            "stress: smallest violating": sv["smallest_violating"] or f"none up to {fraction_str(_on_grid(key, cap))}",
-            "ratio violating/certified": ratio if ratio is not None else (
-                f"> {float(_on_grid(key, cap) / cert):.3g}" if cert else None),
-            "error mode": mode.value,
-            "certify s": round(t_cert, 1),
-            "stress s": round(t_stress, 1),
-        })
+        rows.append(make_row(key, lim.to_json(), sv, t_cert=t_cert, t_stress=t_stress))
         details[key] = {"certify": lim.to_json(), "stress": sv}
         print(json.dumps(rows[-1]), flush=True)
 
