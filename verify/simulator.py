@@ -8,15 +8,20 @@ vectorised over the batch with numpy, at a fixed step ``dt``:
   ``u_hat = sat(a_des + f1(phi_hat) + f2(v))`` that compensates grade, rolling resistance
   and drag from a grade estimate ``phi_hat = phi + grade_error`` and is bounded by the
   actuator limits (so a steep downhill can leave less braking than commanded). Optional
-  first-order actuator lag ``tau_a``. ``v >= 0`` is enforced physically (a truck that
-  brakes to a stop stays stopped; no reversing).
+  first-order actuator lag ``tau_a`` starting at ``a(0) = 0`` or at the first applied
+  command (``lag_start``). ``v >= 0`` is enforced physically (a truck that brakes to a stop
+  stays stopped; no reversing).
 * **Preceding vehicles.** The CV follows its piecewise-constant acceleration profile with
   its speed held in ``[v1_min, v1_max]``; non-connected vehicles (nCVs) cut in at a given
   time, gap (or margin ``b``) and speed, drive at constant acceleration and may cut out.
   Between steps every vehicle moves exactly for its piecewise-constant acceleration.
 * **Sensors.** Radar: range limit and noise, sees the CLOSEST vehicle (a cut-in makes
   ``h^r`` jump). V2X: packets from the CV every ``period`` with loss probability, latency
-  and GPS noise; CCC uses the newest packet received.
+  and GPS noise; CCC uses the newest packet received: ``v1^c = v1(t - latency)``,
+  ``h^c = s1(t - latency) - s(t)`` (plus ``v1^c`` times the packet's age when extrapolated).
+  Bounded measurement errors (``MeasurementSpec``: ``|n_h| <= e_h``, ``|n_v| <= e_v``,
+  ``|n_v1| <= e_v1``, uniform, the worst corner per sample, or a corner sequence) are added
+  to what ACC, CCC and the nominal controller see; the saturation acts at the true speed.
 * **Controllers** (``controllers/``). ACC = the CCC law on radar data, CCC = the law on
   V2X data, the nominal controller (PCC on a speed profile ``v_PCC(s)``, or an adversarial
   stand-in), combined by the min safety filter ``eq:safetyfilter``, sampled every ``dt_c``
@@ -38,8 +43,11 @@ Discretisation (the "design" the convergence tests check): within a step the inp
 and every vehicle is moved exactly for its constant acceleration (with exact stopping /
 speed-cap times), so a run with piecewise-constant inputs on the step grid is exact; the
 closed loop itself (the controller is evaluated at the start of each step) is first order
-in ``dt`` like explicit Euler. The full model holds ``f1(phi(s))`` and ``f2(v)`` at the
-start of the step (first order too).
+in ``dt`` like explicit Euler. With a controller period ``dt_c`` on the step grid the hold IS
+the implementation, and the reduced model is integrated exactly, also under lag (the lag's
+exponential in closed form; a step in which the truck stops or starts in 64 exact
+sub-steps). The full model holds ``f1(phi(s))`` and ``f2(v)`` at the start of the step
+(first order).
 
 Determinism: noise and packet loss come from a counter-based hash of ``(scenario seed,
 step, channel)``, so a scenario gives bit-identical results alone or inside any batch.
