@@ -1,7 +1,8 @@
 """The report of a closed-loop stress campaign (``cbfcert stress``, ``stress.json``).
 
 Question: *does the safety filter keep ``b = h - rho >= -tol`` in closed-loop simulation
-once sampling, actuator lag, sensor noise, V2X loss and delay and cut-ins are added?*
+once sampling, actuator lag, sensor noise and bounded measurement errors, V2X loss and delay
+and cut-ins are added?*
 Page 1: VIOLATED (red, with the minimal scenario in words) or NO VIOLATION FOUND (green,
 with the reminder that a search is not a proof), the tolerance with its origin, and the
 number of scenarios that left the domain D (after which samples are not checked).
@@ -44,7 +45,9 @@ def implementation_rows(options: Mapping[str, Any]) -> list[list[str]]:
         ["controller sampling", "every simulation step" + (f" (dt = {float(dt):g} s)" if dt else "")
          if not options.get("dt_c") else f"zero-order hold, period {float(options['dt_c']):g} s"],
         ["actuator lag", secs(options.get("lag"), "none (instantaneous)")
-         if not options.get("lag") else f"first order, τ_a = {float(options['lag']):g} s"],
+         if not options.get("lag") else f"first order, τ_a = {float(options['lag']):g} s, starting at "
+         + ("a(0) = 0" if options.get("lag_start") == "zero" else "the first command, a(0) = c(0)")],
+        ["measurement errors", _error_words(options)],
         ["V2X packet loss", f"{100 * float(options.get('v2x_loss') or 0):g} %"],
         ["V2X latency", secs(options.get("v2x_delay"), "none")],
         ["V2X packet period", secs(options.get("v2x_period"), "every step")],
@@ -58,6 +61,16 @@ def implementation_rows(options: Mapping[str, Any]) -> list[list[str]]:
         ["search", f"{options.get('trials', '?')} Hypothesis examples, batches of "
          f"{options.get('batch', '?')}, seed {options.get('seed', '?')}"],
     ]
+
+
+def _error_words(options: Mapping[str, Any]) -> str:
+    """The bounded measurement errors (``--error-h/-v/-v1``, ``--error-mode``) in words."""
+    eh, ev, ev1 = (float(options.get(k) or 0) for k in ("e_h", "e_v", "e_v1"))
+    if not (eh or ev or ev1):
+        return "none (exact h, v, v1)"
+    how = {"worst": "the worst corner per sample or searched corner sequences"}.get(
+        str(options.get("error_mode")), "uniform in the box per sample")
+    return f"|n_h| ≤ {eh:g} m, |n_v| ≤ {ev:g} m/s, |n_v1| ≤ {ev1:g} m/s; {how}"
 
 
 def stress_model(doc: Mapping[str, Any], ctx: C.Context) -> M.Report:

@@ -80,7 +80,7 @@ def _other_kinds(d: Path) -> list[dict]:
     _cli("chart", tz, "--out", d / "chart", "--time-budget", "20", "--workers", "1",
          "--tightness", "0.9", env=env)
     _cli("sweep", tz, "--over", "gamma=0.2:1.5:3", "--workers", "1", "--out", d / "sweep", env=env)
-    _cli("stress", tz, "--trials", "20", "--duration", "10", "--lag", "0.5", "--dt-c", "0.2",
+    _cli("stress", tz, "--trials", "20", "--duration", "10", "--lag", "0.5", "--dt-c", "0.2", "--lag-start", "zero",
          "--out", d / "stress", env=env)
     _cli("simulate", d / "stress" / "scenario.json", "--config", tz, "--out", d / "sim", env=env)
     _cli("pcc", "track", "--config", "track", "--out", d / "pcc", env=env)

@@ -79,3 +79,19 @@ def test_worst_speed_error_breaks_the_standstill_margin_and_replays(capsys, tmp_
     code, stdout, _ = run(capsys, "replay", str(out / "scenario.json"), "--json")
     rep = json.loads(stdout)
     assert code == 1 and rep["reproduced"] is True and rep["min_b"] == doc["min_b"]
+
+
+def test_stress_takes_the_options_certify_takes():
+    """One set of settings means the same thing everywhere (issue 16): stress has every
+    implementation option of certify, with the same help."""
+    from click.testing import CliRunner
+
+    from verify.cli import cli
+
+    def options(command):
+        out = CliRunner().invoke(cli, [command, "--help"], terminal_width=200).output
+        return {line.split()[0]: " ".join(line.split()[2:]) for line in out.splitlines()
+                if line.strip().startswith(("--dt-c", "--lag ", "--v2x-delay", "--error-h", "--error-v",
+                                            "--lag-window"))}
+
+    assert options("stress") == options("certify") and len(options("stress")) == 7

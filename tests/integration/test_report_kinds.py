@@ -65,7 +65,7 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, dict]:
             "--tightness", "0.9")
     cbfcert("sweep", TZ, "--over", "gamma=0.2:1.5:3", "--workers", "1", "--time-budget", "20",
             "--out", d / "sweep")
-    cbfcert("stress", TZ, "--trials", "20", "--duration", "10", "--lag", "0.5", "--dt-c", "0.2",
+    cbfcert("stress", TZ, "--trials", "20", "--duration", "10", "--lag", "0.5", "--dt-c", "0.2", "--lag-start", "zero",
             "--out", d / "stress", ok=(1,))
     cbfcert("simulate", d / "stress" / "scenario.json", "--config", TZ, "--out", d / "sim", ok=(1,))
     cbfcert("pcc", "track", "--config", "track", "--out", d / "pcc")
