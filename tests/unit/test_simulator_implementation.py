@@ -249,3 +249,22 @@ def test_lagged_stop_is_accurate(tz, start):
     t_stop = _bisect(vel, 0.0, 4.0)
     assert tr["v"][-1] == 0.0
     assert tr["s"][-1] == pytest.approx(dist(t_stop), abs=1e-10)  # one step without sub-steps: 4e-7
+
+
+@given(data=st.data(), mode=st.sampled_from([ErrorMode.UNIFORM, ErrorMode.WORST]),
+       e=st.tuples(st.floats(0, 5), st.floats(0, 2), st.floats(0, 2)),
+       start=st.sampled_from(list(LagStart)))
+@settings(max_examples=30, deadline=None)
+def test_generated_measurement_scenarios_round_trip_and_replay(tz, data, mode, e, start):
+    """Every scenario stress can draw under the implementation is written and read back
+    unchanged, and the read-back scenario simulates bit for bit the same."""
+    from verify.strategies import measurement_specs
+
+    meas = data.draw(measurement_specs(e_h=e[0], e_v=e[1], e_v1=e[2], mode=mode, dt=0.05, duration=4.0))
+    sc = _follow(meas, duration=4.0, implementation=ImplementationSpec(dt_c=0.1, lag=0.3, lag_start=start),
+                 seed=data.draw(st.integers(0, 2**32)))
+    again = parse_scenario(scenario_to_json(sc))
+    assert again == sc
+    a = simulate(tz, [sc], record=False)
+    b = simulate(tz, [again], record=False)
+    assert a.min_b[0] == b.min_b[0] and bool(a.violated[0]) == bool(b.violated[0])
