@@ -93,14 +93,16 @@ def _refuted(cfg, result) -> str:
             + scenario_to_json(result.scenario))
 
 
-# multiples of DT; small enough that the moving-lead variant is often certified
+# multiples of DT, mostly inside what the moving-lead variant is certified for (dt_c <= 0.13 s,
+# tau_a <= 0.0155 s at dt_c = 0.05 s, e_v <= 0.28 m/s, e_v1 <= 0.65 m/s; the benchmark's
+# numbers), so that most drawn implementations are cross-checked
 certifiable = st.fixed_dictionaries({
-    "dt_c": st.sampled_from(["1/20", "1/10", "3/20"]),
-    "tau_a": st.sampled_from(["0", "0", "1/100", "1/40"]),
+    "dt_c": st.sampled_from(["1/20", "1/20", "1/10"]),
+    "tau_a": st.sampled_from(["0", "0", "0", "1/100"]),
     "e_h": st.sampled_from(["0", "1/2", "1"]),
     "e_v": st.sampled_from(["0", "1/20", "1/10"]),
     "e_v1": st.sampled_from(["0", "1/20", "1/10"]),
-    "sigma_v2x": st.sampled_from(["0", "1/20", "1/10"]),
+    "sigma_v2x": st.sampled_from(["0", "0", "1/20"]),
 })
 
 
