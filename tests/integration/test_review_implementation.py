@@ -79,19 +79,16 @@ _STRESS_SCENARIO = {
     "v2x": {"enabled": True, "period": 0.0, "loss": 0.0, "latency": 0.0, "noise_h": 0.0,
             "noise_v": 0.0, "extrapolate": False},
     "nominal": {"kind": "full-throttle"},
-    "implementation": {"dt_c": None, "lag": 0.028, "model": "reduced",
+    "implementation": {"dt_c": None, "lag": 0.028, "lag_start": "command", "model": "reduced",
                        "grade": {"s": [], "phi": []}, "grade_error": 0.0},
     "check": {"tol": 0.005},
 }
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "review: the robust lag certificate assumes a(0) = c(0) (actuator starts at the first applied "
-    "command), verify/simulator.py starts every actuator at a = 0: on the CERTIFIED "
-    "touching_zero_moving_lead --lag 0.028 the project's own closed loop reaches b = -0.025 m from "
-    "b = 0; stress hides it only behind its default tol 0.02 + 2 dt = 0.12 m"))
 def test_certified_lag_holds_in_the_projects_closed_loop(lag_certificate):
-    # The certificate claims {b >= 0} ∩ D invariant along the implemented loop. With a(0) = 0
+    # The certificate claims {b >= 0} ∩ D invariant along the implemented loop whose actuator
+    # starts at the first applied command (the scenario's lag_start = "command", stress's
+    # default). Review finding, fixed by that default: with a(0) = 0
     # the actuator's initial state carries weight exp(-t/tau) > eps for t < s0, which the
     # lag lemma (weight <= eps on a non-command acceleration) does not cover: the truck brakes
     # late by about tau and b dips by about rho_v |c(0)| tau = 2.25 * 0.44 * 0.028 m.
@@ -207,10 +204,6 @@ def test_robust_certificate_rechecks_with_solvers_absent(tmp_path, lag_certifica
 # Missing piece of the issue: stress cannot search the measurement-error box
 # ---------------------------------------------------------------------------------------------
 
-@pytest.mark.xfail(strict=True, reason=(
-    "review: issue 16 asks certify/region/sweep/envelope/stress to share the implementation options; "
-    "stress has no --error-h/--error-v/--error-v1 (nor bounded, adversarial sensor errors), so a robust "
-    "certificate with measurement errors cannot be cross-checked in closed loop"))
 def test_stress_takes_the_measurement_error_options():
     from click.testing import CliRunner
 
@@ -421,10 +414,6 @@ def test_gain_region_under_lag_has_one_condition_for_all_gains():
         check_convexity(base, ("alpha", "beta"))
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "review: the options are not one set: `certify --dt-c 0` means continuous time, `stress --dt-c 0` is "
-    "refused (stress keeps its own options; its --v2x-delay is the latency, so with --v2x-period the data "
-    "age exceeds what `certify --v2x-delay` certifies)"))
 def test_dt_c_zero_means_the_same_for_certify_and_stress(tmp_path):
     from click.testing import CliRunner
 
