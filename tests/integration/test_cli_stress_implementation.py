@@ -84,14 +84,13 @@ def test_worst_speed_error_breaks_the_standstill_margin_and_replays(capsys, tmp_
 def test_stress_takes_the_options_certify_takes():
     """One set of settings means the same thing everywhere (issue 16): stress has every
     implementation option of certify, with the same help."""
-    from click.testing import CliRunner
-
     from verify.cli import cli
 
+    names = ("--dt-c", "--lag", "--v2x-delay", "--error-h", "--error-v", "--error-v1", "--lag-window")
+
     def options(command):
-        out = CliRunner().invoke(cli, [command, "--help"], terminal_width=200).output
-        return {line.split()[0]: " ".join(line.split()[2:]) for line in out.splitlines()
-                if line.strip().startswith(("--dt-c", "--lag ", "--v2x-delay", "--error-h", "--error-v",
-                                            "--lag-window"))}
+        # the click parameters themselves (rendered help wraps with the column widths)
+        return {p.opts[0]: (p.help, p.metavar, p.type.rule(), p.default)
+                for p in cli.commands[command].params if p.opts[0] in names}
 
     assert options("stress") == options("certify") and len(options("stress")) == 7
