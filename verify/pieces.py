@@ -54,7 +54,7 @@ from controllers.symbols import as_expr, b as B, h as H, rational, v as V, v1 as
 from .polynomial import Poly, poly_degrees, poly_from_sympy, poly_to_str, to_unit_box
 from .bernstein import bernstein_int
 
-__all__ = ["Piece", "PieceSet", "build_pieces", "make_piece", "rho_bounds", "VARS3", "VARS_FACE",
+__all__ = ["Piece", "PieceSet", "build_pieces", "lead_acceleration_ends", "make_piece", "rho_bounds", "VARS3", "VARS_FACE",
            "rat", "domain_box_constraints"]
 
 VARS3 = (B, V, V1)
@@ -286,6 +286,14 @@ def _sat_regimes(limits, vlo: Fraction, vhi: Fraction):
     return regs
 
 
+def lead_acceleration_ends(rv1: sympy.Expr, a1lo: Fraction, a1hi: Fraction) -> list[Fraction | None]:
+    """The ends of ``a1`` a piece is checked at: the margin is affine in ``a1`` (both ends are
+    exact); ``[None]`` when ``rho_v1 = 0`` (``a1`` does not enter), one end when the range is a point."""
+    if a1lo == a1hi:
+        return [a1lo]
+    return [None] if sympy.simplify(rv1) == 0 else [a1lo, a1hi]
+
+
 def build_pieces(config, *, b_lo: Fraction = Fraction(0)) -> PieceSet:
     """All pieces of the CBF condition for ``config`` (a :class:`verify.config.Config`).
 
@@ -328,9 +336,7 @@ def build_pieces(config, *, b_lo: Fraction = Fraction(0)) -> PieceSet:
     for ri, br in enumerate(branches):
         rho = br.expr
         rv, rv1 = sympy.diff(rho, V), sympy.diff(rho, V1)
-        a1_ends: list[Fraction | None] = [None] if sympy.simplify(rv1) == 0 else [a1lo, a1hi]
-        if a1lo == a1hi:
-            a1_ends = [a1lo]
+        a1_ends = lead_acceleration_ends(rv1, a1lo, a1hi)
         rho_nonneg = rho_min + b_lo >= 0
         for li, lp in enumerate(law):
             u = sympy.expand(lp.expr.subs(H, rho + B))

@@ -309,7 +309,7 @@ def build_robust_pieces(config, *, b_lo: Fraction = Fraction(0)):
     measured coordinates, saturation regimes at the sample speed ``v_p = v + e_p``, ends of
     ``a1``), with the error variables of positive width after ``(b, v, v1)``.
     """
-    from .pieces import (Piece, PieceSet, _a1_words, domain_box_constraints, make_piece,  # noqa: F401
+    from .pieces import (Piece, PieceSet, _a1_words, domain_box_constraints, lead_acceleration_ends, make_piece,  # noqa: F401
                          rho_bounds)
 
     rc = robust_condition(config)
@@ -352,9 +352,7 @@ def build_robust_pieces(config, *, b_lo: Fraction = Fraction(0)):
     for ri, br in enumerate(branches):
         rho = br.expr
         rv, rv1 = sympy.diff(rho, V), sympy.diff(rho, V1)
-        a1_ends: list[Fraction | None] = [None] if sympy.simplify(rv1) == 0 else [a1lo, a1hi]
-        if a1lo == a1hi:
-            a1_ends = [a1lo]
+        a1_ends = lead_acceleration_ends(rv1, a1lo, a1hi)
         rho_nonneg = rho_min + b_lo >= 0
         worst = _worst_accelerations(rv, limits) if eps > 0 else [("", None)]
         meas = {H: rho + B + eh, V: V + ep + evs, V1: V1 + ev1}
