@@ -476,7 +476,11 @@ class _Translator:
                 )
             vals = [self.value(a) for a in args]
             f = sympy.Min if name == "min" else sympy.Max
-            return self._checked(f(*[x for x, _ in vals]), max(d for _, d in vals), node)
+            # sympy's factoring may leave an unevaluated numeric node (min(max(2, v), max(3, v))
+            # becomes Max(v, Min(2, 3))): rebuild every Min/Max so such nodes evaluate
+            e = f(*[x for x, _ in vals]).replace(
+                lambda x: isinstance(x, (sympy.Min, sympy.Max)), lambda x: type(x)(*x.args))
+            return self._checked(e, max(d for _, d in vals), node)
         return self._piecewise(node)
 
     def _piecewise(self, node: ast.Call) -> tuple[sympy.Expr, int]:

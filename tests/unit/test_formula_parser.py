@@ -422,3 +422,12 @@ def test_translation_agrees_with_a_reference_interpreter(pair):
     subs = {V: R(POINT["v"]), V1: R(POINT["v1"]), d0s: R(POINT["d0"]), Ts: R(POINT["T"])}
     value = got.subs(subs)
     assert value.is_Rational and Fraction(int(value.p), int(value.q)) == want, (text, got, value, want)
+
+
+def test_nested_min_max_leaves_no_unevaluated_numeric_node():
+    # found by the reference-interpreter property in CI: sympy factored this into
+    # Max(v, Min(2, 3)) with Min(2, 3) unevaluated, so rho(1, .) was not a rational
+    got = parse_formula("min(max(2, v), max(3, v))", ["d0", "T"])
+    for x in (0, 1, 2, 5):
+        val = got.subs({V: R(x)})
+        assert val.is_Rational and val == max(2, x)
