@@ -913,7 +913,11 @@ def config_with(config: Config, **overrides: object) -> Config:
                 f"config_with({name}=...): unknown parameter{_suggest(name, known)} "
                 f"(known: {', '.join(known)})"
             )
+    if "implementation" in doc:  # one canonical key order, whatever order the overrides came in
+        table = doc["implementation"]
+        doc["implementation"] = {k: table[k] for k in (*IMPLEMENTATION_KEYS, *table) if k in table}
     text = _write_toml(doc)
+
     def shown(x: object) -> str:
         return x.name if isinstance(x, AbstractRhoModel) else _show(_override_value(x))
 

@@ -55,6 +55,12 @@ def _sha(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
+def _derived_sha(path: Path, **implementation) -> str:
+    from verify.config import config_with, load_config
+
+    return config_with(load_config(path), **implementation).sha256
+
+
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, dict]:
     d = tmp_path_factory.mktemp("kinds")
@@ -87,8 +93,10 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, dict]:
                   "words": ["STABLE, STRING STABLE AND CERTIFIED SAFE"], "sha": tz_sha},
         "sweep": {"file": d / "sweep" / "sweep.jsonl", "words": [sweep_label], "sha": tz_sha,
                   "config": TZ},
+        # with implementation options the run is about the derived configuration (the file's
+        # [implementation] table overridden: docs/implementation.md), whose canonical text is hashed
         "stress": {"file": d / "stress" / "stress.json", "words": ["Verdict: VIOLATED"],
-                   "sha": tz_sha},
+                   "sha": _derived_sha(TZ, tau_a=0.5, dt_c=0.2)},
         "simulation": {"file": d / "sim" / "scenario.summary.json", "words": ["Verdict: VIOLATED"],
                        "sha": tz_sha, "config": TZ},
         "pcc": {"file": d / "pcc" / "pcc.json", "words": ["Verdict: OPTIMAL PROFILE"],

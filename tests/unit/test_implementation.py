@@ -95,3 +95,14 @@ def _run(args):
     root = Path(__file__).resolve().parents[2]
     return subprocess.run([sys.executable, "-m", "verify.cli", *args], capture_output=True, text=True, cwd=root,
                           env={"PYTHONPATH": str(root), "PATH": "/usr/bin:/bin"}, timeout=120)
+
+
+def test_derived_configuration_hash_does_not_depend_on_the_order_of_the_options():
+    # the canonical text (and so the sha256 a certificate or report binds) is one per
+    # configuration: [implementation] keys are written in one order
+    from verify.config import config_with, load_config
+
+    base = load_config("touching_zero")
+    a = config_with(base, tau_a=0.5, dt_c=0.2, e_v1=0.1)
+    b = config_with(base, e_v1=0.1, dt_c=0.2, tau_a=0.5)
+    assert a.sha256 == b.sha256 and a.source_text == b.source_text
