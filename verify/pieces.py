@@ -453,7 +453,7 @@ def _poly_or_none(g, variables) -> Poly | None:
     """Exact coefficients of ``g`` if it is a polynomial in ``variables`` with rational
     coefficients, else ``None`` (the caller then uses the sympy tests)."""
     try:
-        return poly_from_sympy(sympy.sympify(g), variables)
+        return poly_from_sympy(as_expr(g), variables)
     except Exception:  # noqa: BLE001 - any failure means "not a plain polynomial": the sympy path decides
         return None
 
