@@ -36,6 +36,7 @@ from controllers.errors import CbfcertError, CertificateError, ConfigError
 from controllers.exact import fraction_str, is_number, parse_fraction, to_fraction
 
 __all__ = [
+    "range_values",
     "SweepError",
     "run_sweep",
     "parse_over",
@@ -161,34 +162,43 @@ def parse_over(text: str) -> tuple[str, list[Fraction]]:
     if not spec:
         raise ConfigError(f"sweep axis {text!r}: no values; {forms}")
     if ":" in spec:
-        parts = spec.split(":")
-        if len(parts) != 3:
-            raise ConfigError(f"sweep axis {text!r}: a range needs start:stop:count; {forms}")
-        start = parse_fraction(parts[0], f"{name} start")
-        stop = parse_fraction(parts[1], f"{name} stop")
-        try:
-            count = int(parts[2].strip())
-        except ValueError:
-            raise ConfigError(
-                f"sweep axis {text!r}: count = {parts[2]!r} must be a whole number >= 1; {forms}"
-            ) from None
-        if count < 1:
-            raise ConfigError(f"sweep axis {text!r}: count = {count} must be >= 1; {forms}")
-        if count > MAX_POINTS:
-            raise ConfigError(f"sweep axis {text!r}: count = {count} must be <= {MAX_POINTS} "
-                              "(a sweep has at most that many points)")
-        if count == 1:
-            if start != stop:
-                raise ConfigError(
-                    f"sweep axis {text!r}: count = 1 needs start = stop; use count >= 2 for a range"
-                )
-            return name, [start]
-        step = (stop - start) / (count - 1)
-        return name, [start + i * step for i in range(count)]
+        return name, range_values(spec, where=f"sweep axis {text!r}", label=name, forms=forms)
     values = [parse_fraction(p, name) for p in spec.split(",")]
     if len(set(values)) != len(values):
         raise ConfigError(f"sweep axis {text!r}: repeated values; list each value once")
     return name, values
+
+
+def range_values(spec: str, *, where: str, label: str, forms: str) -> list[Fraction]:
+    """The exact values of a range ``lo:hi:n`` (``n`` evenly spaced, ends included).
+
+    ``where`` starts each error message (``"--over T=1:3"``), ``label`` names the bounds.
+
+    Raises
+    ------
+    ConfigError
+        Not three parts, a bound that is not an exact number, ``n`` not a whole number in
+        ``1..MAX_POINTS``, or ``n = 1`` with ``lo != hi``.
+    """
+    parts = spec.split(":")
+    if len(parts) != 3:
+        raise ConfigError(f"{where}: a range needs lo:hi:n; {forms}")
+    lo = parse_fraction(parts[0], f"{label} lo")
+    hi = parse_fraction(parts[1], f"{label} hi")
+    try:
+        n = int(parts[2].strip())
+    except ValueError:
+        raise ConfigError(f"{where}: n = {parts[2]!r} must be a whole number >= 1; {forms}") from None
+    if n < 1:
+        raise ConfigError(f"{where}: n = {n} must be >= 1; {forms}")
+    if n > MAX_POINTS:
+        raise ConfigError(f"{where}: n = {n} must be <= {MAX_POINTS} (a sweep has at most that many points)")
+    if n == 1:
+        if lo != hi:
+            raise ConfigError(f"{where}: n = 1 needs lo = hi; use n >= 2 for a range")
+        return [lo]
+    step = (hi - lo) / (n - 1)
+    return [lo + i * step for i in range(n)]
 
 
 def grid(

@@ -162,7 +162,7 @@ def resolve_key(config, text: str) -> tuple[str, str]:
 
 def parse_axis(config, text: str) -> SweepAxis:
     """One ``--over`` text (``T=1:3:5``, ``ccc.variant=plain,molnar``) on ``config``."""
-    from .sweep import MAX_POINTS
+    from .sweep import range_values
 
     if not isinstance(text, str) or "=" not in text:
         raise ConfigError(f"--over {text!r}: missing '='; {_FORMS}")
@@ -175,23 +175,8 @@ def parse_axis(config, text: str) -> SweepAxis:
         if kind == "text":
             raise ConfigError(f"--over {text}: {key} takes words, not a range lo:hi:n; list them: "
                               f"{key}=a,b")
-        parts = spec.split(":")
-        if len(parts) != 3:
-            raise ConfigError(f"--over {text}: a range needs lo:hi:n; {_FORMS}")
-        lo = parse_fraction(parts[0], f"--over {key} lo")
-        hi = parse_fraction(parts[1], f"--over {key} hi")
-        try:
-            n = int(parts[2].strip())
-        except ValueError:
-            raise ConfigError(f"--over {text}: n = {parts[2]!r} must be a whole number >= 1; {_FORMS}") from None
-        if n < 1:
-            raise ConfigError(f"--over {text}: n = {n} must be >= 1; {_FORMS}")
-        if n > MAX_POINTS:
-            raise ConfigError(f"--over {text}: n = {n} must be <= {MAX_POINTS} (a sweep has at most "
-                              "that many points)")
-        if n == 1 and lo != hi:
-            raise ConfigError(f"--over {text}: n = 1 needs lo = hi; use n >= 2 for a range")
-        values: list[Any] = [lo] if n == 1 else [lo + i * (hi - lo) / (n - 1) for i in range(n)]
+        values: list[Any] = list(range_values(spec, where=f"--over {text}", label=f"--over {key}",
+                                              forms=_FORMS))
     else:
         words = [w.strip() for w in spec.split(",")]
         if any(not w for w in words):
