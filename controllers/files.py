@@ -124,17 +124,34 @@ def _overflow_reason(err: BaseException) -> str:
     return text
 
 
+class _DuplicateKey(Exception):
+    """A JSON object with a repeated key (internal to :func:`parse_json_text`)."""
+
+
 def parse_json_text(text: str, source: str, *, error: type[CbfcertError] = CertificateError,
                     what: str = "JSON file") -> Any:
     """``json.loads`` with every failure as ``error`` naming ``source``.
 
-    ``NaN``/``Infinity`` (not JSON) are refused, like deep nesting and huge integers.
+    ``NaN``/``Infinity`` (not JSON) are refused, like deep nesting and huge integers. A key that
+    appears twice in one object is refused too: ``json`` would silently keep the last value, so a
+    reader of the file and the checker could see different claims (a doctored certificate).
     """
     def no_constant(name: str) -> Any:
         raise ValueError(f"{name} is not a JSON number")
 
+    def unique_keys(pairs: list[tuple[str, Any]]) -> dict:
+        out: dict = {}
+        for key, value in pairs:
+            if key in out:
+                raise _DuplicateKey(key)
+            out[key] = value
+        return out
+
     try:
-        value = json.loads(text, parse_constant=no_constant)
+        value = json.loads(text, parse_constant=no_constant, object_pairs_hook=unique_keys)
+    except _DuplicateKey as err:
+        raise error(f"{source}: the key {err.args[0]!r} appears twice in one JSON object; a {what} "
+                    f"has each key once (the file was edited or is not a {what})") from None
     except json.JSONDecodeError as err:
         raise error(f"{source}: not valid JSON (line {err.lineno}, column {err.colno}: {err.msg}); "
                     f"the {what} is truncated or was edited") from None

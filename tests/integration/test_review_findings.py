@@ -424,3 +424,18 @@ def test_f11_report_does_not_render_rejected_certificate_as_certified(tmp_path, 
     code, out, err = run(["report", str(f), "--format", "md", "--out", str(tmp_path / "r")], capsys)
     md = (tmp_path / "r" / "report.md").read_text() if (tmp_path / "r" / "report.md").exists() else ""
     assert "Verdict: CERTIFIED" not in md, "a rejected certificate is rendered as CERTIFIED"
+
+
+def test_duplicate_json_key_certificate_is_refused(tmp_path, capsys):
+    """A certificate with a key written twice: ``json`` keeps the last value, so a reader who sees the
+    first ``"verdict": "certified"`` and the checker would disagree about the claim. The reader
+    refuses any repeated key, naming it and the file, with no traceback."""
+    run(["certify", "touching_zero", "--out", str(tmp_path / "c"), "--quiet"], capsys)
+    text = (tmp_path / "c" / "certificate.json").read_text()
+    assert text.lstrip().startswith("{")
+    forged = tmp_path / "forged.json"
+    forged.write_text(text.replace("{", '{"verdict": "falsified", ', 1))
+    code, out, err = run(["verify-certificate", str(forged)], capsys)
+    assert code != 0
+    assert "'verdict' appears twice" in out + err and str(forged) in out + err
+    assert "Traceback" not in out + err

@@ -18,6 +18,8 @@ def test_json_reader_refuses_every_unreadable_form(tmp_path) -> None:
         "binary": (b"\x89PNG\r\n\x1a\n\x00\x00", "not UTF-8"),
         "nul": (b'{"a": "\x00"}', "NUL"),
         "nan": (b'{"a": NaN}', "NaN is not a JSON number"),
+        # json keeps the last of two equal keys: a reader and the checker would see different values
+        "duplicate": (b'{"a": 1, "b": {"c": 1, "c": 2}}', "key 'c' appears twice"),
         "list": (b"[1]", "JSON object"),
         "empty": (b"", "not valid JSON"),
     }
