@@ -318,6 +318,10 @@ def _validate_certification(c: _Checker) -> None:
     if fz is not None:
         for k in ("states", "seconds", "states_per_second", "min_margin"):
             c.get(f"falsifier.{k}", (int, float))
+        search = c.get("falsifier.counterexample_search", str, optional=True)
+        if search is not None and search not in ("first-confirmed", "worst-found"):
+            raise CertificateError(f"falsifier.counterexample_search = {_short(search)}: must be "
+                                   "'first-confirmed' or 'worst-found'")
     notes = c.get("notes", list, optional=True)
     for i in range(len(notes or ())):
         c.get(f"notes.{i}", str)

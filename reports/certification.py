@@ -455,8 +455,13 @@ def _counterexample_section(doc: Mapping[str, Any]) -> M.Section | None:
         if cx.get(k) is None:
             continue
         rows.append([code(k), [math(*syms[k])], str(cx[k]), f"{_f(cx[k]):.6g}", unit, meaning])
-    s.add(M.para("The exact state (rational arithmetic, re-checked by ", code("cbfcert verify-certificate"),
-                 "):"))
+    search = (doc.get("falsifier") or {}).get("counterexample_search")
+    which = {"first-confirmed": "The first exactly confirmed counterexample: the search stopped there "
+                                "(the worst one: certify --worst-counterexample). ",
+             "worst-found": "The worst counterexample found over the grid, breakpoint, random and refinement "
+                            "states (certify --worst-counterexample). "}.get(search, "")
+    s.add(M.para(which + "The exact state (rational arithmetic, re-checked by ",
+                 code("cbfcert verify-certificate"), "):"))
     s.add(M.table(["quantity", "symbol", "exact", "≈", "unit", "meaning"], rows, align="llrrll",
                   widths=(0.13, 0.10, 0.17, 0.12, 0.08, 0.40), small=True))
     s.add(M.bullets(explain_counterexample(doc)))
@@ -534,7 +539,10 @@ def _repro_section(doc: Mapping[str, Any], render_versions: Mapping[str, str]) -
     if fz:
         s.add(M.para(f"Falsifier: {int(fz['states'])} states in {float(fz['seconds']):.3f} s "
                      f"({float(fz['states_per_second']):.3g} states/s), least float margin "
-                     f"{float(fz['min_margin']):.4g} m/s."))
+                     f"{float(fz['min_margin']):.4g} m/s"
+                     + {"first-confirmed": "; stopped at the first exactly confirmed counterexample.",
+                        "worst-found": "; searched for the worst counterexample (all stages)."}.get(
+                         fz.get("counterexample_search"), ".")))
     return s.build()
 
 

@@ -181,7 +181,9 @@ def certificate_from_result(result, *, command: str = "") -> dict:
         "falsifier": None if result.falsifier is None else {
             "states": result.falsifier.states, "seconds": round(result.falsifier.seconds, 6),
             "states_per_second": result.falsifier.states_per_second,
-            "min_margin": result.falsifier.min_margin},
+            "min_margin": result.falsifier.min_margin,
+            # which counterexample a falsified verdict carries: first-confirmed or worst-found
+            "counterexample_search": result.falsifier.search.value},
         "timings": {k: round(v, 6) for k, v in result.timings.items()},
         "seconds": round(result.seconds, 6),
         "notes": list(result.notes),

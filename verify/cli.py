@@ -18,7 +18,6 @@ and shows its traceback.
 
 from __future__ import annotations
 
-import functools
 import importlib
 import os
 import pkgutil
@@ -27,7 +26,7 @@ import sys
 
 import click
 
-from controllers.errors import CbfcertError, CertificateError
+from controllers.errors import CbfcertError
 
 from .exit_codes import ExitCode, Interrupted, exit_code_epilog
 
@@ -57,31 +56,6 @@ def cli() -> None:
     """Certify connected cruise controllers of automated trucks (CBF condition, exact certificates)."""
 
 
-# result documents that are not certificates (`cbfcert report` renders them)
-_NOT_CERTIFICATES = ("stress", "experiment", "sweep", "simulation", "pcc", "chart")
-
-
-def _certificate_gate(callback):
-    """``verify-certificate``: refuse a result file that says it is another kind of
-    document (``stress.json``: "not a certificate", exit 2) before re-checking it."""
-
-    @functools.wraps(callback)
-    def gated(*args, **kwargs):
-        from controllers.files import read_json_file
-
-        file = kwargs.get("file", args[0] if args else None)
-        doc = read_json_file(file, "certificate")
-        kind = doc.get("kind")
-        if isinstance(kind, str) and kind not in ("certification", "region"):
-            raise CertificateError(
-                f"{file}: not a certificate (kind = {kind!r}: a {kind} result); verify-certificate "
-                "re-checks certificate.json and region.json; render this file with "
-                f"`cbfcert report {file}`")
-        return callback(*args, **kwargs)
-
-    return gated
-
-
 def _state_rules(cmd: click.Command) -> None:
     """Append each numeric option's rule (finite, range, unit) to its help text."""
     from .commands._options import Real, Whole
@@ -105,8 +79,6 @@ def _add_commands() -> None:
             _state_rules(cmd)
             epilog = exit_code_epilog(cmd.name)
             cmd.epilog = f"{cmd.epilog}\n\n{epilog}" if cmd.epilog else epilog
-            if cmd.name == "verify-certificate" and cmd.callback is not None:
-                cmd.callback = _certificate_gate(cmd.callback)
             cli.add_command(cmd)
 
 

@@ -20,7 +20,7 @@ from controllers.exact import fraction_str
 from controllers.symbols import v as V, v1 as V1
 
 from .claims import check_words, combine_no_brake_limit
-from .falsifier import Counterexample, FalsifierStats, Search, confirm
+from .falsifier import Counterexample, CounterexampleSearch, FalsifierStats, Search, confirm
 from .pieces import Piece, PieceSet, build_pieces
 from .polynomial import poly_eval
 from .preliminary import (INTERVAL_CERTIFICATE, interval_proof, nonpolynomial_witness, preliminary_pieces,
@@ -165,7 +165,7 @@ def _failing_region_words(piece: Piece) -> str:
 
 def certify(config, *, tolerance: Fraction | None = None, time_budget: float = 120.0,
             progress: Callable[[str, int, int], None] | None = None, seed: int = 0,
-            falsify_first: bool = True) -> CertificationResult:
+            falsify_first: bool = True, worst_counterexample: bool = False) -> CertificationResult:
     """Decide the CBF condition for ``config``'s CCC under its input limits.
 
     Parameters
@@ -178,6 +178,12 @@ def certify(config, *, tolerance: Fraction | None = None, time_budget: float = 1
     time_budget : float
         Wall-clock budget [s] for the provers; pieces left undecided make the verdict
         ``inconclusive``.
+    worst_counterexample : bool
+        ``False`` (default, :attr:`CounterexampleSearch.FIRST_CONFIRMED`): stop at the first
+        exactly confirmed counterexample -- the least float margin of the grid and breakpoint
+        stage, else a prover's candidate. ``True`` (:attr:`CounterexampleSearch.WORST_FOUND`):
+        run the random and refinement stages too and report the worst exactly confirmed state.
+        Both verdicts rest on an exact margin ``< 0``; only which counterexample differs.
     """
     t_start = time.perf_counter()
     deadline = t_start + time_budget
@@ -217,9 +223,15 @@ def certify(config, *, tolerance: Fraction | None = None, time_budget: float = 1
     if falsify_first:
         # adaptive sample budget (issue 14): the grid and breakpoint states first; when they show
         # no negative float margin the provers go next and the random/refinement stages run only
-        # if some piece is not proven. The full search is the same state sequence as before, and
-        # its counterexample wins over anything the provers found, so verdicts and
-        # counterexamples are those of the one-shot falsifier.
+        # if some piece is not proven.
+        #
+        # worst-found: the full search is the state sequence of the one-shot falsifier and its
+        # counterexample wins over anything the provers found, so verdicts and counterexamples
+        # are those of the one-shot falsifier. first-confirmed (the default): a negative float margin of the quick stage is confirmed
+        # exactly and answers at once; the random/refinement stages run only when no quick state
+        # confirms (or, under a tolerance eps, none confirms below -eps, so that the tolerance
+        # decision sees the counterexamples the exhaustive search would). A confirmed prover
+        # candidate answers likewise. worst-found keeps the exhaustive search.
         t0 = time.perf_counter()
         if progress:
             progress("falsifier", 0, 1)
@@ -228,13 +240,20 @@ def certify(config, *, tolerance: Fraction | None = None, time_budget: float = 1
         tick("falsifier", t0)
         if not quick_min >= 0:  # a negative float margin (or nothing sampled): search on
             t0 = time.perf_counter()
-            counterexample = search.finish(deadline=min(deadline, time.perf_counter() + 10))
+            if not worst_counterexample and quick_min < 0:
+                counterexample = search.confirm_worst(below=Fraction(0) if tolerance is None else -tolerance)
+            if counterexample is None:
+                counterexample = search.finish(deadline=min(deadline, time.perf_counter() + 10))
             tick("falsifier", t0)
         else:
             t0 = time.perf_counter()
             outcomes, prover_cx = _prove_all(config, pset, deadline, progress, tolerance=None)
             tick("provers", t0)
-            if not pset.pieces or not _all_proven(outcomes, pset) or prover_cx is not None:
+            first = not worst_counterexample and prover_cx is not None and (
+                tolerance is None or prover_cx.margin < -tolerance)
+            if first:
+                counterexample = prover_cx
+            elif not pset.pieces or not _all_proven(outcomes, pset) or prover_cx is not None:
                 t0 = time.perf_counter()
                 counterexample = search.finish(deadline=min(deadline, time.perf_counter() + 10))
                 tick("falsifier", t0)
@@ -242,7 +261,8 @@ def certify(config, *, tolerance: Fraction | None = None, time_budget: float = 1
                     outcomes = []  # as when the falsifier runs first: the counterexample decides
                 else:
                     counterexample = prover_cx
-        fstats = search.stats()
+        fstats = search.stats(CounterexampleSearch.WORST_FOUND if worst_counterexample
+                              else CounterexampleSearch.FIRST_CONFIRMED)
     if counterexample is None and not outcomes:
         t0 = time.perf_counter()
         outcomes, counterexample = _prove_all(config, pset, deadline, progress, tolerance=None)

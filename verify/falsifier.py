@@ -10,6 +10,7 @@ arithmetic and only a negative exact margin is reported.
 
 from __future__ import annotations
 
+import enum
 import math
 import time
 from dataclasses import dataclass
@@ -23,14 +24,47 @@ from controllers.saturation import effective_input
 from .margin import Counterexample, exact_margin, rho_upper
 
 __all__ = ["Counterexample", "margin_numpy", "margin_batched", "margins_at_ends", "exact_margin", "falsify",
-           "FalsifierStats", "Search"]
+           "FalsifierStats", "Search", "CounterexampleSearch"]
 
 
-@dataclass(frozen=True)
+class CounterexampleSearch(enum.Enum):
+    """Which counterexample a ``falsified`` verdict carries (both are exactly confirmed).
+
+    ``FIRST_CONFIRMED`` (the default of ``certify``): the search stops at the first state whose
+    exact margin is negative -- the least float margin of the grid and breakpoint stage, or a
+    prover's candidate -- so a falsified answer costs one stage. ``WORST_FOUND``
+    (``certify --worst-counterexample``): the random and refinement stages run too and the
+    counterexample is the exactly confirmed state of least float margin over all of them.
+    """
+
+    FIRST_CONFIRMED = "first-confirmed"
+    WORST_FOUND = "worst-found"
+
+    @property
+    def words(self) -> str:
+        return {"first-confirmed": "the first exactly confirmed counterexample (the search stopped there)",
+                "worst-found": "the worst counterexample found (grid, breakpoint, random and refinement "
+                               "states; exactly confirmed)"}[self.value]
+
+
+@dataclass(frozen=True, kw_only=True)
 class FalsifierStats:
+    """What the sampling falsifier did.
+
+    ``states`` float states evaluated; ``seconds`` [s] spent; ``min_margin`` [m/s] least float
+    margin seen (a float, never evidence); ``search`` which counterexample was asked for.
+    """
+
     states: int
     seconds: float
     min_margin: float
+    search: CounterexampleSearch = CounterexampleSearch.WORST_FOUND
+
+    def __post_init__(self) -> None:
+        if self.states < 0 or self.seconds < 0:
+            raise ValueError(f"FalsifierStats: states = {self.states}, seconds = {self.seconds}: must be >= 0")
+        if not isinstance(self.search, CounterexampleSearch):
+            raise TypeError(f"FalsifierStats.search = {self.search!r}: must be a CounterexampleSearch")
 
     @property
     def states_per_second(self) -> float:
@@ -184,8 +218,8 @@ class Search:
     def min_margin(self) -> float:
         return min(self.worst)[0] if self.worst else float("nan")
 
-    def stats(self) -> FalsifierStats:
-        return FalsifierStats(states=self.total, seconds=self.seconds, min_margin=self.min_margin)
+    def stats(self, search: CounterexampleSearch = CounterexampleSearch.WORST_FOUND) -> FalsifierStats:
+        return FalsifierStats(states=self.total, seconds=self.seconds, min_margin=self.min_margin, search=search)
 
     def _evaluate(self, b, v, v1) -> None:
         ok = np.ones_like(v, dtype=bool)
@@ -267,14 +301,19 @@ class Search:
         self.seconds += time.perf_counter() - t0
         return self.confirm_worst()
 
-    def confirm_worst(self) -> Counterexample | None:
-        """Exactly confirm the worst states seen so far (at most ``max_confirm`` of them)."""
+    def confirm_worst(self, *, below: Fraction | None = None) -> Counterexample | None:
+        """Exactly confirm the worst states seen so far (at most ``max_confirm`` of them).
+
+        ``below`` (default: the search's own) is the exact margin a counterexample must be
+        under; the engine's first-confirmed path asks for ``-eps`` under a tolerance ``eps``.
+        """
+        below = self.below if below is None else below
         tried = 0
         for m0, b0, v0, w0, a0 in sorted(self.worst):
-            if m0 >= float(self.below) or tried >= self.max_confirm:
+            if m0 >= float(below) or tried >= self.max_confirm:
                 break
             tried += 1
-            cx = confirm(self.config, b0, v0, w0, a0, below=self.below)
+            cx = confirm(self.config, b0, v0, w0, a0, below=below)
             if cx is not None:
                 return cx
         return None

@@ -115,9 +115,11 @@ SQRT_HIGHWAY = with_rho(HIGHWAY, '[rho]\nmodel = "expression"\nformula = "d0 + v
 def test_forged_certificate_for_sqrt_rho_is_rejected():
     """Rebuild the pieces of a (truly falsified) sqrt rho, give each a trivial Bernstein tree,
     claim 'certified' and recompute the digest: verify-certificate must reject it."""
-    res = certify(parse_config(SQRT_HIGHWAY), time_budget=20)
+    first = certify(parse_config(SQRT_HIGHWAY), time_budget=20)  # stops at the first confirmed one
+    assert first.verdict.value == "falsified" and first.counterexample.margin < 0
+    res = certify(parse_config(SQRT_HIGHWAY), time_budget=20, worst_counterexample=True)
     assert res.verdict.value == "falsified"
-    assert res.counterexample.margin == -32
+    assert res.counterexample.margin == -32  # the worst state: full speed, lead stopped
     doc = certificate_from_result(res)
     forged = copy.deepcopy(doc)
     from verify.pieces import build_pieces

@@ -93,3 +93,23 @@ def test_verdicts_are_sound(cfg):
             a1v = np.where((v1 <= wlo) & (a1 < 0), 0.0, np.where((v1 >= whi) & (a1 > 0), 0.0, a1))
             m = margin_numpy(cfg, b, v, v1, a1v)
             assert m.min() >= -1e-7, "a certified configuration has a sampled negative margin"
+
+
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(cfg=configurations())
+def test_first_confirmed_and_worst_found_agree(cfg):
+    """The default search stops at the first exactly confirmed counterexample; the exhaustive one
+    (worst_counterexample=True) searches on. Same verdict, and both counterexamples violate the
+    condition in exact arithmetic (re-evaluated here, not trusted); the first costs at most as
+    many states."""
+    fast = certify(cfg, time_budget=30)
+    slow = certify(cfg, time_budget=30, worst_counterexample=True)
+    event(fast.verdict.value)
+    assert fast.verdict is slow.verdict
+    assert fast.falsifier.search.value == "first-confirmed" and slow.falsifier.search.value == "worst-found"
+    if fast.verdict is Verdict.FALSIFIED:
+        for res in (fast, slow):
+            cx = res.counterexample
+            again = exact_margin(cfg, cx.h, cx.v, cx.v1, cx.a1)
+            assert again is not None and again.margin == cx.margin < 0
+        assert fast.falsifier.states <= slow.falsifier.states

@@ -199,13 +199,18 @@ def test_adaptive_engine_returns_the_one_shot_falsifier_counterexample():
     from verify.engine import Verdict, certify
     from verify.falsifier import falsify
 
+    # (with worst_counterexample=True; the default stops at the first confirmed one, which is
+    # exactly negative too and costs at most as many states)
     cfg = CONFIGS["track"]
-    r = certify(cfg)
-    cx, _ = falsify(cfg, b_max=float(r.piece_set.b_max))
+    r = certify(cfg, worst_counterexample=True)
+    cx, stats = falsify(cfg, b_max=float(r.piece_set.b_max))
     assert r.verdict is Verdict.FALSIFIED and cx is not None
     assert (r.counterexample.h, r.counterexample.v, r.counterexample.v1, r.counterexample.a1,
             r.counterexample.margin) == (cx.h, cx.v, cx.v1, cx.a1, cx.margin)
     assert r.counterexample.margin < 0
+    first = certify(cfg)
+    assert first.verdict is Verdict.FALSIFIED and first.counterexample.margin < 0
+    assert first.falsifier.states < stats.states
 
 
 @st.composite

@@ -41,17 +41,23 @@ def _three(holds: bool | None) -> str:
 @click.option("--time-budget", default=120.0, show_default=True, type=TIME_BUDGET,
               help="Wall-clock budget for the provers [s]; undecided pieces make the verdict inconclusive.")
 @click.option("--pdf", is_flag=True, help="Also write report.pdf (typst, offline) next to report.md.")
+@click.option("--no-report", "no_report", is_flag=True,
+              help="Write certificate.json only: no report.md and no figures (the report needs matplotlib "
+                   "and takes seconds; cbfcert report certificate.json writes it later). Default: write the report.")
+@click.option("--worst-counterexample", "worst_counterexample", is_flag=True,
+              help="When falsified, search on for the worst counterexample (random and refinement states, "
+                   "exactly confirmed) instead of stopping at the first exactly confirmed one. "
+                   "Default: the first exactly confirmed counterexample.")
 @click.option("--cross-check", "cross_check", type=click.Choice(["z3"]), default=None,
               help="Second opinion: decide every piece again with Z3 (nonlinear real arithmetic); "
                    "a disagreement is an error naming the piece. Default: no second opinion.")
 @output_options()
 def command(config: str, out_dir: str | None, as_json: bool, tolerance: str | None,
             time_budget: float, pdf: bool, cross_check: str | None = None,
-            implementation: dict | None = None) -> int:
+            implementation: dict | None = None, no_report: bool = False,
+            worst_counterexample: bool = False) -> int:
     """Certify the CBF condition for the saturated CCC of CONFIG (a TOML parameter file, or a
     shipped name: cbfcert presets)."""
-    from reports import render_report
-
     from controllers.files import check_output_dir
 
     from ..certificate import certificate_from_result, write_certificate
@@ -64,6 +70,8 @@ def command(config: str, out_dir: str | None, as_json: bool, tolerance: str | No
         eps = parse_fraction(tolerance, "--tolerance")
         if eps <= 0:
             raise ConfigError(f"--tolerance = {tolerance}: must be > 0 (m/s)")
+    if no_report and pdf:
+        raise ConfigError("--no-report with --pdf: the PDF is a report; give one of them")
     out = check_output_dir(Path(out_dir) if out_dir else default_out(cfg.name, "certify"))  # before the work
     t0 = time.perf_counter()
     progress = None
@@ -81,7 +89,8 @@ def command(config: str, out_dir: str | None, as_json: bool, tolerance: str | No
 
         prog_ctx.start()
     try:
-        result = certify(cfg, tolerance=eps, time_budget=time_budget, progress=progress)
+        result = certify(cfg, tolerance=eps, time_budget=time_budget, progress=progress,
+                         worst_counterexample=worst_counterexample)
     finally:
         if prog_ctx is not None:
             prog_ctx.stop()
@@ -94,8 +103,12 @@ def command(config: str, out_dir: str | None, as_json: bool, tolerance: str | No
     doc = certificate_from_result(result, command=command_line)
     cert_path = out / "certificate.json"
     write_certificate(doc, cert_path)
-    # one pipeline for Markdown and PDF (same facts, same figures); see reports.render_report
-    written = render_report(doc, out, formats=("md", "pdf") if pdf else ("md",))
+    written: dict = {}
+    if not no_report:  # importing reports (matplotlib) and drawing the figures dominate the wall time
+        from reports import render_report
+
+        # one pipeline for Markdown and PDF (same facts, same figures); see reports.render_report
+        written = render_report(doc, out, formats=("md", "pdf") if pdf else ("md",))
     cx = result.counterexample
     if as_json:
         click.echo(json.dumps({
@@ -103,7 +116,8 @@ def command(config: str, out_dir: str | None, as_json: bool, tolerance: str | No
             "tolerance": None if result.tolerance is None else fraction_str(result.tolerance),
             "counterexample": None if cx is None else {
                 "h": fraction_str(cx.h), "v": fraction_str(cx.v), "v1": fraction_str(cx.v1),
-                "a1": fraction_str(cx.a1), "margin": fraction_str(cx.margin), "exact": cx.exact},
+                "a1": fraction_str(cx.a1), "margin": fraction_str(cx.margin), "exact": cx.exact,
+                "search": "worst-found" if worst_counterexample else "first-confirmed"},
             # three-valued like the certificate: true holds, false fails, null undecided
             "cbf_valid_under_limits": result.cbf_valid.holds,
             "collision_free_set": result.collision_free.holds,
@@ -134,10 +148,12 @@ def command(config: str, out_dir: str | None, as_json: bool, tolerance: str | No
         click.echo(f"  rho valid CBF under limits: {_three(result.cbf_valid.holds)}; collision-free set: "
                    f"{_three(result.collision_free.holds)}")
         if cx is not None:
+            fz = result.falsifier
+            which = "" if fz is None else (" (the worst found)" if worst_counterexample else " (the first confirmed)")
             margin = (f"margin = {fraction_str(cx.margin)} (≈ {float(cx.margin):.4g}) < 0" if cx.exact else
                       f"margin <= {fraction_str(cx.margin)} (≈ {float(cx.margin):.4g}) < 0 (rigorous bound: "
                       "rho is irrational here)")
-            click.echo(f"  counterexample: h = {fraction_str(cx.h)} m, v = {fraction_str(cx.v)} m/s, "
+            click.echo(f"  counterexample{which}: h = {fraction_str(cx.h)} m, v = {fraction_str(cx.v)} m/s, "
                        f"v1 = {fraction_str(cx.v1)} m/s, a1 = {fraction_str(cx.a1)} m/s^2: {margin}")
             click.echo(f"    CCC commands {float(cx.u_ccc):.4g} m/s^2 (applied {float(cx.u_eff):.4g}); "
                        + (f"the condition allows at most {float(cx.u_allowed):.4g} m/s^2"
@@ -151,7 +167,11 @@ def command(config: str, out_dir: str | None, as_json: bool, tolerance: str | No
                        f"p < 0 on {xcheck['counterexample']}, no opinion on {xcheck['unknown']} piece(s) "
                        f"({xcheck['compared']} compared with the engine, {xcheck['seconds']:.2f} s)")
         click.echo(f"  certificate: {cert_path}")
-        click.echo(f"  report:      {written['md']}" + (f", {written['pdf']}" if "pdf" in written else ""))
+        if no_report:
+            click.echo("  report:      not written (--no-report); cbfcert report " + shlex.quote(str(cert_path))
+                       + " writes it")
+        else:
+            click.echo(f"  report:      {written['md']}" + (f", {written['pdf']}" if "pdf" in written else ""))
         figures = [p for k, p in written.items() if k.startswith("figure:")]
         if figures:
             click.echo(f"  figures:     {len(figures)} files in {out}")
