@@ -74,10 +74,16 @@ def _halving_float(d: int) -> tuple[np.ndarray, np.ndarray]:
 
 def _apply_axis(M: np.ndarray, T: np.ndarray, axis: int) -> np.ndarray:
     """``M`` applied along ``axis`` of the integer tensor ``T`` (exact: Python-int object arrays;
-    ``matmul`` with the axis moved next-to-last, a third faster than ``tensordot`` here)."""
+    ``matmul`` with the axis swapped next-to-last, a third faster than ``tensordot`` here).
+
+    ``ndarray.swapaxes`` (a view, its own inverse) instead of ``np.moveaxis``: the same entries,
+    without moveaxis's Python-level axis normalisation, which cost more than the products on
+    the small tensors of a piece."""
     if T.ndim == 1:
         return M @ T
-    return np.moveaxis(M @ np.moveaxis(T, axis, -2), -2, axis)
+    if axis == T.ndim - 2:
+        return M @ T
+    return (M @ T.swapaxes(axis, -2)).swapaxes(axis, -2)
 
 
 def bernstein_int(up: UnitPolynomial) -> np.ndarray:
@@ -282,18 +288,24 @@ def simplest_between(lo: Fraction, hi: Fraction) -> Fraction:
 
 
 def _exact_single_lambda(Bp: np.ndarray, Bg: np.ndarray) -> Fraction | None:
-    """Exact mu >= 0 with Bp - mu Bg >= 0 elementwise, or None."""
-    lo, hi = Fraction(0), None
+    """Exact mu >= 0 with Bp - mu Bg >= 0 elementwise, or None.
+
+    The bounds ``a / c`` are kept as integer pairs ``(num, den)``, ``den > 0``, and compared by
+    cross-multiplication (no ``Fraction`` per coefficient); one ``Fraction`` per bound at the end.
+    """
+    lo_n, lo_d = 0, 1
+    hi_n, hi_d = None, 1
     for a, c in zip(Bp.flat, Bg.flat):
         if c > 0:
-            r = Fraction(a, c)
-            hi = r if hi is None or r < hi else hi
+            if hi_n is None or a * hi_d < hi_n * c:
+                hi_n, hi_d = a, c
         elif c < 0:
-            r = Fraction(a, c)
-            if r > lo:
-                lo = r
+            if -a * lo_d > lo_n * -c:
+                lo_n, lo_d = -a, -c
         elif a < 0:
             return None
+    lo = Fraction(lo_n, lo_d)
+    hi = None if hi_n is None else Fraction(hi_n, hi_d)
     if hi is not None and lo > hi:
         return None
     if hi is None:
@@ -315,7 +327,8 @@ def _float_bernstein(up: UnitPolynomial) -> tuple[np.ndarray, int]:
     m = max((abs(x) for x in B.flat), default=0)
     if m == 0:
         return np.zeros(B.shape), 1
-    return np.array([float(Fraction(x, m)) for x in B.flat]).reshape(B.shape), m
+    # int / int is correctly rounded, so x / m is float(Fraction(x, m)) without the Fraction
+    return np.array([x / m for x in B.flat]).reshape(B.shape), m
 
 
 def _multi_lambda_lp(P: np.ndarray, Gs: list[np.ndarray]) -> list[list[float] | None]:
@@ -338,14 +351,7 @@ def _multi_lambda_lp(P: np.ndarray, Gs: list[np.ndarray]) -> list[list[float] | 
     Pn = P / scale
     Gn = np.stack([G / scale for G in Gs], axis=2)  # (M, K, k)
     n_mu = M * k
-    # rows: G mu - s <= Pn  (M*K rows); -mu <= 0; -s <= 0; mu <= 1e6
-    rows = np.repeat(np.arange(M * K), k)
-    cols = (np.arange(M)[:, None, None] * k + np.arange(k)[None, None, :]).repeat(K, axis=1).ravel()
-    A1 = sp.csc_matrix((Gn.ravel(), (rows, cols)), shape=(M * K, n_mu + M))
-    A1s = sp.csc_matrix((-np.ones(M * K), (np.arange(M * K), n_mu + np.repeat(np.arange(M), K))),
-                        shape=(M * K, n_mu + M))
-    I = sp.identity(n_mu + M, format="csc")
-    A = sp.vstack([A1 + A1s, -I, sp.hstack([sp.identity(n_mu), sp.csc_matrix((n_mu, M))])], format="csc")
+    A = _lp_matrix(Gn, M, K, k)
     b = np.concatenate([Pn.ravel(), np.zeros(n_mu + M), np.full(n_mu, 1e6)])
     q = np.concatenate([np.full(n_mu, 1e-7), np.ones(M)])
     Pq = sp.csc_matrix((n_mu + M, n_mu + M))
@@ -364,6 +370,34 @@ def _multi_lambda_lp(P: np.ndarray, Gs: list[np.ndarray]) -> list[list[float] | 
     mu = x[:n_mu].reshape(M, k)
     sl = x[n_mu:]
     return [[float(max(y, 0.0)) for y in mu[r]] if sl[r] < 1e-9 else None for r in range(M)]
+
+
+def _lp_matrix(Gn: np.ndarray, M: int, K: int, k: int):
+    """The constraint matrix of :func:`_multi_lambda_lp`, CSC, in one construction.
+
+    Rows: ``G mu - s <= Pn`` (``M*K`` rows), ``-mu <= 0``, ``-s <= 0``, ``mu <= 1e6``; columns
+    ``mu`` (``M*k``) then ``s`` (``M``). The same canonical matrix (sorted indices, no stored
+    zeros) as stacking the blocks with ``scipy.sparse.vstack``/``hstack`` (tests/unit/
+    test_bernstein.py compares them), without the block machinery's overhead per call.
+    """
+    import scipy.sparse as sp
+
+    n_mu = M * k
+    n = n_mu + M
+    r1 = np.repeat(np.arange(M * K), k)
+    c1 = (np.arange(M)[:, None, None] * k + np.arange(k)[None, None, :]).repeat(K, axis=1).ravel()
+    d1 = Gn.ravel()
+    r2 = np.arange(M * K)
+    c2 = n_mu + np.repeat(np.arange(M), K)
+    r3 = M * K + np.arange(n)
+    r4 = M * K + n + np.arange(n_mu)
+    rows = np.concatenate([r1, r2, r3, r4])
+    cols = np.concatenate([c1, c2, np.arange(n), np.arange(n_mu)])
+    data = np.concatenate([d1, -np.ones(M * K), -np.ones(n), np.ones(n_mu)])
+    A = sp.csc_matrix((data, (rows, cols)), shape=(M * K + n + n_mu, n))
+    A.eliminate_zeros()
+    A.sort_indices()
+    return A
 
 
 def search_tree(p: UnitPolynomial, gs: Sequence[UnitPolynomial], *, max_boxes: int = 200_000,

@@ -109,3 +109,70 @@ def test_affine_ratio_along_a_boundary_is_still_refused_or_proven_exactly():
     res = search_tree(up, ugs, max_boxes=20000)
     if res.tree is not None:
         check_tree(finalize_tree(res.tree, up, ugs), up, ugs)
+
+
+# ---- issue 14: faster primitives, same values ------------------------------------------------
+@settings(max_examples=40, deadline=None)
+@given(M=st.integers(1, 5), K=st.integers(1, 12), k=st.integers(2, 4), seed=st.integers(0, 10**6),
+       zeros=st.floats(0.0, 0.9))
+def test_lp_matrix_equals_the_block_construction(M, K, k, seed, zeros):
+    """One CSC construction gives exactly the canonical matrix of the vstack/hstack blocks."""
+    import numpy as np
+    import scipy.sparse as sp
+
+    from verify.bernstein import _lp_matrix
+
+    rng = np.random.default_rng(seed)
+    Gn = rng.normal(size=(M, K, k))
+    Gn[rng.uniform(size=Gn.shape) < zeros] = 0.0  # stored zeros must vanish as in the sum
+    n_mu = M * k
+    rows = np.repeat(np.arange(M * K), k)
+    cols = (np.arange(M)[:, None, None] * k + np.arange(k)[None, None, :]).repeat(K, axis=1).ravel()
+    A1 = sp.csc_matrix((Gn.ravel(), (rows, cols)), shape=(M * K, n_mu + M))
+    A1s = sp.csc_matrix((-np.ones(M * K), (np.arange(M * K), n_mu + np.repeat(np.arange(M), K))),
+                        shape=(M * K, n_mu + M))
+    ref = sp.vstack([A1 + A1s, -sp.identity(n_mu + M, format="csc"),
+                     sp.hstack([sp.identity(n_mu), sp.csc_matrix((n_mu, M))])], format="csc")
+    ref.sort_indices()
+    got = _lp_matrix(Gn, M, K, k)
+    assert got.shape == ref.shape
+    assert np.array_equal(got.indptr, ref.indptr) and np.array_equal(got.indices, ref.indices)
+    assert np.array_equal(got.data, ref.data)
+
+
+@settings(max_examples=60, deadline=None)
+@given(a=st.lists(st.integers(-50, 50), min_size=1, max_size=12), data=st.data())
+def test_exact_single_lambda_is_the_largest_interval_choice(a, data):
+    """Defining property: mu >= 0 with Bp - mu Bg >= 0 elementwise exists iff one is returned,
+    and the returned mu satisfies it exactly (integer cross-multiplication, no Fraction per entry)."""
+    import numpy as np
+
+    from verify.bernstein import _exact_single_lambda
+
+    c = data.draw(st.lists(st.integers(-20, 20), min_size=len(a), max_size=len(a)))
+    Bp, Bg = np.array(a, dtype=object), np.array(c, dtype=object)
+    mu = _exact_single_lambda(Bp, Bg)
+    lo = max([F(0)] + [F(x, y) for x, y in zip(a, c) if y < 0])
+    hi = min([F(x, y) for x, y in zip(a, c) if y > 0], default=None)
+    feasible = all(x >= 0 for x, y in zip(a, c) if y == 0) and (hi is None or lo <= hi)
+    assert (mu is not None) == feasible
+    if mu is not None:
+        assert mu >= 0 and all(x - mu * y >= 0 for x, y in zip(a, c))
+
+
+@settings(max_examples=40, deadline=None)
+@given(shape=st.lists(st.integers(1, 4), min_size=1, max_size=4), seed=st.integers(0, 10**6), data=st.data())
+def test_apply_axis_is_the_tensordot_product(shape, seed, data):
+    import numpy as np
+
+    from verify.bernstein import _apply_axis
+
+    rng = np.random.default_rng(seed)
+    axis = data.draw(st.integers(0, len(shape) - 1))
+    T = np.array(rng.integers(-10**6, 10**6, size=shape).tolist(), dtype=object).reshape(shape)
+    T = T * (10**30)  # beyond int64: Python integers
+    d = shape[axis]
+    M = np.array(rng.integers(-9, 9, size=(d, d)).tolist(), dtype=object).reshape(d, d)
+    ref = np.moveaxis(np.tensordot(M, T, axes=([1], [axis])), 0, axis)
+    got = _apply_axis(M, T, axis)
+    assert got.shape == ref.shape and all(x == y for x, y in zip(got.flat, ref.flat))
