@@ -18,7 +18,7 @@ from controllers.symbols import as_expr, v as V_SYM, v1 as V1_SYM
 
 from .polynomial import exact_rationals, poly_eval
 
-__all__ = ["Interval", "Box", "IPoly", "ipoly_from_sympy", "ipoly_bounds", "ipoly_eval_exact",
+__all__ = ["Interval", "Box", "IPoly", "ipoly_from_sympy", "ipoly_bounds", "ipoly_bounder", "ipoly_eval_exact",
            "ipoly_is_exact", "ipoly_shift_exact", "ipoly_text", "tighten_linear"]
 
 
@@ -203,6 +203,35 @@ def ipoly_bounds(p: IPoly, box: Box) -> Interval:
     k_lo, k_hi = _eval_q(_shift_q(q, vlo, wlo, Q), zero, 2 * rx, zero, 2 * ry, Q)
     lo, hi = max(c_lo, k_lo), min(c_hi, k_hi)
     return Interval(Fraction(int(lo.p), int(lo.q)), Fraction(int(hi.p), int(hi.q)))
+
+
+def ipoly_bounder(p: IPoly):
+    """``box -> ipoly_bounds(p, box)``, specialised once for ``p`` (same rationals, faster).
+
+    An affine ``p = c00 + c10 v + c01 v1`` with rational (point) coefficients has as its
+    centred and its corner form the exact range ``c00 + min/max(c10 vlo, c10 vhi) +
+    min/max(c01 v1lo, c01 v1hi)`` (a point scaling and a sum of independent intervals are
+    exact in interval arithmetic), so that range is computed directly; every other ``p`` goes
+    through :func:`ipoly_bounds`. The branch-and-bound of Assumption 1 bounds the same
+    polynomials on thousands of boxes (closing-speed bands, affine ``rho_v``).
+    """
+    if all(i + j <= 1 for i, j in p) and ipoly_is_exact(p):
+        zero = Fraction(0)
+        c00 = p[(0, 0)].lo if (0, 0) in p else zero
+        c10 = p[(1, 0)].lo if (1, 0) in p else zero
+        c01 = p[(0, 1)].lo if (0, 1) in p else zero
+
+        def affine(box: Box) -> Interval:
+            a, b = c10 * box.v[0], c10 * box.v[1]
+            c, d = c01 * box.v1[0], c01 * box.v1[1]
+            if a > b:
+                a, b = b, a
+            if c > d:
+                c, d = d, c
+            return Interval(c00 + a + c, c00 + b + d)
+
+        return affine
+    return lambda box: ipoly_bounds(p, box)
 
 
 def _imul_q(alo, ahi, blo, bhi):

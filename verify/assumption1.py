@@ -40,7 +40,7 @@ from ._interval import (
     Box,
     IPoly,
     Interval,
-    ipoly_bounds,
+    ipoly_bounder,
     ipoly_eval_exact,
     ipoly_from_sympy,
     ipoly_is_exact,
@@ -254,8 +254,22 @@ def check_assumption1(rho: AbstractRhoModel, domain: Domain) -> Assumption1Resul
             return b.br.contains(pv, pv1)  # sympy: exact for algebraic constants
         return all(ipoly_eval_exact(g, pv, pv1) >= 0 for g in b.cons)
 
+    cleared: set[tuple[int, Fraction, Fraction]] = set()
+
     def try_point(b: _Branch, pv: Fraction, pv1: Fraction) -> None:
-        """Raise _Refuted if (pv, pv1) is a confirmed counterexample on branch b."""
+        """Raise _Refuted if (pv, pv1) is a confirmed counterexample on branch b.
+
+        A point that did not refute is remembered (``cleared``): the branch-and-bound tries the
+        centre and the vertices of every undecided box, and neighbouring boxes share vertices.
+        The test is deterministic, so skipping a repeat changes nothing but the time.
+        """
+        key = (b.index, pv, pv1)
+        if key in cleared:
+            return
+        _try_point(b, pv, pv1)
+        cleared.add(key)
+
+    def _try_point(b: _Branch, pv: Fraction, pv1: Fraction) -> None:
         if not in_region(b, pv, pv1):
             return
         if b.d is not None and ipoly_is_exact(b.d):
@@ -391,6 +405,9 @@ def _branch_and_bound(b: _Branch, box: Box,
              max(box.v1[1] - box.v1[0], Fraction(1, 10 ** 9)))
     stack: list[tuple[Box, int]] = [(box, 0)]
     proved = skipped = examined = 0
+    # each polynomial specialised once (same bounds as ipoly_bounds, verify/_interval.py)
+    cons_bounds = [ipoly_bounder(g) for g in b.cons]
+    d_bounds = ipoly_bounder(b.d)
     min_lb: Fraction | None = None
     while stack:
         cur, depth = stack.pop()
@@ -398,10 +415,10 @@ def _branch_and_bound(b: _Branch, box: Box,
         if examined > MAX_BOXES:
             return False, (f"unknown: branch-and-bound stopped after {MAX_BOXES} boxes "
                            f"({proved} proven, {skipped} outside the region)")
-        if any(ipoly_bounds(g, cur).hi < 0 for g in b.cons):
+        if any(gb(cur).hi < 0 for gb in cons_bounds):
             skipped += 1
             continue
-        bound = ipoly_bounds(b.d, cur)
+        bound = d_bounds(cur)
         if bound.lo > 0:
             proved += 1
             min_lb = bound.lo if min_lb is None else min(min_lb, bound.lo)

@@ -231,3 +231,33 @@ def test_symbolic_proof_for_all_parameters_of_the_same_sign() -> None:
     res = check_assumption1(_Sym(tau=Fraction(0), a_e=Fraction(3)), FULL)
     assert res.verdict is REFUTED and res.counterexample is not None
     assert res.counterexample[0] == 0 and res.counterexample[2] == 0
+
+
+# ---- issue 14: the specialised bounds are the same rationals --------------------------------
+from hypothesis import given, settings, strategies as _st  # noqa: E402
+
+
+@settings(max_examples=80, deadline=None)
+@given(c=_st.lists(_st.fractions(-5, 5, max_denominator=7), min_size=3, max_size=3),
+       terms=_st.sets(_st.sampled_from([(0, 0), (1, 0), (0, 1)]), min_size=1),
+       v=_st.tuples(_st.fractions(-3, 3, max_denominator=5), _st.fractions(0, 4, max_denominator=5)),
+       w=_st.tuples(_st.fractions(-3, 3, max_denominator=5), _st.fractions(0, 4, max_denominator=5)))
+def test_affine_bounder_is_ipoly_bounds_and_the_exact_range(c, terms, v, w):
+    from verify._interval import Box, Interval, ipoly_bounder, ipoly_bounds, ipoly_bounds_reference
+
+    p = {e: Interval.point(x) for e, x in zip(sorted(terms), c)}
+    box = Box((v[0], v[0] + v[1]), (w[0], w[0] + w[1]))
+    got = ipoly_bounder(p)(box)
+    assert got == ipoly_bounds(p, box) == ipoly_bounds_reference(p, box)
+    # the exact range: attained at vertices (affine)
+    vals = [sum(p[e].lo * (x ** e[0]) * (y ** e[1]) for e in p) for x in box.v for y in box.v1]
+    assert (got.lo, got.hi) == (min(vals), max(vals))
+
+
+def test_non_affine_bounder_delegates_to_ipoly_bounds():
+    from verify._interval import Box, Interval, ipoly_bounder, ipoly_bounds
+
+    p = {(2, 0): Interval.point(Fraction(-1, 6)), (0, 2): Interval.point(Fraction(1, 6)),
+         (1, 0): Interval(Fraction(-1), Fraction(1, 2))}
+    box = Box((Fraction(0), Fraction(3)), (Fraction(1), Fraction(2)))
+    assert ipoly_bounder(p)(box) == ipoly_bounds(p, box)
