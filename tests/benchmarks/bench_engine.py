@@ -164,6 +164,20 @@ def bench_certify(name, cfg, runs: int = 3) -> tuple[dict, object]:
             "target": f"< {target:g} s", "meets_target": worst < target}, result
 
 
+def bench_certify_worst(name, cfg, runs: int = 3) -> dict:
+    """The exhaustive counterexample search (``worst_counterexample=True``) on a falsified
+    instance, in the same run: what the first-confirmed default saves."""
+    times = []
+    for _ in range(runs):
+        _cold()
+        t0 = time.perf_counter()
+        result = certify(cfg, time_budget=60, worst_counterexample=True)
+        times.append(time.perf_counter() - t0)
+    return {"benchmark": "certify-worst", "instance": name, "engine_verdict": result.verdict.value,
+            "engine_s": round(statistics.median(times), 3), "engine_worst_s": round(max(times), 3),
+            "runs": runs, "target": None, "meets_target": None}
+
+
 def bench_z3(name, cfg, row: dict, runs: int = 3) -> None:
     try:
         from verify.z3_check import decide_config_z3
@@ -268,7 +282,50 @@ def bench_cli(runs: int = 5) -> list[dict]:
         out.append({"benchmark": "cli-start", "instance": label, "engine_s": round(t, 3),
                     "python_bare_s": round(bare, 3), "import_sympy_s": round(sym, 3),
                     "runs": runs, "target": f"< {target:g} s", "meets_target": t < target})
+    out += bench_cli_wall(env)
     return out
+
+
+def bench_cli_wall(env: dict, runs: int = 3) -> list[dict]:
+    """User-visible wall time of whole commands (fresh processes, median of ``runs``): ``certify``
+    with its report against ``certify --no-report``, and ``verify-certificate`` on the presets'
+    certificates as one call with every file against one call per file (the baseline)."""
+    import subprocess
+    import tempfile
+
+    def med(args):
+        times = []
+        for _ in range(runs):
+            t0 = time.perf_counter()
+            subprocess.run([sys.executable, *args], cwd=ROOT, env=env, capture_output=True, check=False)
+            times.append(time.perf_counter() - t0)
+        return statistics.median(times)
+
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        d = Path(tmp)
+        for name in ("touching_zero", "track"):
+            with_report = med(["-m", "verify.cli", "certify", name, "--out", str(d / f"{name}-r"), "-q"])
+            no_report = med(["-m", "verify.cli", "certify", name, "--out", str(d / f"{name}-n"), "-q",
+                             "--no-report"])
+            rows.append({"benchmark": "cli-wall", "instance": f"cbfcert certify {name} --no-report",
+                         "engine_s": round(no_report, 3), "baseline_s": round(with_report, 3),
+                         "baseline": "cbfcert certify (report.md and figures)",
+                         "ratio": round(no_report / with_report, 2), "target": None, "meets_target": None})
+        files = []
+        for name in ("track", "highway", "touching_zero"):
+            out = d / f"{name}-cert"
+            subprocess.run([sys.executable, "-m", "verify.cli", "certify", name, "--out", str(out), "-q",
+                            "--no-report"], cwd=ROOT, env=env, capture_output=True, check=False)
+            files.append(str(out / "certificate.json"))
+        many = med(["-m", "verify.cli", "verify-certificate", *files, "-q"])
+        singles = sum(med(["-m", "verify.cli", "verify-certificate", f, "-q"]) for f in files)
+        rows.append({"benchmark": "cli-wall", "instance": f"cbfcert verify-certificate ({len(files)} preset files)",
+                     "engine_s": round(many, 3), "baseline_s": round(singles, 3),
+                     "baseline": f"{len(files)} calls, one file each",
+                     "per_certificate_s": round(many / len(files), 3),
+                     "ratio": round(many / singles, 2), "target": None, "meets_target": None})
+    return rows
 
 
 def summary_row(rows: list[dict]) -> dict:
@@ -346,6 +403,9 @@ def main(argv=None) -> int:
         results.append((name, result))
         print(f"certify {name}: {row['engine_verdict']} {row['engine_s']} s; z3 {row['z3_verdict']} "
               f"{row['z3_s']} s", file=sys.stderr)
+    for name, cfg in insts:
+        if next(r for r in rows if r["instance"] == name)["engine_verdict"] == "falsified":
+            rows.append(bench_certify_worst(name, cfg))
     rows.append(summary_row(rows))
     for name, result in results:
         row = bench_verify(name, result)
@@ -374,7 +434,13 @@ def main(argv=None) -> int:
              "process CPU time of the same runs (all threads; the machine was shared with other "
              "jobs, so wall times include waiting for a core). falsifier-kernel: margin_batched on 2e6 uniform random "
              "(b, v, v1, a1), median of 5, versus margin_numpy called once per state in a Python loop "
-             "on 2e4 states (extrapolated rate); both give the same margins.")
+             "on 2e4 states (extrapolated rate); both give the same margins. "
+             "certify: a falsified verdict stops at the first exactly confirmed counterexample (the "
+             "default; certify-worst rows: worst_counterexample=True, the exhaustive search of the "
+             "previous round, same verdict). cli-wall: whole commands as fresh processes, median of 3: "
+             "certify with its report (matplotlib figures) against certify --no-report, and one "
+             "verify-certificate call on the presets' three certificates against three calls "
+             "(per_certificate_s includes the process start).")
     doc = {"name": "engine", "rows": rows, "notes": notes}
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
