@@ -425,6 +425,10 @@ def search_tree(p: UnitPolynomial, gs: Sequence[UnitPolynomial], *, max_boxes: i
     corner_idx = [tuple((0 if (c >> a) & 1 == 0 else shape[a] - 1) for a in range(n))
                   for c in range(2 ** n)]
     active_axes = [a for a in range(n) if shape[a] > 1]
+    # axes permutation taking tensordot's output (new axis first) back to (box, axis 0, ...)
+    back_perm = [tuple(list(range(1, a + 2)) + [0] + list(range(a + 2, n + 1))) for a in range(n)]
+    # flat positions of the box corners in a (box, -1) reshape
+    corner_flat = np.array([np.ravel_multi_index(c, shape) for c in corner_idx], dtype=np.intp)
     while len(ids):
         N = len(ids)
         total += N
@@ -478,10 +482,10 @@ def search_tree(p: UnitPolynomial, gs: Sequence[UnitPolynomial], *, max_boxes: i
                         undecided[j] = False
         # counterexample hints at box corners
         if undecided.any():
-            corners_p = np.stack([Pb[(slice(None),) + c] for c in corner_idx], axis=1)
+            corners_p = P2[:, corner_flat]  # the same values as stacking Pb[:, corner] per corner
             inside = np.ones(corners_p.shape, dtype=bool)
             for i in range(k):
-                corners_g = np.stack([Gb[i][(slice(None),) + c] for c in corner_idx], axis=1)
+                corners_g = Gb[i].reshape(N, -1)[:, corner_flat]
                 inside &= corners_g >= 0
             bad = (corners_p < -1e-9 * pabs[:, None]) & inside & undecided[:, None]
             for bi, ci in zip(*np.nonzero(bad)):
@@ -537,10 +541,14 @@ def search_tree(p: UnitPolynomial, gs: Sequence[UnitPolynomial], *, max_boxes: i
             if not len(sel):
                 continue
             Lm, Rm = _halving_float(shape[a] - 1)
+            perm = back_perm[a]
             for M, off in ((Lm, 0), (Rm, 1)):
-                newP.append(np.moveaxis(np.tensordot(M, Pb[sel], axes=([1], [a + 1])), 0, a + 1))
+                # tensordot puts the new axis first; transpose(perm) = moveaxis(., 0, a + 1), the
+                # same view without moveaxis's Python-level checks (values untouched: the float
+                # products are tensordot's, so the trees are those of before)
+                newP.append(np.tensordot(M, Pb[sel], axes=([1], [a + 1])).transpose(perm))
                 for i in range(k):
-                    newG[i].append(np.moveaxis(np.tensordot(M, Gb[i][sel], axes=([1], [a + 1])), 0, a + 1))
+                    newG[i].append(np.tensordot(M, Gb[i][sel], axes=([1], [a + 1])).transpose(perm))
                 lvl = level[sel].copy()
                 lvl[:, a] += 1
                 ind = index[sel].copy()
