@@ -55,7 +55,7 @@ from .polynomial import Poly, poly_degrees, poly_from_sympy, poly_to_str, to_uni
 from .bernstein import bernstein_int
 
 __all__ = ["Piece", "PieceSet", "build_pieces", "lead_acceleration_ends", "make_piece", "rho_bounds", "VARS3", "VARS_FACE",
-           "rat", "domain_box_constraints"]
+           "rat", "domain_box_constraints", "identically_zero"]
 
 VARS3 = (B, V, V1)
 VARS_FACE = (B, V1)
@@ -286,12 +286,26 @@ def _sat_regimes(limits, vlo: Fraction, vhi: Fraction):
     return regs
 
 
+def identically_zero(expr: sympy.Expr) -> bool:
+    """Is ``expr`` (in ``v``, ``v1``) identically zero?
+
+    A polynomial with rational coefficients is zero exactly when its coefficient map
+    (:func:`verify.polynomial.poly_from_sympy`) is empty; anything else (a ``sqrt`` branch)
+    asks ``sympy.simplify`` as before. The same answer for polynomials, without simplify's
+    first call importing ``sympy.physics`` (0.2 s of every ``certify``).
+    """
+    try:
+        return not poly_from_sympy(as_expr(expr), (V, V1))
+    except Exception:  # noqa: BLE001 - not a plain polynomial: sympy decides, as before
+        return sympy.simplify(expr) == 0
+
+
 def lead_acceleration_ends(rv1: sympy.Expr, a1lo: Fraction, a1hi: Fraction) -> list[Fraction | None]:
     """The ends of ``a1`` a piece is checked at: the margin is affine in ``a1`` (both ends are
     exact); ``[None]`` when ``rho_v1 = 0`` (``a1`` does not enter), one end when the range is a point."""
     if a1lo == a1hi:
         return [a1lo]
-    return [None] if sympy.simplify(rv1) == 0 else [a1lo, a1hi]
+    return [None] if identically_zero(rv1) else [a1lo, a1hi]
 
 
 def build_pieces(config, *, b_lo: Fraction = Fraction(0)) -> PieceSet:

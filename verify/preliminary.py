@@ -22,7 +22,7 @@ import sympy
 from controllers.exact import fraction_str, parse_fraction
 from controllers.symbols import v as V, v1 as V1
 
-from .pieces import Piece, domain_box_constraints, make_piece, rat
+from .pieces import Piece, domain_box_constraints, identically_zero, make_piece, rat
 from .polynomial import poly_eval
 
 __all__ = ["preliminary_pieces", "nonpolynomial_witness", "recheck_witness", "PrelimSpec", "preliminary_specs",
@@ -64,7 +64,7 @@ def preliminary_specs(config) -> list[PrelimSpec]:
         rho = br.expr
         rv, rv1 = sympy.diff(rho, V), sympy.diff(rho, V1)
         region = tuple([(g, f"rho branch: {br.meaning}") for g in br.region] + closing)
-        ends = [None] if sympy.simplify(rv1) == 0 else [dom.a1[0], dom.a1[1]]
+        ends = [None] if identically_zero(rv1) else [dom.a1[0], dom.a1[1]]
         for a1 in ends:
             a1v = 0 if a1 is None else rat(a1)
             tag = "a1" if a1 is None else ("a1min" if a1 == dom.a1[0] else "a1max")
