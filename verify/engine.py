@@ -227,21 +227,33 @@ def certify(config, *, tolerance: Fraction | None = None, time_budget: float = 1
         #
         # worst-found: the full search is the state sequence of the one-shot falsifier and its
         # counterexample wins over anything the provers found, so verdicts and counterexamples
-        # are those of the one-shot falsifier. first-confirmed (the default): a negative float margin of the quick stage is confirmed
-        # exactly and answers at once; the random/refinement stages run only when no quick state
-        # confirms (or, under a tolerance eps, none confirms below -eps, so that the tolerance
-        # decision sees the counterexamples the exhaustive search would). A confirmed prover
-        # candidate answers likewise. worst-found keeps the exhaustive search.
+        # are those of the one-shot falsifier.
+        #
+        # first-confirmed (the default): a negative float margin of the grid (else of the grid and
+        # breakpoint states) is confirmed exactly and answers at once; the random/refinement
+        # stages run only when no quick state confirms (or, under a tolerance eps, none confirms
+        # below -eps, so that the tolerance decision sees the counterexamples the exhaustive
+        # search would). A confirmed prover candidate answers likewise.
         t0 = time.perf_counter()
         if progress:
             progress("falsifier", 0, 1)
         search = Search(config, b_max=float(pset.b_max), seed=seed)
-        quick_min = search.quick()
+        below = Fraction(0) if tolerance is None else -tolerance
+        if worst_counterexample:
+            quick_min = search.quick()
+        else:
+            # first-confirmed: a negative margin on the grid is confirmed before the breakpoint
+            # states are sampled at all
+            if search.grid() < 0:
+                counterexample = search.confirm_worst(below=below)
+            quick_min = search.min_margin if counterexample is not None else search.breakpoints()
         tick("falsifier", t0)
-        if not quick_min >= 0:  # a negative float margin (or nothing sampled): search on
+        if counterexample is not None:
+            pass  # confirmed exactly on the grid: the answer
+        elif not quick_min >= 0:  # a negative float margin (or nothing sampled): search on
             t0 = time.perf_counter()
             if not worst_counterexample and quick_min < 0:
-                counterexample = search.confirm_worst(below=Fraction(0) if tolerance is None else -tolerance)
+                counterexample = search.confirm_worst(below=below)
             if counterexample is None:
                 counterexample = search.finish(deadline=min(deadline, time.perf_counter() + 10))
             tick("falsifier", t0)

@@ -31,8 +31,9 @@ class CounterexampleSearch(enum.Enum):
     """Which counterexample a ``falsified`` verdict carries (both are exactly confirmed).
 
     ``FIRST_CONFIRMED`` (the default of ``certify``): the search stops at the first state whose
-    exact margin is negative -- the least float margin of the grid and breakpoint stage, or a
-    prover's candidate -- so a falsified answer costs one stage. ``WORST_FOUND``
+    exact margin is negative -- among the least float margins of the dense grid, else of the
+    grid and breakpoint states, else a prover's candidate -- so a falsified answer costs one
+    stage. ``WORST_FOUND``
     (``certify --worst-counterexample``): the random and refinement stages run too and the
     counterexample is the exactly confirmed state of least float margin over all of them.
     """
@@ -190,7 +191,8 @@ def confirm(config, b: float, v: float, v1: float, a1: float, *,
 class Search:
     """The falsifier's sample sequence in two stages, so the engine can stop after the first.
 
-    ``quick()`` evaluates the dense grid and the controller breakpoints (no random numbers);
+    ``quick()`` evaluates the dense grid and the controller breakpoints (no random numbers;
+    ``grid()`` then ``breakpoints()``, so the engine can confirm a grid state before the rest);
     ``finish()`` then runs the random states and the local refinement and confirms the worst
     states exactly. ``quick()`` followed by ``finish()`` evaluates exactly the states, in
     exactly the order, of the one-shot :func:`falsify` (same seed, same float margins), so it
@@ -246,16 +248,29 @@ class Search:
 
     def quick(self) -> float:
         """Grid and breakpoint states; returns the least float margin seen."""
+        self.grid()
+        return self.breakpoints()
+
+    def grid(self) -> float:
+        """The dense grid (the first half of :meth:`quick`); returns the least float margin seen."""
         t0 = time.perf_counter()
         n_grid, b_max = self.n_grid, self.b_max
         vlo, vhi, v1lo, v1hi = self.vlo, self.vhi, self.v1lo, self.v1hi
-        ccc = self.config.ccc
-        h_breaks = [float(ccc.h_st), float(ccc.h_go)] + ([float(ccc.h_cc)] if ccc.variant.value == "tapered" else [])
         # dense grid (b = 0 plane densely: the boundary of C)
         g = np.linspace(0.0, 1.0, n_grid)
         bb = np.concatenate([[0.0], np.geomspace(1e-3, 1.0, n_grid - 1)]) * b_max
         B_, V_, W_ = np.meshgrid(bb, vlo + (vhi - vlo) * g, v1lo + (v1hi - v1lo) * g, indexing="ij")
         self._evaluate(B_.ravel(), V_.ravel(), W_.ravel())
+        self.seconds += time.perf_counter() - t0
+        return self.min_margin
+
+    def breakpoints(self) -> float:
+        """States on the controller breakpoints (the second half of :meth:`quick`)."""
+        t0 = time.perf_counter()
+        n_grid = self.n_grid
+        vlo, vhi, v1lo, v1hi = self.vlo, self.vhi, self.v1lo, self.v1hi
+        ccc = self.config.ccc
+        h_breaks = [float(ccc.h_st), float(ccc.h_go)] + ([float(ccc.h_cc)] if ccc.variant.value == "tapered" else [])
         # states on the controller breakpoints h = h_st, h_go, h_CC (and just above the jump)
         Vg, Wg = np.meshgrid(vlo + (vhi - vlo) * np.linspace(0, 1, 4 * n_grid),
                              v1lo + (v1hi - v1lo) * np.linspace(0, 1, 4 * n_grid), indexing="ij")
