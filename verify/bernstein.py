@@ -443,39 +443,38 @@ def search_tree(p: UnitPolynomial, gs: Sequence[UnitPolynomial], *, max_boxes: i
         undecided = ~proven
         excl_by = np.full(N, -1)
         lam_by = np.full(N, -1)
-        for i in range(k):
-            G2 = Gb[i].reshape(N, -1)
-            gabs = np.abs(G2).max(axis=1)
-            ex = (G2.max(axis=1) < -1e-10 * gabs) & undecided & (excl_by < 0)
-            excl_by[ex] = i
+        if k:
+            # every constraint at once, (k, N, coefficients): the same elementwise float operations
+            # as one constraint at a time, and each box takes the first constraint that decides it
+            G3 = np.stack([Gb[i].reshape(N, -1) for i in range(k)])
+            gabs3 = np.abs(G3).max(axis=2)
+            exm = (G3.max(axis=2) < -1e-10 * gabs3) & undecided
+            excl_by = np.where(exm.any(axis=0), exm.argmax(axis=0), -1)
         undecided &= excl_by < 0
         if k and undecided.any():
-            for i in range(k):
-                sel = undecided & (lam_by < 0)
-                if not sel.any():
-                    break
-                P2s = P2[sel]
-                G2 = Gb[i].reshape(N, -1)[sel]
-                tiny = 1e-13 * np.maximum(np.abs(G2).max(axis=1, keepdims=True), 1e-300)
-                pos = G2 > tiny
-                neg = G2 < -tiny
-                zer = ~(pos | neg)
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    ratio = P2s / G2
-                U = np.where(pos, ratio, np.inf).min(axis=1)
-                L = np.maximum(np.where(neg, ratio, -np.inf).max(axis=1), 0.0)
-                ptol = 1e-12 * np.abs(P2s).max(axis=1, keepdims=True)
-                zero_ok = np.where(zer, P2s >= -ptol, True).all(axis=1)
-                ok = zero_ok & (L <= U * (1 + 1e-9) + 1e-300)
-                idx = np.nonzero(sel)[0][ok]
-                lam_by[idx] = i
+            u = np.nonzero(undecided)[0]
+            P2u = P2[u]
+            G3u = G3[:, u]
+            tiny = 1e-13 * np.maximum(np.abs(G3u).max(axis=2, keepdims=True), 1e-300)
+            pos = G3u > tiny
+            neg = G3u < -tiny
+            zer = ~(pos | neg)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                ratio = P2u[None] / G3u
+            U = np.where(pos, ratio, np.inf).min(axis=2)
+            L = np.maximum(np.where(neg, ratio, -np.inf).max(axis=2), 0.0)
+            ptol = 1e-12 * np.abs(P2u).max(axis=1, keepdims=True)
+            zero_ok = np.where(zer, (P2u >= -ptol)[None], True).all(axis=2)
+            ok = zero_ok & (L <= U * (1 + 1e-9) + 1e-300)
+            has = ok.any(axis=0)
+            lam_by[u[has]] = ok.argmax(axis=0)[has]
             undecided &= lam_by < 0
         # several multipliers at once: one LP (Clarabel) for the boxes still undecided
         lm_by: dict[int, list[float]] = {}
         if k >= 2 and undecided.any() and use_lp:
             cand = np.nonzero(undecided & (level.sum(axis=1) >= lp_min_level))[0][:lp_max_boxes]
             if len(cand):
-                sols = _multi_lambda_lp(P2[cand], [Gb[i].reshape(N, -1)[cand] for i in range(k)])
+                sols = _multi_lambda_lp(P2[cand], [G3[i][cand] for i in range(k)])
                 for j, mus in zip(cand, sols):
                     if mus is not None:
                         lm_by[int(j)] = mus
