@@ -516,13 +516,19 @@ def search_tree(p: UnitPolynomial, gs: Sequence[UnitPolynomial], *, max_boxes: i
         scale_p = np.maximum(np.abs(Pu.reshape(len(und), -1)).max(axis=1), 1e-300)
         for a in active_axes:
             var[:, a] = np.abs(np.diff(Pu, axis=a + 1)).reshape(len(und), -1).max(axis=1) / scale_p
-        for i in range(k):
-            Gu = Gb[i][und]
-            G2 = Gu.reshape(len(und), -1)
-            mixed = (G2.max(axis=1) >= 0) & (G2.min(axis=1) < 0)
-            sg = np.maximum(np.abs(G2).max(axis=1), 1e-300)
+        if k:
+            # every constraint at once (same elementwise operations); the terms are added to var
+            # one constraint after the other, in the order of before
+            nu = len(und)
+            Gu3 = np.stack([Gb[i][und] for i in range(k)])  # (k, boxes, *shape)
+            G2u = Gu3.reshape(k, nu, -1)
+            mixed = (G2u.max(axis=2) >= 0) & (G2u.min(axis=2) < 0)
+            sg = np.maximum(np.abs(G2u).max(axis=2), 1e-300)
+            terms = np.zeros((k, nu, n))
             for a in active_axes:
-                var[:, a] += mixed * np.abs(np.diff(Gu, axis=a + 1)).reshape(len(und), -1).max(axis=1) / sg
+                terms[:, :, a] = mixed * np.abs(np.diff(Gu3, axis=a + 2)).reshape(k, nu, -1).max(axis=2) / sg
+            for i in range(k):
+                var[:, active_axes] += terms[i][:, active_axes]
         # never split an axis beyond max_level; prefer coarse axes when variations tie
         lv = level[und]
         var = var * (1.0 + 1e-6 * (max_level - lv))
