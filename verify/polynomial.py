@@ -91,6 +91,7 @@ def clear_caches() -> None:
     """Forget memoised conversions (benchmarks time every run from a cold start)."""
     _from_sympy_cached.cache_clear()
     _axis_rows.cache_clear()
+    _UNIT_MEMO.clear()
 
 
 class _NotSimple(Exception):
@@ -382,8 +383,32 @@ class UnitPolynomial:
     scale: Fraction
 
 
+_UNIT_MEMO: dict = {}
+_UNIT_MEMO_MAX = 4096
+
+
 def to_unit_box(p: Poly, lo: Sequence[Fraction], hi: Sequence[Fraction],
                 degrees: Sequence[int]) -> UnitPolynomial:
+    """:func:`_to_unit_box` memoised on ``(p, lo, hi, degrees)``: pieces of one configuration
+    share constraints on the same boxes (half the transforms of a certify run are repeats).
+
+    The result is shared, so its tensor is made read-only; the value is the same either way.
+    """
+    key = (tuple(sorted(p.items())), tuple(Fraction(x) for x in lo), tuple(Fraction(x) for x in hi),
+           tuple(degrees))
+    hit = _UNIT_MEMO.get(key)
+    if hit is not None:
+        return hit
+    up = _to_unit_box(p, lo, hi, degrees)
+    up.coeffs.flags.writeable = False
+    if len(_UNIT_MEMO) >= _UNIT_MEMO_MAX:
+        _UNIT_MEMO.clear()
+    _UNIT_MEMO[key] = up
+    return up
+
+
+def _to_unit_box(p: Poly, lo: Sequence[Fraction], hi: Sequence[Fraction],
+                 degrees: Sequence[int]) -> UnitPolynomial:
     """Map ``p`` from the box to the unit cube exactly; pad to ``degrees`` per axis.
 
     Exact integer arithmetic: with ``lo_i = a_i / d_i`` and ``w_i = hi_i - lo_i = c_i / d_i``,
