@@ -74,10 +74,16 @@ def _halving_float(d: int) -> tuple[np.ndarray, np.ndarray]:
 
 def _apply_axis(M: np.ndarray, T: np.ndarray, axis: int) -> np.ndarray:
     """``M`` applied along ``axis`` of the integer tensor ``T`` (exact: Python-int object arrays;
-    ``matmul`` with the axis moved next-to-last, a third faster than ``tensordot`` here)."""
+    ``matmul`` with the axis swapped next-to-last, a third faster than ``tensordot`` here).
+
+    ``ndarray.swapaxes`` (a view, its own inverse) instead of ``np.moveaxis``: the same entries,
+    without moveaxis's Python-level axis normalisation, which cost more than the products on
+    the small tensors of a piece."""
     if T.ndim == 1:
         return M @ T
-    return np.moveaxis(M @ np.moveaxis(T, axis, -2), -2, axis)
+    if axis == T.ndim - 2:
+        return M @ T
+    return (M @ T.swapaxes(axis, -2)).swapaxes(axis, -2)
 
 
 def bernstein_int(up: UnitPolynomial) -> np.ndarray:
@@ -282,18 +288,24 @@ def simplest_between(lo: Fraction, hi: Fraction) -> Fraction:
 
 
 def _exact_single_lambda(Bp: np.ndarray, Bg: np.ndarray) -> Fraction | None:
-    """Exact mu >= 0 with Bp - mu Bg >= 0 elementwise, or None."""
-    lo, hi = Fraction(0), None
+    """Exact mu >= 0 with Bp - mu Bg >= 0 elementwise, or None.
+
+    The bounds ``a / c`` are kept as integer pairs ``(num, den)``, ``den > 0``, and compared by
+    cross-multiplication (no ``Fraction`` per coefficient); one ``Fraction`` per bound at the end.
+    """
+    lo_n, lo_d = 0, 1
+    hi_n, hi_d = None, 1
     for a, c in zip(Bp.flat, Bg.flat):
         if c > 0:
-            r = Fraction(a, c)
-            hi = r if hi is None or r < hi else hi
+            if hi_n is None or a * hi_d < hi_n * c:
+                hi_n, hi_d = a, c
         elif c < 0:
-            r = Fraction(a, c)
-            if r > lo:
-                lo = r
+            if -a * lo_d > lo_n * -c:
+                lo_n, lo_d = -a, -c
         elif a < 0:
             return None
+    lo = Fraction(lo_n, lo_d)
+    hi = None if hi_n is None else Fraction(hi_n, hi_d)
     if hi is not None and lo > hi:
         return None
     if hi is None:
@@ -315,7 +327,8 @@ def _float_bernstein(up: UnitPolynomial) -> tuple[np.ndarray, int]:
     m = max((abs(x) for x in B.flat), default=0)
     if m == 0:
         return np.zeros(B.shape), 1
-    return np.array([float(Fraction(x, m)) for x in B.flat]).reshape(B.shape), m
+    # int / int is correctly rounded, so x / m is float(Fraction(x, m)) without the Fraction
+    return np.array([x / m for x in B.flat]).reshape(B.shape), m
 
 
 def _multi_lambda_lp(P: np.ndarray, Gs: list[np.ndarray]) -> list[list[float] | None]:
@@ -338,14 +351,7 @@ def _multi_lambda_lp(P: np.ndarray, Gs: list[np.ndarray]) -> list[list[float] | 
     Pn = P / scale
     Gn = np.stack([G / scale for G in Gs], axis=2)  # (M, K, k)
     n_mu = M * k
-    # rows: G mu - s <= Pn  (M*K rows); -mu <= 0; -s <= 0; mu <= 1e6
-    rows = np.repeat(np.arange(M * K), k)
-    cols = (np.arange(M)[:, None, None] * k + np.arange(k)[None, None, :]).repeat(K, axis=1).ravel()
-    A1 = sp.csc_matrix((Gn.ravel(), (rows, cols)), shape=(M * K, n_mu + M))
-    A1s = sp.csc_matrix((-np.ones(M * K), (np.arange(M * K), n_mu + np.repeat(np.arange(M), K))),
-                        shape=(M * K, n_mu + M))
-    I = sp.identity(n_mu + M, format="csc")
-    A = sp.vstack([A1 + A1s, -I, sp.hstack([sp.identity(n_mu), sp.csc_matrix((n_mu, M))])], format="csc")
+    A = _lp_matrix(Gn, M, K, k)
     b = np.concatenate([Pn.ravel(), np.zeros(n_mu + M), np.full(n_mu, 1e6)])
     q = np.concatenate([np.full(n_mu, 1e-7), np.ones(M)])
     Pq = sp.csc_matrix((n_mu + M, n_mu + M))
@@ -364,6 +370,34 @@ def _multi_lambda_lp(P: np.ndarray, Gs: list[np.ndarray]) -> list[list[float] | 
     mu = x[:n_mu].reshape(M, k)
     sl = x[n_mu:]
     return [[float(max(y, 0.0)) for y in mu[r]] if sl[r] < 1e-9 else None for r in range(M)]
+
+
+def _lp_matrix(Gn: np.ndarray, M: int, K: int, k: int):
+    """The constraint matrix of :func:`_multi_lambda_lp`, CSC, in one construction.
+
+    Rows: ``G mu - s <= Pn`` (``M*K`` rows), ``-mu <= 0``, ``-s <= 0``, ``mu <= 1e6``; columns
+    ``mu`` (``M*k``) then ``s`` (``M``). The same canonical matrix (sorted indices, no stored
+    zeros) as stacking the blocks with ``scipy.sparse.vstack``/``hstack`` (tests/unit/
+    test_bernstein.py compares them), without the block machinery's overhead per call.
+    """
+    import scipy.sparse as sp
+
+    n_mu = M * k
+    n = n_mu + M
+    r1 = np.repeat(np.arange(M * K), k)
+    c1 = (np.arange(M)[:, None, None] * k + np.arange(k)[None, None, :]).repeat(K, axis=1).ravel()
+    d1 = Gn.ravel()
+    r2 = np.arange(M * K)
+    c2 = n_mu + np.repeat(np.arange(M), K)
+    r3 = M * K + np.arange(n)
+    r4 = M * K + n + np.arange(n_mu)
+    rows = np.concatenate([r1, r2, r3, r4])
+    cols = np.concatenate([c1, c2, np.arange(n), np.arange(n_mu)])
+    data = np.concatenate([d1, -np.ones(M * K), -np.ones(n), np.ones(n_mu)])
+    A = sp.csc_matrix((data, (rows, cols)), shape=(M * K + n + n_mu, n))
+    A.eliminate_zeros()
+    A.sort_indices()
+    return A
 
 
 def search_tree(p: UnitPolynomial, gs: Sequence[UnitPolynomial], *, max_boxes: int = 200_000,
@@ -391,6 +425,10 @@ def search_tree(p: UnitPolynomial, gs: Sequence[UnitPolynomial], *, max_boxes: i
     corner_idx = [tuple((0 if (c >> a) & 1 == 0 else shape[a] - 1) for a in range(n))
                   for c in range(2 ** n)]
     active_axes = [a for a in range(n) if shape[a] > 1]
+    # axes permutation taking tensordot's output (new axis first) back to (box, axis 0, ...)
+    back_perm = [tuple(list(range(1, a + 2)) + [0] + list(range(a + 2, n + 1))) for a in range(n)]
+    # flat positions of the box corners in a (box, -1) reshape
+    corner_flat = np.array([np.ravel_multi_index(c, shape) for c in corner_idx], dtype=np.intp)
     while len(ids):
         N = len(ids)
         total += N
@@ -405,49 +443,48 @@ def search_tree(p: UnitPolynomial, gs: Sequence[UnitPolynomial], *, max_boxes: i
         undecided = ~proven
         excl_by = np.full(N, -1)
         lam_by = np.full(N, -1)
-        for i in range(k):
-            G2 = Gb[i].reshape(N, -1)
-            gabs = np.abs(G2).max(axis=1)
-            ex = (G2.max(axis=1) < -1e-10 * gabs) & undecided & (excl_by < 0)
-            excl_by[ex] = i
+        if k:
+            # every constraint at once, (k, N, coefficients): the same elementwise float operations
+            # as one constraint at a time, and each box takes the first constraint that decides it
+            G3 = np.stack([Gb[i].reshape(N, -1) for i in range(k)])
+            gabs3 = np.abs(G3).max(axis=2)
+            exm = (G3.max(axis=2) < -1e-10 * gabs3) & undecided
+            excl_by = np.where(exm.any(axis=0), exm.argmax(axis=0), -1)
         undecided &= excl_by < 0
         if k and undecided.any():
-            for i in range(k):
-                sel = undecided & (lam_by < 0)
-                if not sel.any():
-                    break
-                P2s = P2[sel]
-                G2 = Gb[i].reshape(N, -1)[sel]
-                tiny = 1e-13 * np.maximum(np.abs(G2).max(axis=1, keepdims=True), 1e-300)
-                pos = G2 > tiny
-                neg = G2 < -tiny
-                zer = ~(pos | neg)
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    ratio = P2s / G2
-                U = np.where(pos, ratio, np.inf).min(axis=1)
-                L = np.maximum(np.where(neg, ratio, -np.inf).max(axis=1), 0.0)
-                ptol = 1e-12 * np.abs(P2s).max(axis=1, keepdims=True)
-                zero_ok = np.where(zer, P2s >= -ptol, True).all(axis=1)
-                ok = zero_ok & (L <= U * (1 + 1e-9) + 1e-300)
-                idx = np.nonzero(sel)[0][ok]
-                lam_by[idx] = i
+            u = np.nonzero(undecided)[0]
+            P2u = P2[u]
+            G3u = G3[:, u]
+            tiny = 1e-13 * np.maximum(np.abs(G3u).max(axis=2, keepdims=True), 1e-300)
+            pos = G3u > tiny
+            neg = G3u < -tiny
+            zer = ~(pos | neg)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                ratio = P2u[None] / G3u
+            U = np.where(pos, ratio, np.inf).min(axis=2)
+            L = np.maximum(np.where(neg, ratio, -np.inf).max(axis=2), 0.0)
+            ptol = 1e-12 * np.abs(P2u).max(axis=1, keepdims=True)
+            zero_ok = np.where(zer, (P2u >= -ptol)[None], True).all(axis=2)
+            ok = zero_ok & (L <= U * (1 + 1e-9) + 1e-300)
+            has = ok.any(axis=0)
+            lam_by[u[has]] = ok.argmax(axis=0)[has]
             undecided &= lam_by < 0
         # several multipliers at once: one LP (Clarabel) for the boxes still undecided
         lm_by: dict[int, list[float]] = {}
         if k >= 2 and undecided.any() and use_lp:
             cand = np.nonzero(undecided & (level.sum(axis=1) >= lp_min_level))[0][:lp_max_boxes]
             if len(cand):
-                sols = _multi_lambda_lp(P2[cand], [Gb[i].reshape(N, -1)[cand] for i in range(k)])
+                sols = _multi_lambda_lp(P2[cand], [G3[i][cand] for i in range(k)])
                 for j, mus in zip(cand, sols):
                     if mus is not None:
                         lm_by[int(j)] = mus
                         undecided[j] = False
         # counterexample hints at box corners
         if undecided.any():
-            corners_p = np.stack([Pb[(slice(None),) + c] for c in corner_idx], axis=1)
+            corners_p = P2[:, corner_flat]  # the same values as stacking Pb[:, corner] per corner
             inside = np.ones(corners_p.shape, dtype=bool)
             for i in range(k):
-                corners_g = np.stack([Gb[i][(slice(None),) + c] for c in corner_idx], axis=1)
+                corners_g = Gb[i].reshape(N, -1)[:, corner_flat]
                 inside &= corners_g >= 0
             bad = (corners_p < -1e-9 * pabs[:, None]) & inside & undecided[:, None]
             for bi, ci in zip(*np.nonzero(bad)):
@@ -479,13 +516,19 @@ def search_tree(p: UnitPolynomial, gs: Sequence[UnitPolynomial], *, max_boxes: i
         scale_p = np.maximum(np.abs(Pu.reshape(len(und), -1)).max(axis=1), 1e-300)
         for a in active_axes:
             var[:, a] = np.abs(np.diff(Pu, axis=a + 1)).reshape(len(und), -1).max(axis=1) / scale_p
-        for i in range(k):
-            Gu = Gb[i][und]
-            G2 = Gu.reshape(len(und), -1)
-            mixed = (G2.max(axis=1) >= 0) & (G2.min(axis=1) < 0)
-            sg = np.maximum(np.abs(G2).max(axis=1), 1e-300)
+        if k:
+            # every constraint at once (same elementwise operations); the terms are added to var
+            # one constraint after the other, in the order of before
+            nu = len(und)
+            Gu3 = np.stack([Gb[i][und] for i in range(k)])  # (k, boxes, *shape)
+            G2u = Gu3.reshape(k, nu, -1)
+            mixed = (G2u.max(axis=2) >= 0) & (G2u.min(axis=2) < 0)
+            sg = np.maximum(np.abs(G2u).max(axis=2), 1e-300)
+            terms = np.zeros((k, nu, n))
             for a in active_axes:
-                var[:, a] += mixed * np.abs(np.diff(Gu, axis=a + 1)).reshape(len(und), -1).max(axis=1) / sg
+                terms[:, :, a] = mixed * np.abs(np.diff(Gu3, axis=a + 2)).reshape(k, nu, -1).max(axis=2) / sg
+            for i in range(k):
+                var[:, active_axes] += terms[i][:, active_axes]
         # never split an axis beyond max_level; prefer coarse axes when variations tie
         lv = level[und]
         var = var * (1.0 + 1e-6 * (max_level - lv))
@@ -503,10 +546,14 @@ def search_tree(p: UnitPolynomial, gs: Sequence[UnitPolynomial], *, max_boxes: i
             if not len(sel):
                 continue
             Lm, Rm = _halving_float(shape[a] - 1)
+            perm = back_perm[a]
             for M, off in ((Lm, 0), (Rm, 1)):
-                newP.append(np.moveaxis(np.tensordot(M, Pb[sel], axes=([1], [a + 1])), 0, a + 1))
+                # tensordot puts the new axis first; transpose(perm) = moveaxis(., 0, a + 1), the
+                # same view without moveaxis's Python-level checks (values untouched: the float
+                # products are tensordot's, so the trees are those of before)
+                newP.append(np.tensordot(M, Pb[sel], axes=([1], [a + 1])).transpose(perm))
                 for i in range(k):
-                    newG[i].append(np.moveaxis(np.tensordot(M, Gb[i][sel], axes=([1], [a + 1])), 0, a + 1))
+                    newG[i].append(np.tensordot(M, Gb[i][sel], axes=([1], [a + 1])).transpose(perm))
                 lvl = level[sel].copy()
                 lvl[:, a] += 1
                 ind = index[sel].copy()

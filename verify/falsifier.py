@@ -10,6 +10,7 @@ arithmetic and only a negative exact margin is reported.
 
 from __future__ import annotations
 
+import enum
 import math
 import time
 from dataclasses import dataclass
@@ -23,14 +24,48 @@ from controllers.saturation import effective_input
 from .margin import Counterexample, exact_margin, rho_upper
 
 __all__ = ["Counterexample", "margin_numpy", "margin_batched", "margins_at_ends", "exact_margin", "falsify",
-           "FalsifierStats", "Search"]
+           "FalsifierStats", "Search", "CounterexampleSearch"]
 
 
-@dataclass(frozen=True)
+class CounterexampleSearch(enum.Enum):
+    """Which counterexample a ``falsified`` verdict carries (both are exactly confirmed).
+
+    ``FIRST_CONFIRMED`` (the default of ``certify``): the search stops at the first state whose
+    exact margin is negative -- among the least float margins of the dense grid, else of the
+    grid and breakpoint states, else a prover's candidate -- so a falsified answer costs one
+    stage. ``WORST_FOUND``
+    (``certify --worst-counterexample``): the random and refinement stages run too and the
+    counterexample is the exactly confirmed state of least float margin over all of them.
+    """
+
+    FIRST_CONFIRMED = "first-confirmed"
+    WORST_FOUND = "worst-found"
+
+    @property
+    def words(self) -> str:
+        return {"first-confirmed": "the first exactly confirmed counterexample (the search stopped there)",
+                "worst-found": "the worst counterexample found (grid, breakpoint, random and refinement "
+                               "states; exactly confirmed)"}[self.value]
+
+
+@dataclass(frozen=True, kw_only=True)
 class FalsifierStats:
+    """What the sampling falsifier did.
+
+    ``states`` float states evaluated; ``seconds`` [s] spent; ``min_margin`` [m/s] least float
+    margin seen (a float, never evidence); ``search`` which counterexample was asked for.
+    """
+
     states: int
     seconds: float
     min_margin: float
+    search: CounterexampleSearch = CounterexampleSearch.WORST_FOUND
+
+    def __post_init__(self) -> None:
+        if self.states < 0 or self.seconds < 0:
+            raise ValueError(f"FalsifierStats: states = {self.states}, seconds = {self.seconds}: must be >= 0")
+        if not isinstance(self.search, CounterexampleSearch):
+            raise TypeError(f"FalsifierStats.search = {self.search!r}: must be a CounterexampleSearch")
 
     @property
     def states_per_second(self) -> float:
@@ -156,7 +191,8 @@ def confirm(config, b: float, v: float, v1: float, a1: float, *,
 class Search:
     """The falsifier's sample sequence in two stages, so the engine can stop after the first.
 
-    ``quick()`` evaluates the dense grid and the controller breakpoints (no random numbers);
+    ``quick()`` evaluates the dense grid and the controller breakpoints (no random numbers;
+    ``grid()`` then ``breakpoints()``, so the engine can confirm a grid state before the rest);
     ``finish()`` then runs the random states and the local refinement and confirms the worst
     states exactly. ``quick()`` followed by ``finish()`` evaluates exactly the states, in
     exactly the order, of the one-shot :func:`falsify` (same seed, same float margins), so it
@@ -184,8 +220,8 @@ class Search:
     def min_margin(self) -> float:
         return min(self.worst)[0] if self.worst else float("nan")
 
-    def stats(self) -> FalsifierStats:
-        return FalsifierStats(states=self.total, seconds=self.seconds, min_margin=self.min_margin)
+    def stats(self, search: CounterexampleSearch = CounterexampleSearch.WORST_FOUND) -> FalsifierStats:
+        return FalsifierStats(states=self.total, seconds=self.seconds, min_margin=self.min_margin, search=search)
 
     def _evaluate(self, b, v, v1) -> None:
         ok = np.ones_like(v, dtype=bool)
@@ -212,16 +248,29 @@ class Search:
 
     def quick(self) -> float:
         """Grid and breakpoint states; returns the least float margin seen."""
+        self.grid()
+        return self.breakpoints()
+
+    def grid(self) -> float:
+        """The dense grid (the first half of :meth:`quick`); returns the least float margin seen."""
         t0 = time.perf_counter()
         n_grid, b_max = self.n_grid, self.b_max
         vlo, vhi, v1lo, v1hi = self.vlo, self.vhi, self.v1lo, self.v1hi
-        ccc = self.config.ccc
-        h_breaks = [float(ccc.h_st), float(ccc.h_go)] + ([float(ccc.h_cc)] if ccc.variant.value == "tapered" else [])
         # dense grid (b = 0 plane densely: the boundary of C)
         g = np.linspace(0.0, 1.0, n_grid)
         bb = np.concatenate([[0.0], np.geomspace(1e-3, 1.0, n_grid - 1)]) * b_max
         B_, V_, W_ = np.meshgrid(bb, vlo + (vhi - vlo) * g, v1lo + (v1hi - v1lo) * g, indexing="ij")
         self._evaluate(B_.ravel(), V_.ravel(), W_.ravel())
+        self.seconds += time.perf_counter() - t0
+        return self.min_margin
+
+    def breakpoints(self) -> float:
+        """States on the controller breakpoints (the second half of :meth:`quick`)."""
+        t0 = time.perf_counter()
+        n_grid = self.n_grid
+        vlo, vhi, v1lo, v1hi = self.vlo, self.vhi, self.v1lo, self.v1hi
+        ccc = self.config.ccc
+        h_breaks = [float(ccc.h_st), float(ccc.h_go)] + ([float(ccc.h_cc)] if ccc.variant.value == "tapered" else [])
         # states on the controller breakpoints h = h_st, h_go, h_CC (and just above the jump)
         Vg, Wg = np.meshgrid(vlo + (vhi - vlo) * np.linspace(0, 1, 4 * n_grid),
                              v1lo + (v1hi - v1lo) * np.linspace(0, 1, 4 * n_grid), indexing="ij")
@@ -267,14 +316,19 @@ class Search:
         self.seconds += time.perf_counter() - t0
         return self.confirm_worst()
 
-    def confirm_worst(self) -> Counterexample | None:
-        """Exactly confirm the worst states seen so far (at most ``max_confirm`` of them)."""
+    def confirm_worst(self, *, below: Fraction | None = None) -> Counterexample | None:
+        """Exactly confirm the worst states seen so far (at most ``max_confirm`` of them).
+
+        ``below`` (default: the search's own) is the exact margin a counterexample must be
+        under; the engine's first-confirmed path asks for ``-eps`` under a tolerance ``eps``.
+        """
+        below = self.below if below is None else below
         tried = 0
         for m0, b0, v0, w0, a0 in sorted(self.worst):
-            if m0 >= float(self.below) or tried >= self.max_confirm:
+            if m0 >= float(below) or tried >= self.max_confirm:
                 break
             tried += 1
-            cx = confirm(self.config, b0, v0, w0, a0, below=self.below)
+            cx = confirm(self.config, b0, v0, w0, a0, below=below)
             if cx is not None:
                 return cx
         return None
