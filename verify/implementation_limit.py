@@ -148,7 +148,10 @@ def largest_certified(config, key: str, lo: Fraction, hi: Fraction, *, rel_width
 
     def evaluate(x: Fraction):
         t = time.perf_counter()
-        res = certify(config_with(config, **{key: x}), tolerance=tolerance, time_budget=time_budget)
+        # tau_a = 0 under a fixed lag window: the lag-free condition (no window to state; it is implied by (R)
+        # at every tau_a > 0 with that window, since s0 = 0, eps = 0 and E is smaller)
+        drop = {"lag_window": None} if key == "tau_a" and x == 0 else {}
+        res = certify(config_with(config, **{key: x}, **drop), tolerance=tolerance, time_budget=time_budget)
         points.append(LimitPoint(value=x, verdict=res.verdict.value, seconds=time.perf_counter() - t))
         if progress:
             progress(f"{key} = {fraction_str(x)} {unit}: {res.verdict.value}")

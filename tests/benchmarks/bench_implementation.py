@@ -5,7 +5,9 @@ stops; ``touching_zero`` itself is certified for no nonzero lag, period or speed
 implementation parameter at a time, the others ideal except the controller period: it is the
 simulation step ``dt_c = 0.05`` s (the simulation samples every step, so a continuous-time
 certificate, ``dt_c = 0``, would not cover what is simulated; bisecting ``dt_c`` itself, the
-others are 0):
+others are 0). For ``examples/touching_zero_truck.toml`` (the heavy-truck variant certified at
+10 Hz with 0.5 s lag), the lag at ``dt_c = 0.1`` s and the period at ``tau_a = 0.5`` s, both with
+the lag window ``s0 = 0.5`` s fixed (so the search is monotone, docs/implementation.md):
 
 * **largest certified**: :func:`verify.implementation_limit.largest_certified` (bisection of
   exact robust certificates, brackets to 5 %);
@@ -47,6 +49,7 @@ from verify.simulator import simulate  # noqa: E402
 from verify.stress import StressOptions, run_stress  # noqa: E402
 
 CONFIG = ROOT / "examples" / "touching_zero_moving_lead.toml"
+TRUCK = ROOT / "examples" / "touching_zero_truck.toml"
 DT = 0.05  # simulation step [s]; dt_c and sigma_v2x are bisected on its multiples
 TOL = 1e-4  # violation threshold [m] (tests/property/test_implementation_cross_check.py: TOL_NUM)
 DURATION = 12.0
@@ -60,9 +63,28 @@ PARAMETERS = {
 }
 
 
+#: rows on the truck variant: (key, the others as overrides [s], certify range, stress cap, error mode)
+TRUCK_ROWS = (
+    # tau_a = 1/2 only so that the fixed window is valid; the bisection sets tau_a
+    ("tau_a", {"dt_c": Fraction(1, 10), "tau_a": Fraction(1, 2), "lag_window": Fraction(1, 2)},
+     (Fraction(0), Fraction(2)), Fraction(10), ErrorMode.UNIFORM),
+    # caps: 10 s is the largest plausible value of both keys (controllers/implementation.py); campaigns up to 8 s
+    # lag and 3 s period found nothing here, because the heavy truck (u_up = 0.5 m/s^2) leaves D first
+    ("dt_c", {"tau_a": Fraction(1, 2), "lag_window": Fraction(1, 2)}, (Fraction(0), Fraction(1)), Fraction(10),
+     ErrorMode.UNIFORM),
+)
+
+
 def base_config(cfg, key: str):
     """The configuration a key is bisected on: ``dt_c = DT`` unless ``dt_c`` is the key."""
     return cfg if key == "dt_c" else config_with(cfg, dt_c=Fraction(DT).limit_denominator(1000))
+
+
+def _others_text(key: str, overrides: dict | None) -> str:
+    if overrides is None:
+        return "ideal" if key == "dt_c" else f"dt_c = {DT} s"
+    return ", ".join(f"{k} = {float(x):g} s" if k != "lag_window" else f"s0 = {float(x):g} s"
+                     for k, x in overrides.items() if k != key)
 
 
 def campaign(cfg, key: str, value: Fraction, *, trials: int, seed: int, mode: ErrorMode) -> tuple[bool, float]:
@@ -120,9 +142,12 @@ def _dec(text: str | None) -> str | None:
     return None if text is None else f"{float(Fraction(text)):.4g}"
 
 
-def make_row(key: str, cert: dict, sv: dict, *, t_cert: float, t_stress: float) -> dict:
+def make_row(key: str, cert: dict, sv: dict, *, t_cert: float, t_stress: float, config: str = CONFIG.stem,
+             overrides: dict | None = None, cap: Fraction | None = None, mode: ErrorMode | None = None) -> dict:
     """The table row of one key from its ``details`` (``LimitResult.to_json()``, the stress bisection)."""
-    option, unit, _range, cap, mode = PARAMETERS[key]
+    option, unit, _range, cap0, mode0 = PARAMETERS[key]
+    cap = cap0 if cap is None else cap
+    mode = mode0 if mode is None else mode
     certified = None if cert["certified"] is None else Fraction(cert["certified"])
     viol = None if sv["smallest_violating"] is None else Fraction(sv["smallest_violating"])
     capv = _on_grid(key, cap)
@@ -133,8 +158,9 @@ def make_row(key: str, cert: dict, sv: dict, *, t_cert: float, t_stress: float) 
     else:
         ratio = None
     return {
+        "configuration": config,
         "parameter": f"{key} ({option}) [{unit}]",
-        "others": "ideal" if key == "dt_c" else f"dt_c = {DT} s",
+        "others": _others_text(key, overrides),
         "largest certified": _dec(cert["certified"]),
         "not certified at": _dec(cert["not_certified"]),
         "stress: no violation found at": _dec(sv["no_violation_found_at"]),
@@ -162,10 +188,11 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--keys", default=",".join(PARAMETERS), help="comma-separated [implementation] keys")
+    ap.add_argument("--no-truck", dest="truck", action="store_false", help="skip the touching_zero_truck rows")
     args = ap.parse_args(argv)
     cfg0 = load_config(CONFIG)
     rows, details = [], {}
-    for key in args.keys.split(","):
+    for key in filter(None, args.keys.split(",")):
         option, unit, (lo, hi), cap, mode = PARAMETERS[key]
         cfg = base_config(cfg0, key)
         t0 = time.perf_counter()
@@ -178,25 +205,41 @@ def main(argv=None) -> int:
         rows.append(make_row(key, lim.to_json(), sv, t_cert=t_cert, t_stress=t_stress))
         details[key] = {"certify": lim.to_json(), "stress": sv}
         print(json.dumps(rows[-1]), flush=True)
+    truck0 = load_config(TRUCK)
+    for key, overrides, (lo, hi), cap, mode in TRUCK_ROWS if args.truck else ():
+        cfg = config_with(truck0, **overrides)
+        t0 = time.perf_counter()
+        lim = largest_certified(cfg, key, lo, hi, rel_width=Fraction(1, 20))
+        t_cert = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        start = lim.certified if lim.certified is not None else Fraction(0)
+        sv = smallest_violating(cfg, key, start, cap, trials=args.trials, seed=args.seed, mode=mode)
+        t_stress = time.perf_counter() - t0
+        rows.append(make_row(key, lim.to_json(), sv, t_cert=t_cert, t_stress=t_stress, config=TRUCK.stem,
+                             overrides=overrides, cap=cap, mode=mode))
+        details[f"{TRUCK.stem}/{key}"] = {"certify": lim.to_json(), "stress": sv}
+        print(json.dumps(rows[-1]), flush=True)
 
     # robust certify time vs ideal
-    cfg = cfg0
     timing = []
-    for label, changes in (("ideal", {}), ("dt_c = 0.1 s", {"dt_c": Fraction(1, 10)}),
-                           ("tau_a = 0.02 s", {"tau_a": Fraction(1, 50)}),
-                           ("dt_c = 0.05 s, e_h = 0.5 m, e_v = e_v1 = 0.05 m/s, sigma_v2x = 0.05 s",
-                            {"dt_c": Fraction(1, 20), "e_h": Fraction(1, 2), "e_v": Fraction(1, 20),
-                             "e_v1": Fraction(1, 20), "sigma_v2x": Fraction(1, 20)})):
+    for label, cfg, changes in (("ideal", cfg0, {}), ("dt_c = 0.1 s", cfg0, {"dt_c": Fraction(1, 10)}),
+                                ("tau_a = 0.02 s", cfg0, {"tau_a": Fraction(1, 50)}),
+                                ("dt_c = 0.05 s, e_h = 0.5 m, e_v = e_v1 = 0.05 m/s, sigma_v2x = 0.05 s", cfg0,
+                                 {"dt_c": Fraction(1, 20), "e_h": Fraction(1, 2), "e_v": Fraction(1, 20),
+                                  "e_v1": Fraction(1, 20), "sigma_v2x": Fraction(1, 20)}),
+                                ("touching_zero_truck, ideal", truck0, {}),
+                                ("touching_zero_truck, dt_c = 0.1 s, tau_a = 0.5 s, s0 = 0.5 s", truck0,
+                                 {"dt_c": Fraction(1, 10), "tau_a": Fraction(1, 2), "lag_window": Fraction(1, 2)})):
         c = config_with(cfg, **changes) if changes else cfg
         verdict = certify(c).verdict.value
         med = _median_time(lambda: certify(c), args.repeats)
-        timing.append({"implementation": label, "verdict": verdict, "certify s (median)": round(med, 3)})
-    base = timing[0]["certify s (median)"]
-    for r in timing:
-        r["ratio to ideal"] = round(r["certify s (median)"] / base, 2) if base else None
+        if not changes:  # the ideal run of this configuration (listed first) is the ratio's base
+            base = med
+        timing.append({"implementation": label, "verdict": verdict, "certify s (median)": round(med, 3),
+                       "ratio to ideal": round(med / base, 2) if base else None})
 
     doc = {
-        "name": "Conservatism of the robust certificate (touching_zero_moving_lead)",
+        "name": "Conservatism of the robust certificate (touching_zero_moving_lead, touching_zero_truck)",
         "rows": rows,
         "certify_time": timing,
         "details": details,
