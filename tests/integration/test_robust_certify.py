@@ -55,3 +55,62 @@ def test_implementation_limit_brackets_the_error_bound(tmp_path):
     cert = json.loads((tmp_path / "o" / "certificate.json").read_text())
     assert cert["claim"]["implementation"]["parameters"]["e_h"] == out["certified"]
     assert _run("verify-certificate", "o/certificate.json", cwd=tmp_path).returncode == 0
+
+
+def test_truck_variant_is_certified_at_10_hz_with_half_second_lag(tmp_path):
+    """Issue 16's demonstration: examples/touching_zero_truck.toml at dt_c = 0.1 s, tau_a = 0.5 s
+    (lag window 0.5 s) is certified exactly, the claim names the implementation and the invariant
+    set {b >= 0} ∩ D (no tolerance, so it is C ∩ D, collision-free), and the certificate re-checks."""
+    res = _run("certify", "touching_zero_truck", "--dt-c", "0.1", "--lag", "0.5", "--lag-window", "0.5",
+               "--out", "o", cwd=tmp_path)
+    assert res.returncode == 0, res.stdout + res.stderr
+    assert res.stdout.startswith("touching_zero_truck: CERTIFIED")
+    doc = json.loads((tmp_path / "o" / "certificate.json").read_text())
+    assert doc["verdict"] == "certified"
+    imp = doc["claim"]["implementation"]
+    assert imp["parameters"]["dt_c"] == "1/10" and imp["parameters"]["tau_a"] == "1/2"
+    assert imp["lag_window_s0"] == "1/2" and imp["command_age_A"] == "3/5"
+    assert imp["invariant_set"].startswith("{b >= 0} ∩ D, for trajectories whose actuator starts")
+    ver = _run("verify-certificate", "o/certificate.json", cwd=tmp_path)
+    assert ver.returncode == 0 and "VALID certificate (verdict 'certified')" in ver.stdout, ver.stdout
+
+
+def test_implementation_limit_over_lag_with_a_fixed_window_starts_at_zero(tmp_path):
+    """A fixed --lag-window with --over lag: the range's end tau_a = 0 is the lag-free condition (it
+    used to be refused because a window needs tau_a > 0), and the search is proven monotone."""
+    res = _run("implementation-limit", "touching_zero_truck", "--dt-c", "0.1", "--lag", "0.5", "--lag-window", "0.5",
+               "--over", "lag", "--range", "0:2", "--rel-width", "1/2", "--out", "o", "--json", cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    out = json.loads(res.stdout)
+    assert out["status"] == "bracketed" and out["monotone"].startswith("proven")
+    from fractions import Fraction
+
+    assert Fraction(out["certified"]) >= Fraction(1, 2)  # the demonstration's lag is inside
+    cert = json.loads((tmp_path / "o" / "certificate.json").read_text())
+    assert cert["claim"]["implementation"]["parameters"]["tau_a"] == out["certified"]
+    assert _run("verify-certificate", "o/certificate.json", cwd=tmp_path).returncode == 0
+
+
+def test_higher_order_barrier_is_not_invariant_at_the_documented_state():
+    """docs/implementation.md, "Why not the higher-order barrier": on touching_zero_moving_lead with
+    tau_a = 1/2, the state b = 0, v = 1/10, v1 = 2, a = 38/45 (in D, a admissible) lies on b = 0 and
+    psi = 0 (psi = m(x, a, a1) = v1 - v - T a + gamma b), and with the lead braking (a1 = -3)
+    psi' < 0 exactly: {b >= 0} ∩ {psi >= 0} is left, whatever the class-K gain on psi."""
+    from fractions import Fraction as F
+
+    from controllers.ccc_law import ccc_command_exact
+    from controllers.saturation import saturate_exact
+    from verify.config import load_config
+
+    cfg = load_config(ROOT / "examples" / "touching_zero_moving_lead.toml")
+    T, d0, g, tau = cfg.rho.T, cfg.rho.d0, cfg.gamma, F(1, 2)
+    b, v, v1, a = F(0), F(1, 10), F(2), F(38, 45)
+    assert cfg.domain.v1[0] <= v1 and abs(v - v1) <= cfg.domain.closing_max
+    assert -cfg.limits.u_low <= a <= cfg.limits.u_up
+    psi = v1 - v - T * a + g * b
+    assert psi == 0
+    c = saturate_exact(ccc_command_exact(cfg.ccc, d0 + T * v + b, v, v1), v, cfg.limits)
+    assert c == F(53, 100)
+    a1 = cfg.domain.a1[0]
+    dpsi = a1 - a - T * (c - a) / tau + g * (v1 - v - T * a)  # a' = (c - a)/tau, v1' = a1, b' = psi - g b
+    assert dpsi == F(-4373, 1800)

@@ -54,6 +54,7 @@ ROOT = Path(__file__).resolve().parents[2]
 BASES = {
     "touching_zero": load_config(ROOT / "examples" / "touching_zero.toml"),
     "touching_zero_moving_lead": load_config(ROOT / "examples" / "touching_zero_moving_lead.toml"),
+    "touching_zero_truck": load_config(ROOT / "examples" / "touching_zero_truck.toml"),
 }
 
 #: simulation step [s]; every period and delay drawn below is a multiple of it
@@ -106,8 +107,8 @@ certifiable = st.fixed_dictionaries({
 })
 
 
-def _check_certified_survives(impl, mode, seed, trials):
-    verdict, eta, cfg = robust_result("touching_zero_moving_lead", _items(impl))
+def _check_certified_survives(impl, mode, seed, trials, name="touching_zero_moving_lead"):
+    verdict, eta, cfg = robust_result(name, _items(impl))
     event(f"robust verdict: {verdict.value}")
     note(f"implementation {impl}: {verdict.value}")
     if verdict is not Verdict.CERTIFIED:
@@ -132,6 +133,32 @@ def test_certified_implementation_survives_a_long_search(impl, mode, seed):
     _check_certified_survives(impl, mode, seed, trials=200)
 
 
+# the heavy-truck variant under lag (lag window fixed at 0.5 s): certified up to tau_a = 0.8 s at
+# dt_c = 0.1 s (the benchmark's numbers), with small sensor errors on top
+certifiable_lag = st.fixed_dictionaries({
+    "dt_c": st.sampled_from(["1/20", "1/10"]),
+    "tau_a": st.sampled_from(["1/4", "1/2", "1/2", "4/5"]),
+    "lag_window": st.just("1/2"),
+    "e_h": st.sampled_from(["0", "0", "1/4"]),
+    "e_v1": st.sampled_from(["0", "0", "1/50"]),
+})
+
+
+@given(impl=certifiable_lag, seed=st.integers(0, 2**16))
+@settings(max_examples=2, deadline=None, suppress_health_check=_NESTED, derandomize=True)
+def test_certified_lag_survives_the_closed_loop(impl, seed):
+    """(a) under lag, short: the truck variant at 10 or 20 Hz with lags up to 0.8 s."""
+    _check_certified_survives(impl, ErrorMode.WORST, seed, trials=15, name="touching_zero_truck")
+
+
+@pytest.mark.slow
+@given(impl=certifiable_lag, mode=st.sampled_from([ErrorMode.UNIFORM, ErrorMode.WORST]), seed=st.integers(0, 2**16))
+@settings(max_examples=10, deadline=None, suppress_health_check=_NESTED)
+def test_certified_lag_survives_a_long_search(impl, mode, seed):
+    """(a) under lag, long: 10 implementations of the truck variant, 200 examples each."""
+    _check_certified_survives(impl, mode, seed, trials=200, name="touching_zero_truck")
+
+
 def test_the_documented_certified_settings_survive():
     """(a) at the settings docs/implementation.md reports certified: 10 Hz, no lag; and with
     sensor errors and V2X age (the worst corner per sample or corner sequences)."""
@@ -140,6 +167,14 @@ def test_the_documented_certified_settings_survive():
         verdict, eta, cfg = robust_result("touching_zero_moving_lead", _items(impl))
         assert verdict is Verdict.CERTIFIED, impl
         result = _campaign(cfg, mode=ErrorMode.WORST, seed=1, trials=20, tol=eta + TOL_NUM)
+        assert not result.violated, _refuted(cfg, result)
+    # the issue's demonstration: the truck variant at 10 Hz with 0.5 s lag, and at its largest
+    # certified lag 0.8 s (lag window 0.5 s)
+    for impl in ({"dt_c": "1/10", "tau_a": "1/2", "lag_window": "1/2"},
+                 {"dt_c": "1/10", "tau_a": "4/5", "lag_window": "1/2"}):
+        verdict, eta, cfg = robust_result("touching_zero_truck", _items(impl))
+        assert verdict is Verdict.CERTIFIED, impl
+        result = _campaign(cfg, mode=ErrorMode.UNIFORM, seed=1, trials=30, tol=eta + TOL_NUM)
         assert not result.violated, _refuted(cfg, result)
 
 
