@@ -167,9 +167,12 @@ def invariant_set(config, verdict: str, tolerance: Fraction | None, rho_min: Fra
     if not config.implementation.is_ideal and verdict in ("certified", "certified-with-tolerance"):
         eta = Fraction(0) if tolerance is None or verdict == "certified" else tolerance / config.gamma
         lag = config.implementation.tau_a > 0
+        from .robust import collision_words
+
         return (f"{{b >= {_f(-eta)}}} ∩ D with b = h - rho(v, v1), relative to D, along the IMPLEMENTED closed loop "
                 "(sampling, lag, measurement errors and V2X age of the claim's implementation block)"
-                + ("; for trajectories whose actuator starts at the first applied command" if lag else ""))
+                + ("; for trajectories whose actuator starts at the first applied command" if lag else "")
+                + "; " + collision_words(rho_min, eta))
     if verdict == "certified":
         return "C ∩ D, relative to D (h >= rho(v, v1) holds while the state stays in D)"
     if verdict == "certified-with-tolerance" and tolerance is not None:

@@ -40,7 +40,7 @@ from controllers.symbols import as_expr, b as B, h as H, rational as rat, v as V
 
 __all__ = ["ErrorBox", "RobustCondition", "robust_condition", "lag_weight", "measured_law_pieces",
            "build_robust_pieces", "ERROR_SYMBOLS", "WINDOW_FACTORS", "default_lag_window", "with_common_lag_window",
-           "robust_claim_json", "robust_margin_exact"]
+           "robust_claim_json", "robust_margin_exact", "collision_words"]
 
 #: The error variables of the robust pieces, in this order after ``(b, v, v1)``.
 E_H, E_V1, E_P, E_V = sympy.symbols("e_h e_v1 e_p e_v", real=True)
@@ -440,8 +440,20 @@ def _robust_regimes(u, vp, u_low, u_up, pm):
     return regs
 
 
+def collision_words(rho_min: Fraction, eta: Fraction) -> str:
+    """Whether ``{b >= -eta} ∩ D`` excludes collision, in words: it does when ``rho >= eta`` on D
+    (``rho_min`` [m] its least value), since then ``h = rho + b >= rho - eta >= 0``."""
+    if rho_min >= eta:
+        return (f"collision-free: rho >= {fraction_str(rho_min)} m >= eta = {fraction_str(eta)} m on D, so "
+                "h = rho + b >= 0 on the set")
+    return (f"collisions are NOT excluded: rho may be {fraction_str(rho_min)} m < eta = {fraction_str(eta)} m on D, "
+            "so the set may contain states with h < 0")
+
+
 def robust_claim_json(config, tolerance: Fraction | None) -> dict:
     """The claim's ``implementation`` block: what (R) assumes and shows (docs/implementation.md)."""
+    from .pieces import rho_bounds
+
     rc = robust_condition(config)
     impl = config.implementation
     eta = Fraction(0) if tolerance is None else tolerance / config.gamma
@@ -474,8 +486,9 @@ def robust_claim_json(config, tolerance: Fraction | None) -> dict:
                       + " for every e in E, a_w in {-u_low, u_up}, with c = sat_{v + e_p}(u_CCC(h + e_h, "
                       "v + e_p + e_v, v1 + e_v1)); m(x, 0, a1) >= the same on the face v = 0"),
         **rc.to_json(config),
-        "invariant_set": f"{{b >= {fraction_str(-eta)}}} ∩ D" + (", for trajectories whose actuator starts at the "
-                                                               "first applied command" if lag else ""),
+        "invariant_set": (f"{{b >= {fraction_str(-eta)}}} ∩ D" + (", for trajectories whose actuator starts at the "
+                                                                "first applied command" if lag else "")
+                          + "; " + collision_words(rho_bounds(config)[0], eta)),
         "assumptions": ["measurement errors within e_h, e_v, e_v1", "V2X data age <= sigma_v2x",
                         "the state stays in D, also over the last A + sigma_v2x seconds",
                         "first-order actuator a' = (c - a)/tau_a with a(0) = c(0)" if lag else

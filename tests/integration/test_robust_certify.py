@@ -71,6 +71,9 @@ def test_truck_variant_is_certified_at_10_hz_with_half_second_lag(tmp_path):
     assert imp["parameters"]["dt_c"] == "1/10" and imp["parameters"]["tau_a"] == "1/2"
     assert imp["lag_window_s0"] == "1/2" and imp["command_age_A"] == "3/5"
     assert imp["invariant_set"].startswith("{b >= 0} ∩ D, for trajectories whose actuator starts")
+    # rho = d0 + T v >= 2 m on D and eta = 0: the set says it excludes collision
+    assert "collision-free: rho >= 2 m >= eta = 0 m on D" in imp["invariant_set"]
+    assert "collision-free" in doc["invariant_set"] and doc["claim"]["set"] == imp["invariant_set"]
     ver = _run("verify-certificate", "o/certificate.json", cwd=tmp_path)
     assert ver.returncode == 0 and "VALID certificate (verdict 'certified')" in ver.stdout, ver.stdout
 

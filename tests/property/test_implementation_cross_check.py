@@ -207,6 +207,9 @@ def _check_violation_means_not_certified(name, impl, mode, seed, trials, *, draw
     ("touching_zero_moving_lead", {"e_v1": "1"}, ErrorMode.WORST),
     ("touching_zero_moving_lead", {"e_v": "1/2"}, ErrorMode.WORST),
     ("touching_zero_moving_lead", {"tau_a": "5"}, ErrorMode.UNIFORM),
+    # the heavy-truck variant at 0.5 s lag, beyond its certified period 0.13 s (benchmark: first
+    # violation found at 3.5 s)
+    ("touching_zero_truck", {"dt_c": "5", "tau_a": "1/2", "lag_window": "1/2"}, ErrorMode.UNIFORM),
 ])
 def test_violation_found_means_not_certified(name, impl, mode):
     assert _check_violation_means_not_certified(name, impl, mode, seed=0, trials=200)

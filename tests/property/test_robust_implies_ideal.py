@@ -49,3 +49,15 @@ def test_certified_settings_are_closed_downwards(impl):
     half = {k: v / 2 for k, v in impl.items()}
     # nested error boxes: every piece of the smaller implementation is implied by the larger's
     assert certify(config_with(base, **half), time_budget=30).verdict is Verdict.CERTIFIED, half
+
+
+def test_certified_lag_of_the_truck_is_closed_downwards():
+    """touching_zero_truck at 10 Hz with 0.5 s lag (lag window 0.5 s, docs/implementation.md):
+    halving dt_c, tau_a and s0 together keeps eps (same s0/tau_a) and halves the age A, so the
+    error box is nested and (R) stays certified; and the ideal condition holds."""
+    base = load_config("touching_zero_truck")
+    impl = {"dt_c": F(1, 10), "tau_a": F(1, 2), "lag_window": F(1, 2)}
+    assert certify(config_with(base, **impl), time_budget=30).verdict is Verdict.CERTIFIED
+    half = {k: v / 2 for k, v in impl.items()}
+    assert certify(config_with(base, **half), time_budget=30).verdict is Verdict.CERTIFIED, half
+    assert certify(base, time_budget=30).verdict is Verdict.CERTIFIED

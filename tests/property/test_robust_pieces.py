@@ -27,7 +27,7 @@ from verify.robust import (ERROR_SYMBOLS, build_robust_pieces, lag_weight, measu
 
 CONFIGS = ("touching_zero", "track", "highway", "molnar_chart")
 #: with finite braking and acceleration limits (the robust condition needs both)
-ROBUST_CONFIGS = ("touching_zero", "track", "highway", "touching_zero_moving_lead")
+ROBUST_CONFIGS = ("touching_zero", "track", "highway", "touching_zero_moving_lead", "touching_zero_truck")
 
 
 @functools.lru_cache(maxsize=None)
@@ -56,7 +56,7 @@ def test_measured_law_pieces_cover_and_agree(name, h, v, v1):
 
 @settings(max_examples=120, deadline=None)
 @given(name=st.sampled_from(ROBUST_CONFIGS), dt_c=st.sampled_from(["0", "0.1", "0.25"]),
-       tau=st.sampled_from(["0", "0.3"]), e_h=st.sampled_from(["0", "0.5"]), e_v=st.sampled_from(["0", "0.2"]),
+       tau=st.sampled_from(["0", "0.3", "0.5"]), e_h=st.sampled_from(["0", "0.5"]), e_v=st.sampled_from(["0", "0.2"]),
        e_v1=st.sampled_from(["0", "0.3"]), sigma=st.sampled_from(["0", "0.2"]),
        ks=st.lists(st.integers(0, 64), min_size=7, max_size=7), a1_end=st.booleans())
 def test_robust_pieces_are_the_condition(name, dt_c, tau, e_h, e_v, e_v1, sigma, ks, a1_end):
@@ -175,7 +175,7 @@ def test_error_box_covers_v2x_extrapolation_with_the_measured_lead_speed(name, e
     assert -box.h[0] <= error <= box.h[1], (error, box.h)
 
 
-@pytest.mark.parametrize("name", CONFIGS + ("touching_zero_moving_lead", "ttc", "molnar_tolerance"))
+@pytest.mark.parametrize("name", CONFIGS + ("touching_zero_moving_lead", "touching_zero_truck", "ttc", "molnar_tolerance"))
 def test_zero_perturbation_gives_the_ideal_pieces(name):
     base = _base(name)
     zero = config_with(base, dt_c=0, tau_a=0, e_h=0, e_v=0, e_v1=0, sigma_v2x=0)

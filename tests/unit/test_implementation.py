@@ -106,3 +106,13 @@ def test_derived_configuration_hash_does_not_depend_on_the_order_of_the_options(
     a = config_with(base, tau_a=0.5, dt_c=0.2, e_v1=0.1)
     b = config_with(base, e_v1=0.1, dt_c=0.2, tau_a=0.5)
     assert a.sha256 == b.sha256 and a.source_text == b.source_text
+
+
+def test_collision_words_follow_rho_min_against_eta():
+    """{b >= -eta} ∩ D excludes collision exactly when rho >= eta on D (h = rho + b >= rho - eta)."""
+    from verify.robust import collision_words
+
+    assert collision_words(F(2), F(0)).startswith("collision-free")
+    assert collision_words(F(2), F(2)).startswith("collision-free")  # h >= 0 at the boundary
+    assert collision_words(F(2), F(201, 100)).startswith("collisions are NOT excluded")
+    assert collision_words(F(0), F(1, 10**6)).startswith("collisions are NOT excluded")
