@@ -207,12 +207,19 @@ def _check_violation_means_not_certified(name, impl, mode, seed, trials, *, draw
     ("touching_zero_moving_lead", {"e_v1": "1"}, ErrorMode.WORST),
     ("touching_zero_moving_lead", {"e_v": "1/2"}, ErrorMode.WORST),
     ("touching_zero_moving_lead", {"tau_a": "5"}, ErrorMode.UNIFORM),
-    # the heavy-truck variant at 0.5 s lag, beyond its certified period 0.13 s (benchmark: first
-    # violation found at 3.5 s)
-    ("touching_zero_truck", {"dt_c": "5", "tau_a": "1/2", "lag_window": "1/2"}, ErrorMode.UNIFORM),
 ])
 def test_violation_found_means_not_certified(name, impl, mode):
     assert _check_violation_means_not_certified(name, impl, mode, seed=0, trials=200)
+
+
+@pytest.mark.slow
+def test_truck_violation_beyond_its_period_is_not_certified():
+    """(b) on the heavy-truck variant at 0.5 s lag, beyond its certified period 0.13 s (benchmark:
+    first violation found at 3.5 s; at 10 s the search finds one within a few examples). Slow only
+    because the robust certify of so long a period takes about 10 s to give up."""
+    assert _check_violation_means_not_certified(
+        "touching_zero_truck", {"dt_c": "10", "tau_a": "1/2", "lag_window": "1/2"}, ErrorMode.UNIFORM,
+        seed=0, trials=200)
 
 
 violating = st.fixed_dictionaries({
