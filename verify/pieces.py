@@ -51,7 +51,8 @@ from controllers.ccc_law import ccc_law_pieces
 from controllers.exact import fraction_str
 from controllers.symbols import as_expr, b as B, h as H, rational, v as V, v1 as V1
 
-from .polynomial import Poly, poly_degrees, poly_from_sympy, poly_to_str, to_unit_box
+from .polynomial import (Poly, poly_add, poly_degrees, poly_diff, poly_drop_variable, poly_from_sympy, poly_mul,
+                         poly_substitute, poly_to_str, to_unit_box)
 from .bernstein import bernstein_int
 
 __all__ = ["Piece", "PieceSet", "build_pieces", "lead_acceleration_ends", "make_piece", "rho_bounds", "VARS3", "VARS_FACE",
@@ -246,8 +247,13 @@ def _a1_words(a1: Fraction) -> str:
     return "lead at constant speed (a1 = 0)"
 
 
-def _sat_regimes(limits, vlo: Fraction, vhi: Fraction):
-    """Saturation regimes: (name, u_eff*multiplier builder, region builder, multiplier, v-range, words)."""
+def _sat_regimes(limits, vlo: Fraction, vhi: Fraction, *, rat=rat, V=V):
+    """Saturation regimes: (name, u_eff*multiplier builder, region builder, multiplier, v-range, words).
+
+    The builders are written in ``+ - *`` only, so they serve the sympy pieces (``rat`` makes a
+    sympy rational, ``V`` the symbol) and the exact ones (:class:`_ExactPoly` constants and
+    ``v``) with the same formulas.
+    """
     u_low, u_up = limits.u_low, limits.u_up
     pm = limits.power_per_mass
     v_p = limits.v_power
@@ -347,7 +353,13 @@ def build_pieces(config, *, b_lo: Fraction = Fraction(0)) -> PieceSet:
     law = ccc_law_pieces(ccc)
     pieces: list[Piece] = []
     branches = config.rho.branches()
+    compiled = [_compiled_branch(br, law, closing) for br in branches] if polynomial else []
     for ri, br in enumerate(branches):
+        if compiled and compiled[ri] is not None:
+            # exact coefficient maps composed once per branch (no sympy per piece)
+            pieces += _exact_branch_pieces(ri, br, compiled[ri], law, limits, Fraction(config.gamma), a1lo, a1hi,
+                                           b_lo, b_max, rho_min + b_lo >= 0, dom, len(branches))
+            continue
         rho = br.expr
         rv, rv1 = sympy.diff(rho, V), sympy.diff(rho, V1)
         a1_ends = lead_acceleration_ends(rv1, a1lo, a1hi)
@@ -400,6 +412,176 @@ def build_pieces(config, *, b_lo: Fraction = Fraction(0)) -> PieceSet:
                         pieces.append(pc)
     return PieceSet(pieces=tuple(pieces), b_max=b_max, h_law=h_law, h_star=h_star,
                     rho_min=rho_min, rho_max=rho_max, b_lo=b_lo, notes=tuple(notes))
+
+
+class _ExactPoly:
+    """An exact polynomial (:data:`~verify.polynomial.Poly`) with ``+ - *`` (numbers are
+    constants), so that the saturation regimes and the margin formula of
+    :func:`build_pieces` are evaluated on coefficient maps instead of sympy expressions."""
+
+    __slots__ = ("terms", "n")
+
+    def __init__(self, terms: Poly, n: int):
+        self.terms, self.n = terms, n
+
+    def _lift(self, other) -> "_ExactPoly":
+        if isinstance(other, _ExactPoly):
+            return other
+        c = Fraction(other)
+        return _ExactPoly({(0,) * self.n: c} if c else {}, self.n)
+
+    def __add__(self, other):
+        return _ExactPoly(poly_add(self.terms, self._lift(other).terms), self.n)
+
+    __radd__ = __add__
+
+    def __neg__(self):
+        return _ExactPoly({e: -c for e, c in self.terms.items()}, self.n)
+
+    def __sub__(self, other):
+        return self + (-self._lift(other))
+
+    def __rsub__(self, other):
+        return self._lift(other) + (-self)
+
+    def __mul__(self, other):
+        return _ExactPoly(poly_mul(self.terms, self._lift(other).terms), self.n)
+
+    __rmul__ = __mul__
+
+
+def _compiled_branch(br, law, closing):
+    """The fixed polynomials of one ``rho`` branch, converted once (eq:cbf_condition's margin is
+    composed from them): ``rho``, ``rho_v``, ``rho_v1`` in ``(b, v, v1)``, each law piece and its
+    region with ``h = rho + b`` substituted, the branch region and the closing constraints.
+    ``None`` when something is not a plain rational polynomial (the sympy path decides then)."""
+    try:
+        rho2 = poly_from_sympy(as_expr(br.expr), (V, V1))
+        lift = {(0, *e): c for e, c in rho2.items()}
+        h_sub = poly_add(lift, {(1, 0, 0): Fraction(1)})  # h = rho + b (b = h - rho)
+        laws = []
+        for lp in law:
+            u = poly_substitute(poly_from_sympy(as_expr(lp.expr), (H, V, V1)), 0, h_sub)
+            gs = [poly_substitute(poly_from_sympy(as_expr(g), (H, V, V1)), 0, h_sub) for g in lp.region]
+            laws.append((u, gs))
+        region = [{(0, *e): c for e, c in poly_from_sympy(as_expr(g), (V, V1)).items()} for g in br.region]
+        cl = [(poly_from_sympy(as_expr(g), VARS3), w) for g, w in closing]
+    except Exception:  # noqa: BLE001 - not a plain rational polynomial: the sympy path, as before
+        return None
+    return {"rho": h_sub, "rv": poly_diff(lift, 1), "rv1": poly_diff(lift, 2), "laws": laws,
+            "region": region, "closing": cl}
+
+
+def _exact_branch_pieces(ri, br, cb, law, limits, gamma, a1lo, a1hi, b_lo, b_max, rho_nonneg,
+                         dom, n_branches) -> list[Piece]:
+    """The pieces of one polynomial ``rho`` branch from its compiled polynomials: the same ids,
+    boxes, polynomials, constraints and words as the sympy loop of :func:`build_pieces` (the
+    polynomial identity is unique, so exact arithmetic on coefficient maps gives the same maps)."""
+    (vlo, vhi), (v1lo, v1hi) = dom.v, dom.v1
+    P = lambda t: _ExactPoly(t, 3)  # noqa: E731
+    Bv, Vv, V1v = P({(1, 0, 0): Fraction(1)}), P({(0, 1, 0): Fraction(1)}), P({(0, 0, 1): Fraction(1)})
+    rho, rv, rv1 = cb["rho"], P(cb["rv"]), P(cb["rv1"])
+    a1_ends = [a1lo] if a1lo == a1hi else ([None] if not cb["rv1"] else [a1lo, a1hi])
+    branch_region = [(g, f"rho branch: {br.meaning}") for g in cb["region"]]
+    regimes = _sat_regimes(limits, vlo, vhi, rat=lambda q: P({(0, 0, 0): Fraction(q)} if q else {}), V=Vv)
+    out: list[Piece] = []
+    axis_memo: dict = {}  # constraint maps shared by many pieces are classified once
+    for li, (lp, (u_t, law_gs)) in enumerate(zip(law, cb["laws"])):
+        u = P(u_t)
+        law_g = [(g, f"law region {lp.label}") for g in law_gs]
+        for reg_name, ueff_of, region_of, mult, (rvlo, rvhi), reg_words in regimes:
+            ueff = ueff_of(u)
+            region = (branch_region + law_g + [(g.terms, w) for g, w in region_of(u)] + cb["closing"])
+            if not rho_nonneg:
+                region.append((rho, "h = rho + b >= 0"))
+            mult = P({(0, 0, 0): Fraction(1)}) if mult == 1 else mult
+            # p = multiplier * m (eq:cbf_condition): the a1-free part once per regime
+            base = mult * ((V1v - Vv) + Bv * gamma) - rv * ueff
+            mrv1 = mult * rv1
+            for a1 in a1_ends:
+                p = base if a1 is None or not a1 else base - mrv1 * a1
+                words = f"{lp.meaning}; {reg_words}; " + (
+                    _a1_words(a1) if a1 is not None else "any lead acceleration (rho_v1 = 0)")
+                if n_branches > 1:
+                    words = f"rho branch '{br.meaning}'; " + words
+                pid = f"r{ri}/l{li}/{reg_name}/" + ("a1" if a1 is None else ("a1min" if a1 == a1lo else "a1max"))
+                pc = piece_from_polys(pid, words, VARS3, [[b_lo, b_max], [rvlo, rvhi], [v1lo, v1hi]],
+                                      p.terms, mult.terms, region, a1, memo=axis_memo)
+                if pc is not None:
+                    out.append(pc)
+    if vlo == 0:
+        # face v = 0: the stopped truck does not reverse (u_eff = max(sat(u), 0))
+        at0 = lambda t: poly_drop_variable(t, 1)  # noqa: E731 - v = 0, (b, v, v1) -> (b, v1)
+        rv1_0 = at0(cb["rv1"])
+        closing0 = [(at0(g), w) for g, w in cb["closing"]]
+        for li, (lp, (u_t, law_gs)) in enumerate(zip(law, cb["laws"])):
+            u0 = at0(u_t)
+            region = ([(at0(g), f"rho branch: {br.meaning}") for g in cb["region"]]
+                      + [(at0(g), f"law region {lp.label}") for g in law_gs]
+                      + [({e: -c for e, c in u0.items()}, "u <= 0 (stopped truck holds still)")]
+                      + closing0)
+            if not rho_nonneg:
+                region.append((at0(rho), "h = rho + b >= 0"))
+            for a1 in a1_ends:
+                a1v = a1 if a1 is not None else 0
+                m0 = poly_add(poly_add({(0, 1): Fraction(1)}, {e: -c * a1v for e, c in rv1_0.items() if c * a1v}),
+                              {(1, 0): Fraction(gamma)} if gamma else {})
+                words = (f"truck stopped (v = 0), CCC asks to brake so u_eff = 0; {lp.meaning}; "
+                         + (_a1_words(a1) if a1 is not None else "any lead acceleration"))
+                pid = f"r{ri}/l{li}/stopped/" + ("a1" if a1 is None else ("a1min" if a1 == a1lo else "a1max"))
+                pc = piece_from_polys(pid, words, VARS_FACE, [[b_lo, b_max], [v1lo, v1hi]], m0,
+                                      {(0, 0): Fraction(1)}, region, a1, memo=axis_memo)
+                if pc is not None:
+                    out.append(pc)
+    return out
+
+
+def piece_from_polys(pid, words, variables, box, p: Poly, mult: Poly, region, a1, *,
+                     memo: dict | None = None) -> Piece | None:
+    """:func:`make_piece` for a polynomial piece whose data are already exact coefficient maps
+    (``region`` a list of ``(Poly, words)``): the same constant / axis-aligned / duplicate
+    handling of the constraints, without sympy.
+
+    ``memo`` (optional, keyed by the constraint object, which must stay alive and unchanged
+    while the memo is used) keeps the classification of constraints shared by many pieces.
+    """
+    box = [list(x) for x in box]
+    n = len(variables)
+    zero = (0,) * n
+    cons: list[tuple[Poly, str]] = []
+    for gp, w in region:
+        hit = None if memo is None else memo.get(id(gp))
+        if hit is None or hit[0] is not gp:
+            const = all(not any(e) for e in gp)
+            hit = (gp, const, gp.get(zero, 0) < 0 if const else None, None if const else _axis_bound_poly(gp))
+            if memo is not None:
+                memo[id(gp)] = hit
+        _, const, negative, ab = hit
+        if const:  # a constant
+            if negative:
+                return None  # empty region
+            continue
+        if ab is not None:
+            i, side, val = ab
+            if side == "lo":
+                box[i][0] = max(box[i][0], val)
+            else:
+                box[i][1] = min(box[i][1], val)
+            continue
+        cons.append((gp, w))
+    for lo, hi in box:
+        if lo >= hi:  # empty, or a face covered by a neighbour (see module docstring)
+            return None
+    seen, uniq = set(), []
+    for gp, w in cons:
+        key = tuple(sorted(gp.items()))
+        if key not in seen:
+            seen.add(key)
+            uniq.append((gp, w))
+    return Piece(id=pid, meaning=words, variables=tuple(str(x) for x in variables),
+                 box=tuple((lo, hi) for lo, hi in box), p=dict(p), multiplier=dict(mult),
+                 constraints=tuple(g for g, _ in uniq),
+                 constraint_meanings=tuple(w for _, w in uniq), a1=a1, polynomial=True)
 
 
 def make_piece(pid, words, variables, box, p, mult, region, a1, polynomial) -> Piece | None:

@@ -32,6 +32,11 @@ from controllers.exact import fraction_str, parse_fraction
 __all__ = [
     "Poly",
     "poly_from_sympy",
+    "poly_add",
+    "poly_mul",
+    "poly_diff",
+    "poly_substitute",
+    "poly_drop_variable",
     "poly_to_str",
     "poly_to_json",
     "poly_from_json",
@@ -216,6 +221,46 @@ def _walk_python(expr, index, n) -> Poly:
     raise _NotSimple
 
 
+def poly_add(a: Poly, b: Poly) -> Poly:
+    """``a + b`` exactly (zero coefficients dropped)."""
+    return _padd(a, b)
+
+
+def poly_mul(a: Poly, b: Poly) -> Poly:
+    """``a * b`` exactly (zero coefficients dropped)."""
+    return _pmul(a, b)
+
+
+def poly_diff(p: Poly, k: int) -> Poly:
+    """``dp/dx_k`` exactly."""
+    out: Poly = {}
+    for e, c in p.items():
+        if e[k]:
+            d = list(e)
+            d[k] -= 1
+            out[tuple(d)] = c * e[k]
+    return out
+
+
+def poly_substitute(p: Poly, k: int, q: Poly) -> Poly:
+    """``p`` with ``x_k`` replaced by the polynomial ``q`` (in the same variables), exactly:
+    ``sum_e c_e q^(e_k) prod_(i != k) x_i^(e_i)`` (e.g. ``h = rho(v, v1) + b`` in the pieces)."""
+    n = len(next(iter(q))) if q else (len(next(iter(p))) if p else 0)
+    powers = [{(0,) * n: Fraction(1)}]
+    out: Poly = {}
+    for e, c in p.items():
+        while len(powers) <= e[k]:
+            powers.append(_pmul(powers[-1], q))
+        rest = tuple(0 if i == k else x for i, x in enumerate(e))
+        out = _padd(out, {tuple(a + b for a, b in zip(f, rest)): c * d for f, d in powers[e[k]].items()})
+    return out
+
+
+def poly_drop_variable(p: Poly, k: int) -> Poly:
+    """``p`` at ``x_k = 0``, as a polynomial in the other variables."""
+    return {e[:k] + e[k + 1:]: c for e, c in p.items() if not e[k]}
+
+
 def poly_from_sympy_reference(expr: sympy.Expr, variables: Sequence[sympy.Symbol]) -> Poly:
     """The reference conversion (``sympy.expand`` + ``sympy.Poly`` over QQ)."""
     P = sympy.Poly(sympy.expand(expr), *variables, domain=sympy.QQ)
@@ -394,8 +439,8 @@ def to_unit_box(p: Poly, lo: Sequence[Fraction], hi: Sequence[Fraction],
 
     The result is shared, so its tensor is made read-only; the value is the same either way.
     """
-    key = (tuple(sorted(p.items())), tuple(Fraction(x) for x in lo), tuple(Fraction(x) for x in hi),
-           tuple(degrees))
+    # equal rationals hash and compare equal whether int or Fraction: no conversion needed
+    key = (tuple(sorted(p.items())), tuple(lo), tuple(hi), tuple(degrees))
     hit = _UNIT_MEMO.get(key)
     if hit is not None:
         return hit
@@ -424,11 +469,12 @@ def _to_unit_box(p: Poly, lo: Sequence[Fraction], hi: Sequence[Fraction],
     shape = tuple(d + 1 for d in degrees)
     L = 1
     for c in p.values():
-        L = lcm(L, Fraction(c).denominator)
+        L = lcm(L, _rational(c).denominator)
     axes = []
     K = L
     for ax in range(n):
-        lo_f, w_f = Fraction(lo[ax]), Fraction(hi[ax]) - Fraction(lo[ax])
+        lo_f = _rational(lo[ax])
+        w_f = _rational(hi[ax]) - lo_f
         d = lcm(lo_f.denominator, w_f.denominator)
         a, c = lo_f.numerator * (d // lo_f.denominator), w_f.numerator * (d // w_f.denominator)
         axes.append(_axis_rows(a, c, d, degrees[ax]))
@@ -448,6 +494,13 @@ def _to_unit_box(p: Poly, lo: Sequence[Fraction], hi: Sequence[Fraction],
     return UnitPolynomial(coeffs=ints, scale=Fraction(K // g))
 
 
+def _rational(x):
+    """``x`` itself when it is already an exact rational (``Fraction`` or ``int``, both have
+    ``numerator``/``denominator``), else ``Fraction(x)``: the same value without a new object
+    per coefficient (the unit-box transform runs thousands of times per certify)."""
+    return x if type(x) is Fraction or type(x) is int else Fraction(x)
+
+
 @lru_cache(maxsize=1024)
 def _axis_rows(a: int, c: int, d: int, deg: int) -> tuple[tuple[int, ...], ...]:
     """Row ``i``: coefficients in ``s`` of ``(a + c s)^i d^(deg - i)`` (``x^i d^deg``, x = (a + c s)/d)."""
@@ -461,7 +514,7 @@ def _unit_tensor_python(p: Poly, L: int, axes, ints: np.ndarray, n: int) -> None
     from itertools import product
 
     for e, c in p.items():
-        c = Fraction(c)
+        c = _rational(c)
         k = c.numerator * (L // c.denominator)
         rows = [axes[ax][e[ax]] for ax in range(n)]
         for idx in product(*(range(len(r)) for r in rows)):

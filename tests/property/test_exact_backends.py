@@ -263,3 +263,56 @@ def test_rho_and_partials_are_the_three_methods_bit_for_bit(name, n, seed):
     got = rho.rho_and_partials(v, v1)
     for a, b in zip(got, (rho(v, v1), rho.rho_v(v, v1), rho.rho_v1(v, v1))):
         assert np.array_equal(a, b)
+
+
+def _sympy_poly(p, syms):
+    return sympy.Add(*[sympy.Rational(c.numerator, c.denominator) * sympy.Mul(*[s ** k for s, k in zip(syms, e)])
+                       for e, c in p.items()])
+
+
+@given(st.integers(1, 4).flatmap(lambda n: st.tuples(st.just(n), polys(n=n), polys(n=n), st.integers(0, n - 1))))
+def test_polynomial_operations_equal_sympy(case):
+    # poly_add / poly_mul / poly_diff / poly_substitute / poly_drop_variable (the compiled
+    # pieces of verify.pieces) are the sympy operations on the same polynomials, exactly
+    n, (_, _, a), (_, _, b), k = case
+    syms = SYMS[:n]
+    A, Bq = _sympy_poly(a, syms), _sympy_poly(b, syms)
+    ref = P.poly_from_sympy_reference
+    assert P.poly_add(a, b) == ref(A + Bq, syms)
+    assert P.poly_mul(a, b) == ref(A * Bq, syms)
+    assert P.poly_diff(a, k) == ref(sympy.diff(A, syms[k]), syms)
+    assert P.poly_substitute(a, k, b) == ref(A.subs(syms[k], Bq), syms)
+    rest = syms[:k] + syms[k + 1:]
+    if rest:
+        assert P.poly_drop_variable(a, k) == ref(A.subs(syms[k], 0), rest)
+
+
+def _shipped_configs():
+    from controllers.presets import preset_names, preset_path
+    from verify.config import load_config
+
+    out = {f"preset:{n}": load_config(preset_path(n)) for n in preset_names()}
+    out.update({f.name: load_config(f) for f in sorted((ROOT / "examples").glob("*.toml"))})
+    return out
+
+
+SHIPPED = _shipped_configs()
+
+
+@given(st.sampled_from(sorted(SHIPPED)), st.sampled_from([F(0), F(-1, 20), F(-3, 2)]), st.sampled_from(BACKENDS))
+def test_compiled_pieces_equal_the_sympy_pieces(name, b_lo, backend_name):
+    # build_pieces composes exact coefficient maps once per rho branch; forcing the sympy loop
+    # (every branch "not compiled") must give the same pieces, coefficient for coefficient
+    from verify import pieces as pieces_mod
+
+    cfg = SHIPPED[name]
+    fast = _with_backend(backend_name, lambda: pieces_mod.build_pieces(cfg, b_lo=b_lo))
+    saved = pieces_mod._compiled_branch
+    pieces_mod._compiled_branch = lambda *a, **k: None
+    try:
+        slow = _with_backend(backend_name, lambda: pieces_mod.build_pieces(cfg, b_lo=b_lo))
+    finally:
+        pieces_mod._compiled_branch = saved
+    assert [pc.describe() for pc in fast.pieces] == [pc.describe() for pc in slow.pieces]
+    assert [(pc.p, pc.multiplier, pc.constraints, pc.box) for pc in fast.pieces] == [
+        (pc.p, pc.multiplier, pc.constraints, pc.box) for pc in slow.pieces]
