@@ -257,15 +257,22 @@ def _check_leaf(leaf: Leaf, tens: dict[int, np.ndarray], scales: list[Fraction],
                 f"bernstein check: {where}: constraint g{leaf.index} is not negative on the box")
     else:
         # p - sum lambda_i g_i  with p = P/S_p, g_i = G_i/S_i  ->  P - sum lambda_i S_p/S_i G_i
+        # in integers: mu_j = lambda_j S_p / S_j = num_j / den_j reduced, D = lcm(den_j), and
+        # D mu_j = num_j (D // den_j): the same integers as Fraction arithmetic, no Fraction each
+        sp_n, sp_d = scales[0].numerator, scales[0].denominator
         mus = []
         for j, lam in leaf.lambdas:
             if lam < 0:
                 raise CertificateError(f"bernstein check: {where}: multiplier of g{j} is negative")
-            mus.append((j, lam * scales[0] / scales[j + 1]))
-        D = reduce(math.lcm, (mu.denominator for _, mu in mus), 1)
+            sj = scales[j + 1]
+            num = lam.numerator * sp_n * sj.denominator
+            den = lam.denominator * sp_d * sj.numerator
+            g = math.gcd(num, den)
+            mus.append((j, num // g, den // g))
+        D = reduce(math.lcm, (den for _, _, den in mus), 1)
         acc = tens[0] * D
-        for j, mu in mus:
-            acc = acc - tens[j + 1] * int(mu * D)
+        for j, num, den in mus:
+            acc = acc - tens[j + 1] * (num * (D // den))
         if min(acc.flat) < 0:
             raise CertificateError(
                 f"bernstein check: {where}: p - sum lambda_i g_i has a negative coefficient")
@@ -274,7 +281,34 @@ def _check_leaf(leaf: Leaf, tens: dict[int, np.ndarray], scales: list[Fraction],
 # ---------------------------------------------------------------------------------------
 # float search
 def simplest_between(lo: Fraction, hi: Fraction) -> Fraction:
-    """The rational with the smallest denominator in ``[lo, hi]`` (Stern-Brocot), ``lo <= hi``."""
+    """The rational with the smallest denominator in ``[lo, hi]`` (Stern-Brocot), ``lo <= hi``.
+
+    The recursion of :func:`simplest_between_reference` on integer pairs (numerator,
+    denominator): one ``Fraction`` at the end. The simplest rational of a closed interval is
+    unique, and each step is the reference step (``lo = fl + a``, ``hi = fl + b``, recurse on
+    ``[1/b, 1/a]``), so the value is the same.
+    """
+    lo, hi = Fraction(lo), Fraction(hi)
+    if lo > hi:
+        raise ValueError("empty interval")
+    num, den = _simplest_int(lo.numerator, lo.denominator, hi.numerator, hi.denominator)
+    return Fraction(num, den)
+
+
+def _simplest_int(ln: int, ld: int, hn: int, hd: int) -> tuple[int, int]:
+    # lo = ln/ld <= hi = hn/hd, ld, hd > 0; returns (num, den) in lowest terms, den > 0
+    fl = ln // ld
+    if fl * ld == ln:
+        return fl, 1
+    if (fl + 1) * hd <= hn:
+        return fl + 1, 1
+    # lo - fl = (ln - fl ld)/ld and hi - fl = (hn - fl hd)/hd lie in (0, 1): recurse on the reciprocals
+    n, d = _simplest_int(hd, hn - fl * hd, ld, ln - fl * ld)
+    return fl * n + d, n  # fl + d/n; gcd(fl n + d, n) = gcd(d, n) = 1
+
+
+def simplest_between_reference(lo: Fraction, hi: Fraction) -> Fraction:
+    """The ``Fraction`` recursion; :func:`simplest_between` equals it exactly."""
     if lo > hi:
         raise ValueError("empty interval")
     fl = math.floor(lo)
@@ -284,7 +318,7 @@ def simplest_between(lo: Fraction, hi: Fraction) -> Fraction:
         return Fraction(fl + 1)
     # lo, hi in (fl, fl + 1): recurse on reciprocals of fractional parts
     a, b = lo - fl, hi - fl
-    return fl + 1 / simplest_between(1 / b, 1 / a)
+    return fl + 1 / simplest_between_reference(1 / b, 1 / a)
 
 
 def _exact_single_lambda(Bp: np.ndarray, Bg: np.ndarray) -> Fraction | None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from fractions import Fraction as F
 
 import pytest
@@ -10,7 +11,8 @@ from hypothesis import given, settings, strategies as st
 
 from controllers.errors import CertificateError
 from controllers.symbols import b, v, v1
-from verify.bernstein import Leaf, check_tree, finalize_tree, search_tree, simplest_between
+from verify.bernstein import (Leaf, check_tree, finalize_tree, search_tree, simplest_between,
+                              simplest_between_reference)
 from verify.polynomial import poly_degrees, poly_eval, poly_from_sympy, to_unit_box
 
 VARS = (b, v, v1)
@@ -89,6 +91,37 @@ def test_random_polynomials_sound(coeffs, shift):
 def test_simplest_between(lo, w):
     x = simplest_between(lo, lo + w)
     assert lo <= x <= lo + w
+    # the integer recursion is the Fraction one: the same (unique) simplest rational
+    assert x == simplest_between_reference(lo, lo + w)
+    # and no rational with a smaller denominator lies in the interval
+    for q in range(1, x.denominator):
+        assert not any(lo <= F(k, q) <= lo + w for k in range(math.floor(lo * q), math.ceil((lo + w) * q) + 1))
+
+
+@given(st.integers(1, 3).flatmap(lambda k: st.tuples(
+    st.lists(st.integers(-60, 60), min_size=6, max_size=6),
+    st.lists(st.lists(st.integers(-60, 60), min_size=6, max_size=6), min_size=k, max_size=k),
+    st.lists(st.fractions(min_value=0, max_value=5, max_denominator=30), min_size=k, max_size=k),
+    st.lists(st.fractions(min_value=F(1, 9), max_value=400, max_denominator=9), min_size=k + 1, max_size=k + 1))))
+def test_multiplier_leaf_check_is_the_fraction_formula(case):
+    # _check_leaf in integers accepts exactly when P - sum lambda_i S_p/S_i G_i >= 0 coefficientwise
+    import numpy as np
+
+    from verify.bernstein import _check_leaf
+
+    P, Gs, lams, scales = case
+    tens = {0: np.array(P, dtype=object)}
+    for i, G in enumerate(Gs):
+        tens[i + 1] = np.array(G, dtype=object)
+    want = all(P[m] - sum(lam * scales[0] / scales[i + 1] * Gs[i][m] for i, lam in enumerate(lams)) >= 0
+               for m in range(len(P)))
+    leaf = Leaf("L", lambdas=tuple(enumerate(lams)))
+    try:
+        _check_leaf(leaf, tens, scales, "")
+        got = True
+    except CertificateError:
+        got = False
+    assert got == want
 
 
 def test_two_multipliers_from_the_lp():
