@@ -377,7 +377,6 @@ def _multi_lambda_lp(P: np.ndarray, Gs: list[np.ndarray]) -> list[list[float] | 
     import warnings
 
     import clarabel
-    import scipy.sparse as sp
 
     M, K = P.shape
     k = len(Gs)
@@ -388,7 +387,8 @@ def _multi_lambda_lp(P: np.ndarray, Gs: list[np.ndarray]) -> list[list[float] | 
     A = _lp_matrix(Gn, M, K, k)
     b = np.concatenate([Pn.ravel(), np.zeros(n_mu + M), np.full(n_mu, 1e6)])
     q = np.concatenate([np.full(n_mu, 1e-7), np.ones(M)])
-    Pq = sp.csc_matrix((n_mu + M, n_mu + M))
+    Pq = _CSC(shape=(n_mu + M, n_mu + M), indptr=np.zeros(n_mu + M + 1, dtype=np.int64),
+              indices=np.zeros(0, dtype=np.int64), data=np.zeros(0))
     settings = clarabel.DefaultSettings()
     settings.verbose = False
     try:
@@ -406,16 +406,37 @@ def _multi_lambda_lp(P: np.ndarray, Gs: list[np.ndarray]) -> list[list[float] | 
     return [[float(max(y, 0.0)) for y in mu[r]] if sl[r] < 1e-9 else None for r in range(M)]
 
 
-def _lp_matrix(Gn: np.ndarray, M: int, K: int, k: int):
+@dataclass(frozen=True, kw_only=True)
+class _CSC:
+    """A matrix in canonical compressed-sparse-column form (sorted row indices per column, no
+    stored zeros, no duplicates): the attributes Clarabel reads from a ``scipy.sparse``
+    ``csc_matrix``. Built with numpy alone, so that the first LP of a process does not import
+    ``scipy.sparse`` (0.28 s, most of a cold ``certify``); the arrays are those of scipy's
+    canonical matrix (tests/unit/test_bernstein.py compares them)."""
+
+    shape: tuple[int, int]
+    indptr: np.ndarray
+    indices: np.ndarray
+    data: np.ndarray
+
+    @property
+    def nnz(self) -> int:
+        return int(self.data.size)
+
+    @property
+    def has_canonical_format(self) -> bool:
+        return True
+
+
+def _lp_matrix(Gn: np.ndarray, M: int, K: int, k: int) -> _CSC:
     """The constraint matrix of :func:`_multi_lambda_lp`, CSC, in one construction.
 
     Rows: ``G mu - s <= Pn`` (``M*K`` rows), ``-mu <= 0``, ``-s <= 0``, ``mu <= 1e6``; columns
     ``mu`` (``M*k``) then ``s`` (``M``). The same canonical matrix (sorted indices, no stored
     zeros) as stacking the blocks with ``scipy.sparse.vstack``/``hstack`` (tests/unit/
-    test_bernstein.py compares them), without the block machinery's overhead per call.
+    test_bernstein.py compares them), without the block machinery's overhead per call. Every
+    (row, column) occurs once, so the canonical form is: drop the zeros, sort by (column, row).
     """
-    import scipy.sparse as sp
-
     n_mu = M * k
     n = n_mu + M
     r1 = np.repeat(np.arange(M * K), k)
@@ -428,10 +449,12 @@ def _lp_matrix(Gn: np.ndarray, M: int, K: int, k: int):
     rows = np.concatenate([r1, r2, r3, r4])
     cols = np.concatenate([c1, c2, np.arange(n), np.arange(n_mu)])
     data = np.concatenate([d1, -np.ones(M * K), -np.ones(n), np.ones(n_mu)])
-    A = sp.csc_matrix((data, (rows, cols)), shape=(M * K + n + n_mu, n))
-    A.eliminate_zeros()
-    A.sort_indices()
-    return A
+    keep = data != 0
+    rows, cols, data = rows[keep], cols[keep], data[keep]
+    order = np.lexsort((rows, cols))
+    indptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(np.bincount(cols, minlength=n), out=indptr[1:])
+    return _CSC(shape=(M * K + n + n_mu, n), indptr=indptr, indices=rows[order], data=data[order])
 
 
 def search_tree(p: UnitPolynomial, gs: Sequence[UnitPolynomial], *, max_boxes: int = 200_000,
