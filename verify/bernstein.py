@@ -394,7 +394,12 @@ def _multi_lambda_lp(P: np.ndarray, Gs: list[np.ndarray]) -> list[list[float] | 
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            solver = clarabel.DefaultSolver(Pq, q, A, b, [clarabel.NonnegativeConeT(A.shape[0])], settings)
+            cones = [clarabel.NonnegativeConeT(A.shape[0])]
+            try:
+                solver = clarabel.DefaultSolver(Pq, q, A, b, cones, settings)
+            except (AttributeError, TypeError):
+                # a Clarabel that insists on scipy matrices: the same arrays, wrapped by scipy
+                solver = clarabel.DefaultSolver(Pq.to_scipy(), q, A.to_scipy(), b, cones, settings)
             sol = solver.solve()
     except Exception:  # a solver failure decides nothing
         return [None] * M
@@ -426,6 +431,12 @@ class _CSC:
     @property
     def has_canonical_format(self) -> bool:
         return True
+
+    def to_scipy(self):
+        """The same arrays as a ``scipy.sparse.csc_matrix``."""
+        import scipy.sparse as sp
+
+        return sp.csc_matrix((self.data, self.indices, self.indptr), shape=self.shape)
 
 
 def _lp_matrix(Gn: np.ndarray, M: int, K: int, k: int) -> _CSC:

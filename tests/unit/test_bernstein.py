@@ -209,3 +209,31 @@ def test_apply_axis_is_the_tensordot_product(shape, seed, data):
     ref = np.moveaxis(np.tensordot(M, T, axes=([1], [axis])), 0, axis)
     got = _apply_axis(M, T, axis)
     assert got.shape == ref.shape and all(x == y for x, y in zip(got.flat, ref.flat))
+
+
+def test_lp_without_scipy_matrices_solves_like_scipy_matrices():
+    """Clarabel given the numpy-built CSC arrays returns the floats it returns for the same
+    matrices wrapped by scipy (the fallback of _multi_lambda_lp): the trees cannot change."""
+    import clarabel
+    import numpy as np
+
+    from verify.bernstein import _lp_matrix
+
+    rng = np.random.default_rng(7)
+    M, K, k = 3, 8, 2
+    Gn = rng.normal(size=(M, K, k))
+    A = _lp_matrix(Gn, M, K, k)
+    n_mu = M * k
+    b = np.concatenate([rng.uniform(0, 1, M * K), np.zeros(n_mu + M), np.full(n_mu, 1e6)])
+    q = np.concatenate([np.full(n_mu, 1e-7), np.ones(M)])
+    from verify.bernstein import _CSC
+
+    Pq = _CSC(shape=(n_mu + M, n_mu + M), indptr=np.zeros(n_mu + M + 1, dtype=np.int64),
+              indices=np.zeros(0, dtype=np.int64), data=np.zeros(0))
+    sols = []
+    for P_, A_ in ((Pq, A), (Pq.to_scipy(), A.to_scipy())):
+        st_ = clarabel.DefaultSettings()
+        st_.verbose = False
+        sols.append(np.asarray(clarabel.DefaultSolver(P_, q, A_, b, [clarabel.NonnegativeConeT(A.shape[0])],
+                                                      st_).solve().x))
+    assert np.array_equal(sols[0], sols[1])
