@@ -262,7 +262,7 @@ def _check_leaf(leaf: Leaf, tens: dict[int, np.ndarray], scales: list[Fraction],
         sp_n, sp_d = scales[0].numerator, scales[0].denominator
         mus = []
         for j, lam in leaf.lambdas:
-            if lam < 0:
+            if lam.numerator < 0:  # the sign of a rational (positive denominator), without cross-multiplying
                 raise CertificateError(f"bernstein check: {where}: multiplier of g{j} is negative")
             sj = scales[j + 1]
             num = lam.numerator * sp_n * sj.denominator
