@@ -257,15 +257,22 @@ def _check_leaf(leaf: Leaf, tens: dict[int, np.ndarray], scales: list[Fraction],
                 f"bernstein check: {where}: constraint g{leaf.index} is not negative on the box")
     else:
         # p - sum lambda_i g_i  with p = P/S_p, g_i = G_i/S_i  ->  P - sum lambda_i S_p/S_i G_i
+        # in integers: mu_j = lambda_j S_p / S_j = num_j / den_j reduced, D = lcm(den_j), and
+        # D mu_j = num_j (D // den_j): the same integers as Fraction arithmetic, no Fraction each
+        sp_n, sp_d = scales[0].numerator, scales[0].denominator
         mus = []
         for j, lam in leaf.lambdas:
-            if lam < 0:
+            if lam.numerator < 0:  # the sign of a rational (positive denominator), without cross-multiplying
                 raise CertificateError(f"bernstein check: {where}: multiplier of g{j} is negative")
-            mus.append((j, lam * scales[0] / scales[j + 1]))
-        D = reduce(math.lcm, (mu.denominator for _, mu in mus), 1)
+            sj = scales[j + 1]
+            num = lam.numerator * sp_n * sj.denominator
+            den = lam.denominator * sp_d * sj.numerator
+            g = math.gcd(num, den)
+            mus.append((j, num // g, den // g))
+        D = reduce(math.lcm, (den for _, _, den in mus), 1)
         acc = tens[0] * D
-        for j, mu in mus:
-            acc = acc - tens[j + 1] * int(mu * D)
+        for j, num, den in mus:
+            acc = acc - tens[j + 1] * (num * (D // den))
         if min(acc.flat) < 0:
             raise CertificateError(
                 f"bernstein check: {where}: p - sum lambda_i g_i has a negative coefficient")
@@ -274,7 +281,34 @@ def _check_leaf(leaf: Leaf, tens: dict[int, np.ndarray], scales: list[Fraction],
 # ---------------------------------------------------------------------------------------
 # float search
 def simplest_between(lo: Fraction, hi: Fraction) -> Fraction:
-    """The rational with the smallest denominator in ``[lo, hi]`` (Stern-Brocot), ``lo <= hi``."""
+    """The rational with the smallest denominator in ``[lo, hi]`` (Stern-Brocot), ``lo <= hi``.
+
+    The recursion of :func:`simplest_between_reference` on integer pairs (numerator,
+    denominator): one ``Fraction`` at the end. The simplest rational of a closed interval is
+    unique, and each step is the reference step (``lo = fl + a``, ``hi = fl + b``, recurse on
+    ``[1/b, 1/a]``), so the value is the same.
+    """
+    lo, hi = Fraction(lo), Fraction(hi)
+    if lo > hi:
+        raise ValueError("empty interval")
+    num, den = _simplest_int(lo.numerator, lo.denominator, hi.numerator, hi.denominator)
+    return Fraction(num, den)
+
+
+def _simplest_int(ln: int, ld: int, hn: int, hd: int) -> tuple[int, int]:
+    # lo = ln/ld <= hi = hn/hd, ld, hd > 0; returns (num, den) in lowest terms, den > 0
+    fl = ln // ld
+    if fl * ld == ln:
+        return fl, 1
+    if (fl + 1) * hd <= hn:
+        return fl + 1, 1
+    # lo - fl = (ln - fl ld)/ld and hi - fl = (hn - fl hd)/hd lie in (0, 1): recurse on the reciprocals
+    n, d = _simplest_int(hd, hn - fl * hd, ld, ln - fl * ld)
+    return fl * n + d, n  # fl + d/n; gcd(fl n + d, n) = gcd(d, n) = 1
+
+
+def simplest_between_reference(lo: Fraction, hi: Fraction) -> Fraction:
+    """The ``Fraction`` recursion; :func:`simplest_between` equals it exactly."""
     if lo > hi:
         raise ValueError("empty interval")
     fl = math.floor(lo)
@@ -284,7 +318,7 @@ def simplest_between(lo: Fraction, hi: Fraction) -> Fraction:
         return Fraction(fl + 1)
     # lo, hi in (fl, fl + 1): recurse on reciprocals of fractional parts
     a, b = lo - fl, hi - fl
-    return fl + 1 / simplest_between(1 / b, 1 / a)
+    return fl + 1 / simplest_between_reference(1 / b, 1 / a)
 
 
 def _exact_single_lambda(Bp: np.ndarray, Bg: np.ndarray) -> Fraction | None:
@@ -343,7 +377,6 @@ def _multi_lambda_lp(P: np.ndarray, Gs: list[np.ndarray]) -> list[list[float] | 
     import warnings
 
     import clarabel
-    import scipy.sparse as sp
 
     M, K = P.shape
     k = len(Gs)
@@ -354,13 +387,19 @@ def _multi_lambda_lp(P: np.ndarray, Gs: list[np.ndarray]) -> list[list[float] | 
     A = _lp_matrix(Gn, M, K, k)
     b = np.concatenate([Pn.ravel(), np.zeros(n_mu + M), np.full(n_mu, 1e6)])
     q = np.concatenate([np.full(n_mu, 1e-7), np.ones(M)])
-    Pq = sp.csc_matrix((n_mu + M, n_mu + M))
+    Pq = _CSC(shape=(n_mu + M, n_mu + M), indptr=np.zeros(n_mu + M + 1, dtype=np.int64),
+              indices=np.zeros(0, dtype=np.int64), data=np.zeros(0))
     settings = clarabel.DefaultSettings()
     settings.verbose = False
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            solver = clarabel.DefaultSolver(Pq, q, A, b, [clarabel.NonnegativeConeT(A.shape[0])], settings)
+            cones = [clarabel.NonnegativeConeT(A.shape[0])]
+            try:
+                solver = clarabel.DefaultSolver(Pq, q, A, b, cones, settings)
+            except (AttributeError, TypeError):
+                # a Clarabel that insists on scipy matrices: the same arrays, wrapped by scipy
+                solver = clarabel.DefaultSolver(Pq.to_scipy(), q, A.to_scipy(), b, cones, settings)
             sol = solver.solve()
     except Exception:  # a solver failure decides nothing
         return [None] * M
@@ -372,16 +411,43 @@ def _multi_lambda_lp(P: np.ndarray, Gs: list[np.ndarray]) -> list[list[float] | 
     return [[float(max(y, 0.0)) for y in mu[r]] if sl[r] < 1e-9 else None for r in range(M)]
 
 
-def _lp_matrix(Gn: np.ndarray, M: int, K: int, k: int):
+@dataclass(frozen=True, kw_only=True)
+class _CSC:
+    """A matrix in canonical compressed-sparse-column form (sorted row indices per column, no
+    stored zeros, no duplicates): the attributes Clarabel reads from a ``scipy.sparse``
+    ``csc_matrix``. Built with numpy alone, so that the first LP of a process does not import
+    ``scipy.sparse`` (0.28 s, most of a cold ``certify``); the arrays are those of scipy's
+    canonical matrix (tests/unit/test_bernstein.py compares them)."""
+
+    shape: tuple[int, int]
+    indptr: np.ndarray
+    indices: np.ndarray
+    data: np.ndarray
+
+    @property
+    def nnz(self) -> int:
+        return int(self.data.size)
+
+    @property
+    def has_canonical_format(self) -> bool:
+        return True
+
+    def to_scipy(self):
+        """The same arrays as a ``scipy.sparse.csc_matrix``."""
+        import scipy.sparse as sp
+
+        return sp.csc_matrix((self.data, self.indices, self.indptr), shape=self.shape)
+
+
+def _lp_matrix(Gn: np.ndarray, M: int, K: int, k: int) -> _CSC:
     """The constraint matrix of :func:`_multi_lambda_lp`, CSC, in one construction.
 
     Rows: ``G mu - s <= Pn`` (``M*K`` rows), ``-mu <= 0``, ``-s <= 0``, ``mu <= 1e6``; columns
     ``mu`` (``M*k``) then ``s`` (``M``). The same canonical matrix (sorted indices, no stored
     zeros) as stacking the blocks with ``scipy.sparse.vstack``/``hstack`` (tests/unit/
-    test_bernstein.py compares them), without the block machinery's overhead per call.
+    test_bernstein.py compares them), without the block machinery's overhead per call. Every
+    (row, column) occurs once, so the canonical form is: drop the zeros, sort by (column, row).
     """
-    import scipy.sparse as sp
-
     n_mu = M * k
     n = n_mu + M
     r1 = np.repeat(np.arange(M * K), k)
@@ -394,10 +460,12 @@ def _lp_matrix(Gn: np.ndarray, M: int, K: int, k: int):
     rows = np.concatenate([r1, r2, r3, r4])
     cols = np.concatenate([c1, c2, np.arange(n), np.arange(n_mu)])
     data = np.concatenate([d1, -np.ones(M * K), -np.ones(n), np.ones(n_mu)])
-    A = sp.csc_matrix((data, (rows, cols)), shape=(M * K + n + n_mu, n))
-    A.eliminate_zeros()
-    A.sort_indices()
-    return A
+    keep = data != 0
+    rows, cols, data = rows[keep], cols[keep], data[keep]
+    order = np.lexsort((rows, cols))
+    indptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(np.bincount(cols, minlength=n), out=indptr[1:])
+    return _CSC(shape=(M * K + n + n_mu, n), indptr=indptr, indices=rows[order], data=data[order])
 
 
 def search_tree(p: UnitPolynomial, gs: Sequence[UnitPolynomial], *, max_boxes: int = 200_000,

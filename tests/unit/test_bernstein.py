@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from fractions import Fraction as F
 
 import pytest
@@ -10,7 +11,8 @@ from hypothesis import given, settings, strategies as st
 
 from controllers.errors import CertificateError
 from controllers.symbols import b, v, v1
-from verify.bernstein import Leaf, check_tree, finalize_tree, search_tree, simplest_between
+from verify.bernstein import (Leaf, check_tree, finalize_tree, search_tree, simplest_between,
+                              simplest_between_reference)
 from verify.polynomial import poly_degrees, poly_eval, poly_from_sympy, to_unit_box
 
 VARS = (b, v, v1)
@@ -89,6 +91,37 @@ def test_random_polynomials_sound(coeffs, shift):
 def test_simplest_between(lo, w):
     x = simplest_between(lo, lo + w)
     assert lo <= x <= lo + w
+    # the integer recursion is the Fraction one: the same (unique) simplest rational
+    assert x == simplest_between_reference(lo, lo + w)
+    # and no rational with a smaller denominator lies in the interval
+    for q in range(1, x.denominator):
+        assert not any(lo <= F(k, q) <= lo + w for k in range(math.floor(lo * q), math.ceil((lo + w) * q) + 1))
+
+
+@given(st.integers(1, 3).flatmap(lambda k: st.tuples(
+    st.lists(st.integers(-60, 60), min_size=6, max_size=6),
+    st.lists(st.lists(st.integers(-60, 60), min_size=6, max_size=6), min_size=k, max_size=k),
+    st.lists(st.fractions(min_value=0, max_value=5, max_denominator=30), min_size=k, max_size=k),
+    st.lists(st.fractions(min_value=F(1, 9), max_value=400, max_denominator=9), min_size=k + 1, max_size=k + 1))))
+def test_multiplier_leaf_check_is_the_fraction_formula(case):
+    # _check_leaf in integers accepts exactly when P - sum lambda_i S_p/S_i G_i >= 0 coefficientwise
+    import numpy as np
+
+    from verify.bernstein import _check_leaf
+
+    P, Gs, lams, scales = case
+    tens = {0: np.array(P, dtype=object)}
+    for i, G in enumerate(Gs):
+        tens[i + 1] = np.array(G, dtype=object)
+    want = all(P[m] - sum(lam * scales[0] / scales[i + 1] * Gs[i][m] for i, lam in enumerate(lams)) >= 0
+               for m in range(len(P)))
+    leaf = Leaf("L", lambdas=tuple(enumerate(lams)))
+    try:
+        _check_leaf(leaf, tens, scales, "")
+        got = True
+    except CertificateError:
+        got = False
+    assert got == want
 
 
 def test_two_multipliers_from_the_lp():
@@ -176,3 +209,31 @@ def test_apply_axis_is_the_tensordot_product(shape, seed, data):
     ref = np.moveaxis(np.tensordot(M, T, axes=([1], [axis])), 0, axis)
     got = _apply_axis(M, T, axis)
     assert got.shape == ref.shape and all(x == y for x, y in zip(got.flat, ref.flat))
+
+
+def test_lp_without_scipy_matrices_solves_like_scipy_matrices():
+    """Clarabel given the numpy-built CSC arrays returns the floats it returns for the same
+    matrices wrapped by scipy (the fallback of _multi_lambda_lp): the trees cannot change."""
+    import clarabel
+    import numpy as np
+
+    from verify.bernstein import _lp_matrix
+
+    rng = np.random.default_rng(7)
+    M, K, k = 3, 8, 2
+    Gn = rng.normal(size=(M, K, k))
+    A = _lp_matrix(Gn, M, K, k)
+    n_mu = M * k
+    b = np.concatenate([rng.uniform(0, 1, M * K), np.zeros(n_mu + M), np.full(n_mu, 1e6)])
+    q = np.concatenate([np.full(n_mu, 1e-7), np.ones(M)])
+    from verify.bernstein import _CSC
+
+    Pq = _CSC(shape=(n_mu + M, n_mu + M), indptr=np.zeros(n_mu + M + 1, dtype=np.int64),
+              indices=np.zeros(0, dtype=np.int64), data=np.zeros(0))
+    sols = []
+    for P_, A_ in ((Pq, A), (Pq.to_scipy(), A.to_scipy())):
+        st_ = clarabel.DefaultSettings()
+        st_.verbose = False
+        sols.append(np.asarray(clarabel.DefaultSolver(P_, q, A_, b, [clarabel.NonnegativeConeT(A.shape[0])],
+                                                      st_).solve().x))
+    assert np.array_equal(sols[0], sols[1])
