@@ -186,6 +186,12 @@ def _gcd_normalise(tensors: list[np.ndarray]) -> list[np.ndarray]:
     return [T // g for T in tensors]
 
 
+#: the deepest tree :func:`check_tree` walks (bisections on one root-to-leaf path); a tree of
+#: :func:`search_tree` has at most ``max_level`` (40) per axis, i.e. 280 for the 7 variables of
+#: the largest robust pieces
+MAX_TREE_DEPTH = 400
+
+
 def check_tree(tree: BernsteinTree, p: UnitPolynomial, gs: Sequence[UnitPolynomial]) -> None:
     """Exactly re-check a tree for ``p >= 0`` on ``[0,1]^n ∩ {g_i >= 0}``.
 
@@ -201,9 +207,14 @@ def check_tree(tree: BernsteinTree, p: UnitPolynomial, gs: Sequence[UnitPolynomi
     need: list[set[int]] = [set() for _ in nodes]
     ends: list[int] = [0] * len(nodes)
 
-    def scan(i: int) -> int:
+    def scan(i: int, depth: int) -> int:
         if i >= len(nodes):
             raise CertificateError("bernstein tree: ends early (truncated preorder)")
+        if depth > MAX_TREE_DEPTH:
+            # a resource bound, not a soundness one: scan and walk recurse once per level, so a
+            # forged chain of splits would otherwise end in a RecursionError instead of a rejection
+            raise CertificateError(f"bernstein tree: nested deeper than {MAX_TREE_DEPTH} bisections "
+                                   "(the checker's limit; a search stops at 40 per axis)")
         node = nodes[i]
         if isinstance(node, Leaf):
             s = {0} if node.kind in ("P", "L") else {node.index + 1}
@@ -211,14 +222,15 @@ def check_tree(tree: BernsteinTree, p: UnitPolynomial, gs: Sequence[UnitPolynomi
             need[i] = s
             ends[i] = i + 1
             return i + 1
-        j = scan(i + 1)
-        k = scan(j)
+        j = scan(i + 1, depth + 1)
+        k = scan(j, depth + 1)
         need[i] = need[i + 1] | need[j]
         ends[i] = k
         return k
 
-    # recursion depth = tree depth (at most the sum of max_level over axes), well below the limit
-    if scan(0) != len(nodes):
+    # recursion depth = tree depth (at most the sum of max_level over axes, and at most
+    # MAX_TREE_DEPTH for any tree that gets past scan), well below the interpreter's limit
+    if scan(0, 0) != len(nodes):
         raise CertificateError("bernstein tree: extra nodes after the root's subtree")
     scales = [p.scale] + [g.scale for g in gs]
     root = {0: bernstein_int(p)}

@@ -211,9 +211,6 @@ def test_an_edited_piece_box_is_rejected():
         assert not verify_certificate(d).ok
 
 
-@pytest.mark.xfail(strict=True, reason="finding: a degenerate (very deep) tree raises RecursionError from "
-                   "check_tree instead of a CertificateError; verify-certificate of several files then "
-                   "stops at that file without naming it")
 def test_a_degenerate_deep_tree_is_a_clear_rejection():
     doc = _doc("touching_zero")
     n = 3000
