@@ -1,0 +1,161 @@
+"""Verdicts of :func:`verify.engine.certify` (first-confirmed counterexamples) against an
+independent pointwise margin of eq:app_CBF.
+
+* ``falsified`` carries a state of ``C ∩ D`` (``b >= 0``, ``h >= 0``, the domain, the a1 rules
+  at the ``v1`` faces) whose margin, recomputed from ``ccc_command_exact``,
+  ``effective_input_exact`` and the rho formula's own sympy value and derivatives, is ``< 0``;
+* ``certified``: that margin is ``>= 0`` at random exact states of ``C ∩ D`` (and at the
+  states where it touches zero, the standstill of touching_zero);
+* ``certified-with-tolerance eps``: it is ``>= -eps`` at random states of the inflated set
+  ``b >= -eps/gamma``;
+* configurations whose margin touches zero (exactly 0, not representable in floats) are not
+  falsified.
+"""
+
+from __future__ import annotations
+
+import functools
+import random
+from fractions import Fraction as F
+
+import pytest
+import sympy
+from hypothesis import HealthCheck, event, given, settings, strategies as st
+
+from controllers.ccc_law import ccc_command_exact
+from controllers.saturation import effective_input_exact
+from controllers.symbols import v as V, v1 as V1
+from tests.property.test_pieces_independent import configs
+from verify.config import config_with, load_config
+from verify.engine import Verdict, certify
+
+
+@functools.lru_cache(maxsize=256)
+def _branches(rho):
+    return [(sympy.sympify(br.expr), sympy.diff(br.expr, V), sympy.diff(br.expr, V1), tuple(br.region))
+            for br in rho.branches()]
+
+
+def _at(expr, v, v1) -> F:
+    x = sympy.sympify(expr).subs({V: sympy.Rational(v.numerator, v.denominator),
+                                  V1: sympy.Rational(v1.numerator, v1.denominator)})
+    assert x.is_Rational, x
+    return F(int(x.p), int(x.q))
+
+
+def margin(cfg, h, v, v1, a1, *, b_lo=F(0)):
+    """The margin at an admissible state (the first rho branch containing ``(v, v1)``, as
+    ``rho.exact`` chooses), or ``None`` if the state is not one of ``{b >= b_lo} ∩ D``."""
+    dom = cfg.domain
+    if not (dom.v[0] <= v <= dom.v[1] and dom.v1[0] <= v1 <= dom.v1[1] and dom.a1[0] <= a1 <= dom.a1[1]):
+        return None
+    if dom.closing_max is not None and abs(v - v1) > dom.closing_max:
+        return None
+    if (v1 == dom.v1[0] and a1 < 0) or (v1 == dom.v1[1] and a1 > 0):
+        return None
+    for e, ev, ev1, region in _branches(cfg.rho):
+        if all(_at(g, v, v1) >= 0 for g in region):
+            rho, rv, rv1 = _at(e, v, v1), _at(ev, v, v1), _at(ev1, v, v1)
+            break
+    else:
+        raise AssertionError(("no branch", v, v1))
+    b = h - rho
+    if b < b_lo or h < 0:
+        return None
+    u_eff = effective_input_exact(ccc_command_exact(cfg.ccc, h, v, v1), v, cfg.limits)
+    return (v1 - v) - rv * u_eff - rv1 * a1 + F(cfg.gamma) * b
+
+
+def _check_result(cfg, res, eps, pick):
+    """``pick()`` returns an integer in [0, 64] (a hypothesis draw or a seeded random)."""
+    dom = cfg.domain
+    if res.verdict is Verdict.FALSIFIED:
+        cx = res.counterexample
+        assert cx is not None and cx.exact
+        m = margin(cfg, cx.h, cx.v, cx.v1, cx.a1)
+        assert m is not None, ("counterexample not a state of C ∩ D", cx)
+        assert m == cx.margin and m < 0, (m, cx.margin)
+        return
+    assert res.counterexample is None or res.verdict is not Verdict.CERTIFIED
+    if res.verdict not in (Verdict.CERTIFIED, Verdict.CERTIFIED_WITH_TOLERANCE):
+        return
+    floor = F(0) if res.verdict is Verdict.CERTIFIED else -eps
+    b_lo = F(0) if res.verdict is Verdict.CERTIFIED else -eps / F(cfg.gamma)
+    (vlo, vhi), (v1lo, v1hi), (alo, ahi) = dom.v, dom.v1, dom.a1
+    for _ in range(40):
+        t = [F(pick(), 64) for _ in range(4)]
+        v = vlo + (vhi - vlo) * t[0]
+        v1 = v1lo + (v1hi - v1lo) * t[1]
+        a1 = alo if t[3] < F(1, 2) else ahi
+        rho = None
+        for e, _, _, region in _branches(cfg.rho):
+            if all(_at(g, v, v1) >= 0 for g in region):
+                rho = _at(e, v, v1)
+                break
+        h = max(rho + b_lo + (res.piece_set.b_max - b_lo) * t[2] * 2, F(0))
+        m = margin(cfg, h, v, v1, a1, b_lo=b_lo)
+        if m is not None:
+            assert m >= floor, (res.verdict, h, v, v1, a1, m)
+
+
+@pytest.mark.slow
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.filter_too_much, HealthCheck.too_slow])
+@given(cfg=configs(), eps=st.sampled_from([None, None, F(1, 10), F(1)]), data=st.data())
+def test_verdicts_agree_with_the_pointwise_margin(cfg, eps, data):
+    if eps is not None and not cfg.gamma:
+        eps = None
+    res = certify(cfg, tolerance=eps, time_budget=3)
+    event(res.verdict.value)
+    _check_result(cfg, res, eps, lambda: data.draw(st.integers(0, 64)))
+
+
+@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.filter_too_much, HealthCheck.too_slow])
+@given(cfg=configs(), data=st.data())
+def test_verdicts_agree_with_the_pointwise_margin_quick(cfg, data):
+    res = certify(cfg, time_budget=1)
+    event(res.verdict.value)
+    _check_result(cfg, res, None, lambda: data.draw(st.integers(0, 64)))
+
+
+@settings(max_examples=12, deadline=None)
+@given(T=st.integers(1, 60), d0=st.integers(0, 40), gamma=st.integers(1, 30), den=st.sampled_from([3, 7, 10, 1000]),
+       data=st.data())
+def test_margins_touching_zero_are_not_falsified(T, d0, gamma, den, data):
+    # touching_zero: the margin is exactly 0 at standstill for any time headway; with
+    # non-dyadic T, d0, gamma the float margin there may be a hair below 0
+    cfg = config_with(load_config("touching_zero"), rho=_time_headway(F(d0, den), F(T, den) + F(1, 2)),
+                      gamma=F(gamma, den))
+    res = certify(cfg, time_budget=2)
+    _check_result(cfg, res, None, lambda: data.draw(st.integers(0, 64)))
+    zero = margin(cfg, F(d0, den), F(0), F(0), F(0))
+    if zero is not None and zero == 0:
+        assert res.verdict is not Verdict.FALSIFIED or res.counterexample.margin < 0
+
+
+def _time_headway(d0, T):
+    import rho_models
+
+    return rho_models.make_rho_model("time-headway", {"d0": d0, "T": T})
+
+
+def test_touching_zero_is_certified_and_touches_zero():
+    cfg = load_config("touching_zero")
+    res = certify(cfg)
+    assert res.verdict is Verdict.CERTIFIED
+    rho = cfg.rho.exact(F(0), F(0))[0]
+    assert margin(cfg, rho, F(0), F(0), F(0)) == 0  # the margin is exactly 0 at standstill
+
+
+@pytest.mark.parametrize("eps", [F(1, 20), F(1, 10), F(1, 2), F(1)])
+def test_tolerance_runs_of_molnar_tolerance(eps):
+    # least exact margin -1/10 at b = 0; a falsified verdict under --tolerance carries an exact
+    # negative margin of C ∩ D (the exact claim fails), certified-with-tolerance only when
+    # m >= -eps is proven on the inflated set
+    cfg = load_config("molnar_tolerance")
+    res = certify(cfg, tolerance=eps, time_budget=20)
+    rnd = random.Random(0)
+    _check_result(cfg, res, eps, lambda: rnd.randint(0, 64))
+    if res.verdict is Verdict.FALSIFIED:
+        assert res.counterexample.margin < 0
+    if eps >= 1:
+        assert res.verdict is Verdict.CERTIFIED_WITH_TOLERANCE
