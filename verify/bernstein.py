@@ -36,7 +36,7 @@ from controllers.exact import fraction_str, parse_fraction
 
 from .polynomial import UnitPolynomial
 
-__all__ = ["BernsteinTree", "search_tree", "check_tree", "tree_to_json", "tree_from_json",
+__all__ = ["BernsteinTree", "MAX_TREE_DEPTH", "search_tree", "check_tree", "tree_to_json", "tree_from_json",
            "Leaf", "simplest_between"]
 
 
