@@ -218,3 +218,13 @@ def test_a_degenerate_deep_tree_is_a_clear_rejection():
     rep = verify_certificate(d)  # must not raise
     assert not rep.ok
     assert any("deep" in m for _, m in rep.failures())
+
+
+@pytest.mark.xfail(strict=True, reason="finding (low): JSON true/false pass isinstance(x, int), so a split axis, "
+                   "an X index or a multiplier index written as a boolean is read as 1/0 and the file is VALID "
+                   "although no tool writes it")
+@pytest.mark.parametrize("tree", [[["S", True], "P", "P"], [["X", False]], [["L", [[True, "1/2"]]]]])
+def test_booleans_are_not_indices(tree):
+    with pytest.raises(Exception) as err:
+        tree_from_json(tree, 3, 6)
+    assert "bernstein tree node" in str(err.value)
