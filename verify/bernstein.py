@@ -154,17 +154,17 @@ def tree_from_json(data: object, n_vars: int, n_constraints: int) -> BernsteinTr
         if item == "P":
             nodes.append(Leaf("P"))
         elif isinstance(item, list) and len(item) == 2 and item[0] == "S":
-            if not (isinstance(item[1], int) and 0 <= item[1] < n_vars):
+            if not (type(item[1]) is int and 0 <= item[1] < n_vars):
                 raise CertificateError(f"bernstein tree node {item!r}: split axis out of range")
             nodes.append(("S", item[1]))
         elif isinstance(item, list) and len(item) == 2 and item[0] == "X":
-            if not (isinstance(item[1], int) and 0 <= item[1] < n_constraints):
+            if not (type(item[1]) is int and 0 <= item[1] < n_constraints):
                 raise CertificateError(f"bernstein tree node {item!r}: constraint index out of range")
             nodes.append(Leaf("X", index=item[1]))
         elif isinstance(item, list) and len(item) == 2 and item[0] == "L" and isinstance(item[1], list):
             lams = []
             for pair in item[1]:
-                if not (isinstance(pair, list) and len(pair) == 2 and isinstance(pair[0], int)
+                if not (isinstance(pair, list) and len(pair) == 2 and type(pair[0]) is int
                         and 0 <= pair[0] < n_constraints and isinstance(pair[1], str)):
                     raise CertificateError(f"bernstein tree node {item!r}: bad multiplier {pair!r}")
                 lams.append((pair[0], parse_fraction(pair[1], "lambda")))

@@ -220,9 +220,7 @@ def test_a_degenerate_deep_tree_is_a_clear_rejection():
     assert any("deep" in m for _, m in rep.failures())
 
 
-@pytest.mark.xfail(strict=True, reason="finding (low): JSON true/false pass isinstance(x, int), so a split axis, "
-                   "an X index or a multiplier index written as a boolean is read as 1/0 and the file is VALID "
-                   "although no tool writes it")
+# JSON true/false pass isinstance(x, int): they were read as indices 1/0 (a VALID file no tool writes)
 @pytest.mark.parametrize("tree", [[["S", True], "P", "P"], [["X", False]], [["L", [[True, "1/2"]]]]])
 def test_booleans_are_not_indices(tree):
     with pytest.raises(Exception) as err:
