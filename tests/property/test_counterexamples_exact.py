@@ -159,3 +159,19 @@ def test_tolerance_runs_of_molnar_tolerance(eps):
         assert res.counterexample.margin < 0
     if eps >= 1:
         assert res.verdict is Verdict.CERTIFIED_WITH_TOLERANCE
+
+
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(name=st.sampled_from(["touching_zero", "touching_zero_moving_lead", "touching_zero_truck"]),
+       dt_c=st.sampled_from([F(1, 10), F(1, 4)]), e_h=st.sampled_from([F(0), F(1), F(3)]),
+       alpha=st.integers(1, 40), eps=st.sampled_from([None, F(1, 2)]), data=st.data())
+def test_robust_verdicts_agree_with_the_pointwise_margin(name, dt_c, e_h, alpha, eps, data):
+    # an implementation's falsified verdict carries a counterexample of the IDEAL condition
+    # (every error 0; (R) at e = 0 implies it), exactly negative at a state of C ∩ D
+    cfg = config_with(load_config(name), dt_c=dt_c, e_h=e_h, alpha=F(alpha, 20))
+    res = certify(cfg, tolerance=eps, time_budget=3)
+    event(res.verdict.value)
+    if res.verdict is Verdict.FALSIFIED:
+        cx = res.counterexample
+        m = margin(cfg, cx.h, cx.v, cx.v1, cx.a1)
+        assert m is not None and m == cx.margin and m < 0, (cx, m)
