@@ -175,3 +175,29 @@ def test_robust_verdicts_agree_with_the_pointwise_margin(name, dt_c, e_h, alpha,
         cx = res.counterexample
         m = margin(cfg, cx.h, cx.v, cx.v1, cx.a1)
         assert m is not None and m == cx.margin and m < 0, (cx, m)
+
+
+@pytest.mark.parametrize("T,d0", [("1/2", 1), ("2", 3)])
+def test_irrational_rho_counterexamples_are_negative_to_40_digits(T, d0):
+    # rho = d0 + T sqrt(v^2 + v1^2 + 1) is irrational at the counterexample: the stored margin
+    # is a rigorous upper bound; the algebraic margin evaluated by sympy to 40 digits is < 0
+    # and b = h - rho >= 0 (the state is in C)
+    import rho_models
+
+    rho = rho_models.make_rho_model("expression", {"formula": "d0 + T*sqrt(v**2 + v1**2 + 1)",
+                                                   "params": {"d0": d0, "T": F(T)}})
+    cfg = config_with(load_config("touching_zero"), rho=rho)
+    res = certify(cfg, time_budget=5)
+    if res.verdict is not Verdict.FALSIFIED:
+        assert res.verdict is Verdict.INCONCLUSIVE  # a sqrt piece is never proven
+        return
+    cx = res.counterexample
+    q = lambda x: sympy.Rational(x.numerator, x.denominator)  # noqa: E731
+    e = rho.branches()[0].expr
+    s = {V: q(cx.v), V1: q(cx.v1)}
+    u_eff = effective_input_exact(ccc_command_exact(cfg.ccc, cx.h, cx.v, cx.v1), cx.v, cfg.limits)
+    b = q(cx.h) - e.subs(s)
+    m = ((s[V1] - s[V]) - sympy.diff(e, V).subs(s) * q(u_eff) - sympy.diff(e, V1).subs(s) * q(cx.a1)
+         + q(F(cfg.gamma)) * b)
+    assert sympy.N(b, 40) >= 0 and sympy.N(m, 40) < 0
+    assert sympy.N(m, 40) <= sympy.N(q(cx.margin), 40)  # the stored margin bounds it from above
