@@ -300,8 +300,22 @@ def certify(config, *, tolerance: Fraction | None = None, time_budget: float = 1
                              f"m >= -{fraction_str(tolerance)} on b >= -{fraction_str(tolerance / config.gamma)}")
             verdict, pset, outcomes, counterexample = Verdict.CERTIFIED_WITH_TOLERANCE, tset, touts, None
             used_tolerance = tolerance
-        elif tcx is not None and counterexample is None:
-            counterexample, verdict = tcx, Verdict.FALSIFIED
+        elif tcx is not None:
+            # an exact state of the inflated set with m < -eps: the tolerance claim is refuted
+            notes.append(f"{_TOLERANCE_NOTE} {fraction_str(tolerance)}: refuted, exact margin {fraction_str(tcx.margin)} "
+                         f"< -{fraction_str(tolerance)} at h = {fraction_str(tcx.h)}, v = {fraction_str(tcx.v)}, "
+                         f"v1 = {fraction_str(tcx.v1)}, inside the inflated set b >= "
+                         f"-{fraction_str(tolerance / config.gamma)}")
+            if counterexample is None:
+                counterexample, verdict = tcx, Verdict.FALSIFIED
+        else:
+            notes.append(f"{_TOLERANCE_NOTE} {fraction_str(tolerance)}: undecided, m >= -{fraction_str(tolerance)} on "
+                         f"b >= -{fraction_str(tolerance / config.gamma)} is neither proven nor refuted exactly "
+                         "(a piece of the inflated set is not proven and no state below the tolerance was confirmed)")
+    elif tolerance is not None and counterexample is not None and counterexample.margin < -tolerance:
+        # the counterexample (b >= 0) lies in the inflated set too and is below -eps there
+        notes.append(f"{_TOLERANCE_NOTE} {fraction_str(tolerance)}: refuted, the counterexample's exact margin "
+                     f"{fraction_str(counterexample.margin)} < -{fraction_str(tolerance)}")
     if verdict is Verdict.INCONCLUSIVE and not pset.pieces:
         notes.append("no pieces were generated")
     if verdict is Verdict.FALSIFIED and not config.implementation.is_ideal:
@@ -318,6 +332,10 @@ def certify(config, *, tolerance: Fraction | None = None, time_budget: float = 1
         piece_set=pset, outcomes=outcomes, counterexample=counterexample, assumption1=a1res,
         cbf_valid=cbf_valid, collision_free=collision, falsifier=fstats, timings=timings,
         seconds=time.perf_counter() - t_start, notes=notes)
+
+
+#: how the note on a tolerance claim that was asked for and not established starts
+_TOLERANCE_NOTE = "the claim under tolerance"
 
 
 def _all_proven(outcomes: list[PieceOutcome], pset: PieceSet) -> bool:

@@ -51,3 +51,22 @@ def test_json_names_the_implementation(tmp_path: Path, capsys: pytest.CaptureFix
     with pytest.raises(SystemExit):
         cli.main(["certify", "touching_zero", "--out", str(tmp_path / "b"), "--json"])
     assert json.loads(capsys.readouterr().out)["implementation"] is None
+
+
+@pytest.mark.parametrize("eps,words", [
+    ("1/20", "the claim under tolerance 1/20: refuted, the counterexample's exact margin -1/10 < -1/20"),
+    ("1/10", "the claim under tolerance 1/10: undecided"),
+])
+def test_a_tolerance_that_is_not_established_says_why(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                                      eps: str, words: str) -> None:
+    """molnar_tolerance's least margin is -1/10 at b = 0: the verdict stays FALSIFIED (the exact claim
+    fails), and the output says what became of the tolerance claim that was asked for."""
+    with pytest.raises(SystemExit) as ex:
+        cli.main(["certify", "molnar_tolerance", "--tolerance", eps, "--no-report", "--out", str(tmp_path)])
+    out = capsys.readouterr().out
+    assert ex.value.code == 1 and "FALSIFIED" in out
+    assert words in out
+    with pytest.raises(SystemExit) as ex:
+        cli.main(["certify", "molnar_tolerance", "--tolerance", "1", "--no-report", "--out", str(tmp_path / "t")])
+    out = capsys.readouterr().out
+    assert ex.value.code == 0 and "CERTIFIED-WITH-TOLERANCE" in out and "the claim under tolerance" not in out

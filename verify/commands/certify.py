@@ -162,6 +162,9 @@ def command(config: str, out_dir: str | None, as_json: bool, tolerance: str | No
             click.echo(f"  with tolerance {fraction_str(result.tolerance)}: proven m >= -{fraction_str(result.tolerance)} "
                        f"on the inflated set b >= -{fraction_str(result.tolerance / cfg.gamma)} m, which is invariant "
                        "relative to D; C itself is NOT shown invariant")
+        for note in result.notes:
+            if note.startswith("the claim under tolerance ") and result.tolerance is None:
+                click.echo(f"  {note}")
         if xcheck is not None:
             click.echo(f"  cross-check ({xcheck['solver']}): agrees; Z3 proved {xcheck['proven']}, found "
                        f"p < 0 on {xcheck['counterexample']}, no opinion on {xcheck['unknown']} piece(s) "
