@@ -562,11 +562,7 @@ def piece_from_polys(pid, words, variables, box, p: Poly, mult: Poly, region, a1
                 return None  # empty region
             continue
         if ab is not None:
-            i, side, val = ab
-            if side == "lo":
-                box[i][0] = max(box[i][0], val)
-            else:
-                box[i][1] = min(box[i][1], val)
+            _tighten_box(box, ab)
             continue
         cons.append((gp, w))
     for lo, hi in box:
@@ -582,6 +578,15 @@ def piece_from_polys(pid, words, variables, box, p: Poly, mult: Poly, region, a1
                  box=tuple((lo, hi) for lo, hi in box), p=dict(p), multiplier=dict(mult),
                  constraints=tuple(g for g, _ in uniq),
                  constraint_meanings=tuple(w for _, w in uniq), a1=a1, polynomial=True)
+
+
+def _tighten_box(box: list[list[Fraction]], ab: tuple[int, str, Fraction]) -> None:
+    """Apply an axis-aligned constraint ``(axis, "lo" | "hi", value)`` to ``box`` in place."""
+    i, side, val = ab
+    if side == "lo":
+        box[i][0] = max(box[i][0], val)
+    else:
+        box[i][1] = min(box[i][1], val)
 
 
 def make_piece(pid, words, variables, box, p, mult, region, a1, polynomial) -> Piece | None:
@@ -611,11 +616,7 @@ def make_piece(pid, words, variables, box, p, mult, region, a1, polynomial) -> P
                 continue
             ab = _axis_bound_poly(gp)
         if ab is not None:
-            i, side, val = ab
-            if side == "lo":
-                box[i][0] = max(box[i][0], val)
-            else:
-                box[i][1] = min(box[i][1], val)
+            _tighten_box(box, ab)
             continue
         cons.append((g, gp, w))
     for lo, hi in box:

@@ -259,7 +259,7 @@ def test_touching_zero_region_tight_within_a_minute():
 def lag_region():
     """A region under lag (tau_a = 0.02 s) without lag_window: the search fixes one window."""
     cfg = config_with(load_config("touching_zero_moving_lead"), tau_a=0.02)
-    return compute_region(cfg, ("alpha", "beta"), None, time_budget=30, workers=1, call_budget=10)
+    return compute_region(cfg, ("alpha", "beta"), None, time_budget=10, workers=1, call_budget=10)
 
 
 def test_region_under_lag_proves_one_condition_for_every_vertex():

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import event, given, note
+from hypothesis import event, given, note, settings
 from hypothesis import strategies as st
 
 from verify.config import load_config
@@ -57,6 +57,10 @@ HIGHWAY = load_config(ROOT / "controllers" / "presets" / "highway.toml")
 
 DT = 0.025
 DURATION = 5.0
+#: the closed-loop properties simulate whole batches: at most 200 examples each, so that the default
+#: test run (the ci profile's 500) stays under its 10-minute budget on 2 cores
+_AT_MOST = settings(max_examples=min(200, settings.default.max_examples))
+
 _COUNTS = {"scenarios": 0, "left_domain": 0, "checked_samples": 0.0, "min_b": math.inf}
 
 
@@ -74,6 +78,7 @@ def teardown_module(module) -> None:  # the report asked for: how often scenario
 # ---------------------------------------------------------------------------------------
 # 1. certified configuration: no violation inside D, any nominal controller
 # ---------------------------------------------------------------------------------------
+@_AT_MOST
 @given(scenario_batches(TOUCHING, max_size=3, dt=DT, duration=DURATION))
 def test_certified_configuration_keeps_b_nonnegative_in_domain(batch):
     res = simulate(TOUCHING, batch, record=False)
@@ -157,6 +162,7 @@ def _segments(a_lo, a_hi, max_size=4):
     )
 
 
+@_AT_MOST
 @given(
     v0=st.floats(0.0, 4.0), v10=st.floats(0.0, 30.0),
     lead=_segments(-3.0, 2.0), truck=_segments(-3.0, 0.8),
@@ -221,6 +227,7 @@ _OTHERS = [  # batch neighbours that take other code paths (a stop, a cut-in, no
 ]
 
 
+@_AT_MOST
 @given(scenarios(HIGHWAY, dt=0.05, duration=1.5, radar=radar_specs(), v2x=v2x_specs(dt=0.05),
                  implementation=implementations(dt=0.05)),
        st.sampled_from(_OTHERS))
