@@ -302,7 +302,7 @@ def certify(config, *, tolerance: Fraction | None = None, time_budget: float = 1
             used_tolerance = tolerance
         elif tcx is not None:
             # an exact state of the inflated set with m < -eps: the tolerance claim is refuted
-            notes.append(f"{_TOLERANCE_NOTE} {fraction_str(tolerance)}: refuted, exact margin {fraction_str(tcx.margin)} "
+            notes.append(f"{_TOLERANCE_NOTE} {fraction_str(tolerance)}: refuted, {_margin_words(tcx)} "
                          f"< -{fraction_str(tolerance)} at h = {fraction_str(tcx.h)}, v = {fraction_str(tcx.v)}, "
                          f"v1 = {fraction_str(tcx.v1)}, inside the inflated set b >= "
                          f"-{fraction_str(tolerance / config.gamma)}")
@@ -314,8 +314,8 @@ def certify(config, *, tolerance: Fraction | None = None, time_budget: float = 1
                          "(a piece of the inflated set is not proven and no state below the tolerance was confirmed)")
     elif tolerance is not None and counterexample is not None and counterexample.margin < -tolerance:
         # the counterexample (b >= 0) lies in the inflated set too and is below -eps there
-        notes.append(f"{_TOLERANCE_NOTE} {fraction_str(tolerance)}: refuted, the counterexample's exact margin "
-                     f"{fraction_str(counterexample.margin)} < -{fraction_str(tolerance)}")
+        notes.append(f"{_TOLERANCE_NOTE} {fraction_str(tolerance)}: refuted, the counterexample's "
+                     f"{_margin_words(counterexample)} < -{fraction_str(tolerance)}")
     if verdict is Verdict.INCONCLUSIVE and not pset.pieces:
         notes.append("no pieces were generated")
     if verdict is Verdict.FALSIFIED and not config.implementation.is_ideal:
@@ -336,6 +336,12 @@ def certify(config, *, tolerance: Fraction | None = None, time_budget: float = 1
 
 #: how the note on a tolerance claim that was asked for and not established starts
 _TOLERANCE_NOTE = "the claim under tolerance"
+
+
+def _margin_words(cx: Counterexample) -> str:
+    """``exact margin m``, or ``margin <= m`` where rho is irrational there (a rigorous upper bound)."""
+    return (f"exact margin {fraction_str(cx.margin)}" if cx.exact
+            else f"margin <= {fraction_str(cx.margin)} (rigorous bound)")
 
 
 def _all_proven(outcomes: list[PieceOutcome], pset: PieceSet) -> bool:
