@@ -259,19 +259,25 @@ def bench_verify(name, result, runs: int = 3) -> dict:
             "meets_target": (t_fast < VERIFY_TARGET_S) if preset else None}
 
 
+def _median_process_s(args: list[str], env: dict, runs: int) -> float:
+    """Median wall time [s] of ``runs`` fresh ``python ARGS`` processes (start-up included)."""
+    import subprocess
+
+    times = []
+    for _ in range(runs):
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, *args], cwd=ROOT, env=env, capture_output=True, check=False)
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
 def bench_cli(runs: int = 5) -> list[dict]:
     import os
-    import subprocess
 
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
 
     def med(args):
-        times = []
-        for _ in range(runs):
-            t0 = time.perf_counter()
-            subprocess.run([sys.executable, *args], cwd=ROOT, env=env, capture_output=True, check=False)
-            times.append(time.perf_counter() - t0)
-        return statistics.median(times)
+        return _median_process_s(args, env, runs)
 
     bare = med(["-c", "pass"])
     sym = med(["-c", "import sympy"])
@@ -294,12 +300,7 @@ def bench_cli_wall(env: dict, runs: int = 3) -> list[dict]:
     import tempfile
 
     def med(args):
-        times = []
-        for _ in range(runs):
-            t0 = time.perf_counter()
-            subprocess.run([sys.executable, *args], cwd=ROOT, env=env, capture_output=True, check=False)
-            times.append(time.perf_counter() - t0)
-        return statistics.median(times)
+        return _median_process_s(args, env, runs)
 
     rows = []
     with tempfile.TemporaryDirectory() as tmp:

@@ -34,17 +34,10 @@ from verify import polynomial as P
 from verify.config import config_with, load_config
 from verify.pieces import build_pieces
 
+from tests.property.strategies import RHO_EXPRESSION_FORMULAS
+
 #: polynomial (no sqrt) rho models: the built-ins and formulas with min / max / if / Piecewise
-_FORMULAS = (
-    "d0 + T*v",
-    "d0 + T*v - c*v**2/100",
-    "d0 + max(0, T*(v - v1))",
-    "d0 + min(T*v, 30) + c*v/10",
-    "d0 + (T*v if v < 20 else 20*T + 2*T*(v - 20))",
-    "Piecewise((d0 + T*v, v <= v1), (d0 + T*v + c*(v - v1)**2/10, True))",
-    "d0 + T*v + max(0, v**2/(2*4) - v1**2/(2*(c + 1)))",
-    "max(d0, T*v - v1/2)",
-)
+_FORMULAS = tuple(f for f in RHO_EXPRESSION_FORMULAS if "sqrt" not in f) + ("max(d0, T*v - v1/2)",)
 
 
 def _q(lo, hi, den):
