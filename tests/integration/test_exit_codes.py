@@ -44,7 +44,8 @@ def test_ctrl_c_exits_130_without_traceback(tmp_path: Path) -> None:
         proc.send_signal(signal.SIGINT)
         out, err = proc.communicate(timeout=120)
     finally:
-        if proc.poll() is None:
+        if proc.poll() is None:  # reap it and close its pipes, so no later test inherits warnings
             proc.kill()
+            proc.communicate()
     assert proc.returncode == 130, (out, err)
     assert "Traceback" not in err and err.strip().endswith("interrupted")
