@@ -24,7 +24,7 @@ from controllers.symbols import v as V_SYM, v1 as V1_SYM
 
 from ._interval import Interval
 
-__all__ = ["Undefined", "enclose", "exact_value", "decide_sign", "DIGITS"]
+__all__ = ["Undefined", "NowhereDefined", "enclose", "exact_value", "decide_sign", "DIGITS"]
 
 #: decimal digits of the sqrt bounds, tried in this order until a sign is decided
 DIGITS = (12, 30, 80, 200)
@@ -34,9 +34,18 @@ class Undefined(ArithmeticError):
     """The expression is not defined on the whole interval (``sqrt`` of a negative, ``1/0``)."""
 
 
-def _sqrt_interval(x: Interval, digits: int) -> Interval:
-    if x.hi < 0 or x.lo < 0:
-        raise Undefined(f"sqrt of an interval reaching below 0 ([{x.lo}, {x.hi}])")
+class NowhereDefined(Undefined):
+    """A ``sqrt`` argument is negative on the whole range: the expression is defined nowhere there."""
+
+
+def _sqrt_interval(x: Interval, digits: int, *, defined_only: bool = False) -> Interval:
+    if x.hi < 0:
+        raise NowhereDefined(f"sqrt of an interval below 0 ([{x.lo}, {x.hi}])")
+    if x.lo < 0:
+        if not defined_only:
+            raise Undefined(f"sqrt of an interval reaching below 0 ([{x.lo}, {x.hi}])")
+        # where the expression is defined the argument is >= 0, so it lies in [0, hi] there
+        x = Interval(Fraction(0), x.hi)
     return Interval(_sqrt_bound(x.lo, digits, up=False), _sqrt_bound(x.hi, digits, up=True))
 
 
@@ -66,7 +75,8 @@ def _pow_int(a: Interval, n: int) -> Interval:
     return inv.power(-n)
 
 
-def enclose(expr: sympy.Basic, env: Mapping[sympy.Symbol, Interval], digits: int = DIGITS[0]) -> Interval:
+def enclose(expr: sympy.Basic, env: Mapping[sympy.Symbol, Interval], digits: int = DIGITS[0], *,
+            defined_only: bool = False) -> Interval:
     """A closed rational interval containing ``expr`` for every value of the variables in ``env``.
 
     Parameters
@@ -78,11 +88,19 @@ def enclose(expr: sympy.Basic, env: Mapping[sympy.Symbol, Interval], digits: int
         Ranges of the variables (a point is an interval of width 0).
     digits : int
         Decimal digits of the ``sqrt`` bounds.
+    defined_only : bool
+        ``True``: the interval contains ``expr`` at every value of ``env`` where ``expr`` is
+        defined (a ``sqrt`` argument whose range reaches below 0 is cut to its part ``>= 0``),
+        which is what a bound of a branch on the points where it applies needs.
 
     Raises
     ------
     Undefined
-        ``sqrt`` of a range reaching below 0, or division by a range containing 0.
+        ``sqrt`` of a range reaching below 0 (unless ``defined_only``), or division by a range
+        containing 0.
+    NowhereDefined
+        (an :class:`Undefined`) a ``sqrt`` argument is negative on its whole range: no value of
+        ``env`` makes ``expr`` defined.
     TypeError
         A construct outside the list above (the caller decides; never silently a number).
     """
@@ -112,7 +130,7 @@ def enclose(expr: sympy.Basic, env: Mapping[sympy.Symbol, Interval], digits: int
             if ex.is_Integer:
                 out = _pow_int(base, int(ex))
             elif ex.is_Rational and ex.q == 2:
-                root = _sqrt_interval(base, digits)
+                root = _sqrt_interval(base, digits, defined_only=defined_only)
                 out = _pow_int(root, int(ex.p))
             else:
                 raise TypeError(f"exponent {ex} is not an integer or a half-integer")

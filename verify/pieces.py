@@ -187,29 +187,53 @@ def rho_bounds(config) -> tuple[Fraction, Fraction]:
 
 
 def _enclosure_bounds(expr, vr, wr, n: int = 16) -> tuple[Fraction, Fraction]:
+    """Bounds of ``expr`` at the points of ``vr x wr`` where it is defined, from rational
+    enclosures of an ``n x n`` grid of sub-boxes.
+
+    A sub-box where a ``sqrt`` argument reaches below 0 is bounded on its defined points (the
+    argument cut to ``[0, hi]``), not skipped: the least value may lie there (next to where the
+    argument is least). Only a sub-box where the expression is defined nowhere is left out; a
+    sub-box with a division by a range through 0 is split (:data:`_SPLIT_DEPTH` times at most).
+    """
     from ._interval import Interval
-    from .enclosure import Undefined, enclose
+    from .enclosure import NowhereDefined, Undefined, enclose
 
     lo = hi = None
+    todo = []
     for i in range(n):
         for j in range(n):
-            iv = Interval(vr[0] + (vr[1] - vr[0]) * Fraction(i, n), vr[0] + (vr[1] - vr[0]) * Fraction(i + 1, n))
-            iw = Interval(wr[0] + (wr[1] - wr[0]) * Fraction(j, n), wr[0] + (wr[1] - wr[0]) * Fraction(j + 1, n))
-            try:
-                e = enclose(expr, {V: iv, V1: iw})
-            except Undefined:
-                # outside the branch's own region sqrt may be undefined; rho_domain proved it is
-                # defined where the branch applies, so bound that sub-box by its region-free
-                # neighbours only if some other value is known
-                continue
-            lo = e.lo if lo is None else min(lo, e.lo)
-            hi = e.hi if hi is None else max(hi, e.hi)
+            todo.append((Interval(vr[0] + (vr[1] - vr[0]) * Fraction(i, n), vr[0] + (vr[1] - vr[0]) * Fraction(i + 1, n)),
+                         Interval(wr[0] + (wr[1] - wr[0]) * Fraction(j, n), wr[0] + (wr[1] - wr[0]) * Fraction(j + 1, n)),
+                         0))
+    while todo:
+        iv, iw, depth = todo.pop()
+        try:
+            e = enclose(expr, {V: iv, V1: iw}, defined_only=True)
+        except NowhereDefined:
+            continue  # no point of the sub-box has a value of this branch
+        except Undefined:
+            if depth >= _SPLIT_DEPTH:
+                from controllers.errors import FormulaError
+
+                raise FormulaError(f"rho branch {sympy.sstr(expr)[:60]}: no exact bound on the domain near "
+                                   f"v = {fraction_str(iv.lo)}, v1 = {fraction_str(iw.lo)} (a division by a range "
+                                   "through 0)") from None
+            vm, wm = (iv.lo + iv.hi) / 2, (iw.lo + iw.hi) / 2
+            todo.extend((a, b, depth + 1) for a in (Interval(iv.lo, vm), Interval(vm, iv.hi))
+                        for b in (Interval(iw.lo, wm), Interval(wm, iw.hi)))
+            continue
+        lo = e.lo if lo is None else min(lo, e.lo)
+        hi = e.hi if hi is None else max(hi, e.hi)
     if lo is None or hi is None:
         from controllers.errors import FormulaError
 
         raise FormulaError(f"rho branch {sympy.sstr(expr)[:60]}: no exact bound on the domain "
                            "(its sqrt argument is negative there)")
     return lo, hi
+
+
+#: how often a sub-box of :func:`_enclosure_bounds` with a division by a range through 0 is split
+_SPLIT_DEPTH = 6
 
 
 def _axis_bound(g: sympy.Expr, variables: Sequence[sympy.Symbol]):
