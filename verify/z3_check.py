@@ -381,13 +381,20 @@ def decide_config_z3(config, timeout_s: float = 30) -> tuple[str, float]:
     regions meet) and at a kink both one-sided conditions are checked, as docs/verification.md#the-pieces requires.
     The query "margin < 0" is ``sat`` -> ``falsified``, ``unsat`` -> ``certified``.
 
+    Only the ideal loop is written: a config with a non-ideal ``[implementation]`` (sampling,
+    actuator lag, sensor errors, V2X age) asks for the robust condition (R) of
+    docs/implementation.md, which this baseline does not encode, so it answers ``"unknown"``
+    (no opinion) rather than decide the ideal condition (a different question).
+
     Returns
     -------
     (verdict, seconds)
-        ``verdict`` in ``"certified"``, ``"falsified"``, ``"unknown"`` (timeout or a
-        non-polynomial ``rho`` branch).
+        ``verdict`` in ``"certified"``, ``"falsified"``, ``"unknown"`` (timeout, a
+        non-polynomial ``rho`` branch, or a non-ideal implementation).
     """
     t0 = time.perf_counter()
+    if not config.implementation.is_ideal:
+        return "unknown", time.perf_counter() - t0
     z3 = _z3()
     dom = config.domain
     h, v, v1, a1, A, s = (z3.Real(n) for n in ("h", "v", "v1", "a1", "A", "s"))
