@@ -7,22 +7,27 @@ Usage::
 (a) ``verify.engine.certify`` wall time, median and worst of 3 runs (each from cold caches),
     on the presets ``track`` and ``highway``, every ``examples/*.toml``, the touching-zero
     controller with ``rho`` = braking, quadratic-braking, rss, and hard cases: narrow closing
-    bounds (``closing_max = 0.5``) for each of those rho, and braking rho near its threshold
-    (``tau = 1.45``: certified with little slack; ``tau = 1.0``: falsified). Targets (issue 14):
+    bounds (``closing_max = 0.5``) for each of those rho, braking rho near its threshold
+    (``tau = 1.45``: certified with little slack; ``tau = 1.0``: falsified), and seven cases
+    where Z3 needs seconds (``ADDED_FOR_Z3``: a degree-3 rho and the IDM gap, near-threshold
+    gains, a power-limited heavy truck, a narrow closing bound; see ``HARD``). Targets (issue 14):
     none above 2 s, falsified answers under 0.2 s, the median over the set at or below Z3's;
 (b) falsifier kernel throughput: states/s of ``verify.falsifier.margin_batched`` on 2e6
     random states (median of 5), against a naive per-state Python loop over the same float
     formulas (``margin_numpy`` called on one state at a time, 2e4 states, extrapolated);
     target >= 1e7 states/s;
 (c) the same instances decided by the whole problem written directly in Z3
-    (``verify.z3_check.decide_config_z3``, 30 s timeout, median and worst of 3 runs): both
+    (``verify.z3_check.decide_config_z3``, 30 s timeout, median and worst of 3 runs, one run
+    only where a run takes over 5 s; a timeout is ``unknown`` at the timeout's time): both
     verdicts and times, and the ratio engine median / Z3 median;
 (d) ``verify.checker.verify_certificate`` on each instance's certificate, median of 3 cold
     runs, against the same check with the reference primitives of ``verify.polynomial``
     (sympy ``Poly`` conversion, ``Fraction`` unit-box tensors and evaluation: the code before
     issue 14) and with the pure-Python exact backend (``CBFCERT_EXACT_BACKEND=python``), in the
     same run; target < 0.3 s per certificate of the presets;
-(e) one summary row: medians and worst times over the set, engine and Z3;
+(e) summary rows: medians and worst times, engine and Z3, over the whole set, over the
+    earlier rounds' 16 instances alone (the set without ``ADDED_FOR_Z3``) and over the added
+    ones alone;
 (f) CLI start: ``cbfcert --help`` and ``cbfcert check-rho track`` as fresh processes
     (``python -m verify.cli``), median of 5, against ``python -c pass`` (the interpreter alone)
     and ``python -c "import sympy"`` in the same run; targets 0.3 s and "well under 1 s".
@@ -114,16 +119,68 @@ b_max = 3.0
 }
 
 
-#: hard cases: narrow closing bounds, braking rho near its threshold (tau = 1.45 certified with
-#: little slack, tau = 1.0 falsified)
+def _expression(name: str, formula: str, **params: str) -> str:
+    """A ``[rho]`` table of the ``expression`` model (docs/rho-models.md#user-formulas)."""
+    return (f'name = "{name}"\n[rho]\nmodel = "expression"\nformula = "{formula}"\n[rho.params]\n'
+            + "".join(f"{k} = {v}\n" for k, v in params.items()))
+
+
+#: the touching-zero controller as a loaded heavy truck: m = 40 t, u_up = 0.5 m/s^2 and
+#: P = 300 kW, so the power limit P/(m_eff v) binds above v = 14.7 m/s (half the speed range)
+_HEAVY = _CONTROLLER.replace("[limits]", "[vehicle]\nmass = 40000.0\neffective_mass = 40700.0\n\n[limits]") \
+    .replace("max_accel = 2.0", "max_accel = 0.5").replace("max_power = 93000.0", "max_power = 300000.0")
 NARROW = _CONTROLLER.replace("closing_max = 2.0", "closing_max = 0.5")
+
+#: rho = d0 + T v + v^3/k: a user formula of degree 3, e.g. a polynomial fit of a measured
+#: stopping-distance curve with brake fade (the deceleration a truck achieves falls at high
+#: speed, so the distance grows faster than v^2). k = 12775/4 m/s is 6.5 % above the least
+#: certified k (about 2998: k = 2990 is falsified), so the margin is small at high speed where
+#: rho_v = T + 3 v^2/k, the power limit and the cruise law all act.
+_CUBIC = _expression("cubic", "d0 + T*v + v**3/k", d0="2.0", T="2.25", k='"12775/4"')
+#: the Intelligent Driver Model's desired gap (Treiber, Hennecke & Helbing 2000),
+#: s0 + T v + v (v - v1)/(2 c) with c = sqrt(a b): the cross term v (v - v1) makes rho_v1 = -v/(2c)
+#: depend on v and rho_v = T + (2 v - v1)/(2 c). c = 215/8 m/s^2 is a weak dynamic term (with the
+#: IDM's usual c ~ 1-2 m/s^2 this controller is falsified: rho_v reaches ~17 s at 32 m/s;
+#: c >= ~12 is certified at T = 2.25 s).
+_IDM = _expression("idm", "s0 + T*v + v*(v - v1)/(2*c)", s0="2.0", T="2.25", c='"215/8"')
+
+#: hard cases. The first five (in the set since round 3): narrow closing bounds, braking rho near
+#: its threshold (tau = 1.45 certified with little slack, tau = 1.0 falsified); Z3 decides them
+#: in 10-50 ms. The rest (ADDED_FOR_Z3, issue 14: "cases where Z3 needs seconds"): found by
+#: bisecting a parameter of the touching-zero controller with rho models whose margin is
+#: smallest at high speed (where rho's degree, the power limit and the cruise law meet) and
+#: timing decide_config_z3 at each step; Z3's time there is erratic (neighbouring values take
+#: 0.05 s or 15 s), these are values where it needs seconds in a fresh process. Near-threshold
+#: values are what a region search (cbfcert region) asks the engine about.
 HARD = {
     "narrow/braking": VARIANTS["touching_zero/braking"] + NARROW,
     "narrow/quadratic-braking": VARIANTS["touching_zero/quadratic-braking"] + NARROW,
     "narrow/rss": VARIANTS["touching_zero/rss"] + NARROW,
     "narrow/braking tau=1.45": VARIANTS["touching_zero/braking"].replace("tau = 2.25", "tau = 1.45") + NARROW,
     "narrow/braking tau=1.0": VARIANTS["touching_zero/braking"].replace("tau = 2.25", "tau = 1.0") + NARROW,
+    # degree-3 rho (above): Z3 about 25 s (its nonlinear arithmetic grows with the degree)
+    "cubic": _CUBIC + _CONTROLLER,
+    # the same with gamma = 3/8, 0.3 % above its least certified value (about 0.374: 29/80 is
+    # falsified): a near-threshold class-K gain; also the engine's slowest (provers ~0.5 s)
+    "cubic gamma=3/8": _CUBIC + _CONTROLLER.replace("gamma = 0.5", 'gamma = "3/8"'),
+    # power-limited heavy truck (_HEAVY): the sat case s = P/(m_eff v) (Z3: s v = P/m_eff)
+    # meets the degree-3 rho over half the speed range; Z3 about 25 s
+    "cubic heavy-truck": _CUBIC + _HEAVY,
+    # narrow closing bound |v - v1| <= 0.5 m/s (a platoon at steady speed): Z3 about 5 s
+    "cubic narrow": _CUBIC + NARROW,
+    # IDM desired gap (above): a bilinear v v1 term in rho; Z3 about 10 s
+    "idm": _IDM + _CONTROLLER,
+    # IDM with T = 1549/1024 s, 0.3 % above the least certified T (about 1.51 at this c:
+    # 193/128 is falsified): a near-threshold headway; Z3 about 10 s
+    "idm T=1549/1024": _IDM.replace("T = 2.25", 'T = "1549/1024"') + _CONTROLLER,
+    # IDM with T = 21/16 s, 13 % below that threshold: falsified, and Z3 still needs about 5 s
+    # to find its model (a hard sat answer, not only hard unsat ones)
+    "idm T=21/16": _IDM.replace("T = 2.25", 'T = "21/16"') + _CONTROLLER,
 }
+#: the instances added for issue 14's "cases where Z3 needs seconds"; the summary also reports
+#: the set without them (the 16 instances of the earlier rounds), so the target is not moved
+ADDED_FOR_Z3 = frozenset(("cubic", "cubic gamma=3/8", "cubic heavy-truck", "cubic narrow", "idm",
+                          "idm T=1549/1024", "idm T=21/16"))
 
 
 def instances():
@@ -178,6 +235,12 @@ def bench_certify_worst(name, cfg, runs: int = 3) -> dict:
             "runs": runs, "target": None, "meets_target": None}
 
 
+#: Z3's time limit [s] per query; a timeout is the verdict "unknown" with this time
+Z3_TIMEOUT_S = 30
+#: an instance on which one Z3 run takes longer [s] is not run again (keeps the bench short)
+Z3_ONCE_ABOVE_S = 5.0
+
+
 def bench_z3(name, cfg, row: dict, runs: int = 3) -> None:
     try:
         from verify.z3_check import decide_config_z3
@@ -187,17 +250,22 @@ def bench_z3(name, cfg, row: dict, runs: int = 3) -> None:
     times, verdict = [], None
     for _ in range(runs):
         try:
-            verdict, sec = decide_config_z3(cfg, timeout_s=30)
+            verdict, sec = decide_config_z3(cfg, timeout_s=Z3_TIMEOUT_S)
         except Exception as err:  # a baseline failure is recorded, not fatal
             verdict, sec = f"error: {type(err).__name__}", float("nan")
         times.append(sec)
+        if sec > Z3_ONCE_ABOVE_S:
+            break
     med = statistics.median(times)
     row["z3_verdict"] = verdict
     row["z3_s"] = round(med, 3)
     row["z3_worst_s"] = round(max(times), 3)
-    row["ratio_engine_z3"] = round(row["engine_s"] / med, 1) if med and med == med else None
+    row["z3_runs"] = len(times)
+    row["ratio_engine_z3"] = round(row["engine_s"] / med, 2) if med and med == med else None
     row["agree"] = (verdict == row["engine_verdict"]) if verdict in ("certified", "falsified") and \
         row["engine_verdict"] in ("certified", "falsified") else None
+    if row["agree"] is False:  # a soundness alarm: say it loudly, the row keeps the verdicts
+        print(f"DISAGREEMENT on {name}: engine {row['engine_verdict']}, z3 {verdict}", file=sys.stderr)
 
 
 @contextlib.contextmanager
@@ -329,22 +397,34 @@ def bench_cli_wall(env: dict, runs: int = 3) -> list[dict]:
     return rows
 
 
-def summary_row(rows: list[dict]) -> dict:
-    cert = [r for r in rows if r["benchmark"] == "certify"]
+def summary_row(rows: list[dict], label: str | None = None, keep=lambda name: True) -> dict:
+    """Medians and worst times over the certify rows whose instance ``keep`` accepts."""
+    cert = [r for r in rows if r["benchmark"] == "certify" and keep(r["instance"])]
     fals = [r["engine_worst_s"] for r in cert if r["engine_verdict"] == "falsified"]
     eng = statistics.median(r["engine_s"] for r in cert)
     z3 = [r["z3_s"] for r in cert if r.get("z3_s") is not None]
     z3_med = statistics.median(z3) if z3 else None
-    return {"benchmark": "certify summary", "instance": f"{len(cert)} instances",
+    return {"benchmark": "certify summary", "instance": label or f"{len(cert)} instances",
             "engine_s": round(eng, 3), "engine_worst_s": round(max(r["engine_worst_s"] for r in cert), 3),
             "z3_s": None if z3_med is None else round(z3_med, 3),
             "z3_worst_s": round(max(r.get("z3_worst_s") or 0 for r in cert), 3),
-            "ratio_engine_z3": None if not z3_med else round(eng / z3_med, 1),
+            "ratio_engine_z3": None if not z3_med else round(eng / z3_med, 2),
             "falsified_worst_s": round(max(fals), 3) if fals else None,
             "target": "median <= z3 median; none > 2 s; falsified < 0.2 s",
             "meets_target": (z3_med is not None and eng <= z3_med
                              and max(r["engine_worst_s"] for r in cert) <= CERTIFY_TARGET_S
                              and all(t < FALSIFIED_TARGET_S for t in fals))}
+
+
+def summary_rows(rows: list[dict]) -> list[dict]:
+    """The whole set; the earlier rounds' instances alone (the set without ADDED_FOR_Z3, so the
+    target is judged on the same instances as before); and the added ones alone."""
+    n_all = sum(r["benchmark"] == "certify" for r in rows)
+    n_old = sum(r["benchmark"] == "certify" and r["instance"] not in ADDED_FOR_Z3 for r in rows)
+    return [summary_row(rows, f"{n_all} instances (all)"),
+            summary_row(rows, f"{n_old} instances (earlier rounds' set)", lambda n: n not in ADDED_FOR_Z3),
+            summary_row(rows, f"{n_all - n_old} instances (added: Z3 needs seconds)",
+                        lambda n: n in ADDED_FOR_Z3)]
 
 
 def _random_states(cfg, n: int, seed: int = 1):
@@ -407,7 +487,7 @@ def main(argv=None) -> int:
     for name, cfg in insts:
         if next(r for r in rows if r["instance"] == name)["engine_verdict"] == "falsified":
             rows.append(bench_certify_worst(name, cfg))
-    rows.append(summary_row(rows))
+    rows += summary_rows(rows)
     for name, result in results:
         row = bench_verify(name, result)
         rows.append(row)
@@ -424,8 +504,23 @@ def main(argv=None) -> int:
              "negative margin, the random and refinement stages only if a piece is not proven. "
              "z3: verify.z3_check.decide_config_z3, "
              "the whole CBF condition as one QF_NRA query written directly in Z3 (If-then-else law, "
-             "sat as closed cases), 30 s timeout, median and worst of 3 runs; z3 'unsat' is a solver "
+             "sat as closed cases), 30 s timeout, median and worst of 3 runs (z3_runs: 1 where a run "
+             "took over 5 s; a timeout would be z3 'unknown' at the timeout's time, neither a win nor a "
+             "loss); z3 'unsat' is a solver "
              "answer, not a re-checkable certificate; ratio_engine_z3 = engine median / z3 median. "
+             "Instances: the presets, examples/*.toml, the touching-zero controller with other rho and "
+             "the hard cases of bench_engine.HARD; seven of them (ADDED_FOR_Z3) are where Z3 needs "
+             "seconds, found by bisecting one parameter and timing Z3 at each step (Z3's time is "
+             "erratic near a threshold): 'cubic' rho = d0 + T v + v^3/k (a degree-3 user formula, e.g. "
+             "a fitted stopping-distance curve with brake fade; k = 12775/4 m/s, 6.5 % above the least "
+             "certified k ~ 2998); 'cubic gamma=3/8' the same with gamma 0.3 % above its threshold "
+             "(~0.374); 'cubic heavy-truck' the same on a 40 t truck with u_up = 0.5 m/s^2 and P = 300 "
+             "kW (the power limit binds above 14.7 m/s); 'cubic narrow' the same with |v - v1| <= 0.5 "
+             "m/s; 'idm' the IDM desired gap s0 + T v + v (v - v1)/(2 c) (a bilinear v v1 term; c = "
+             "215/8 m/s^2, a weak dynamic term: the IDM's usual c ~ 1-2 falsifies this controller); "
+             "'idm T=1549/1024' T 0.3 % above its threshold (~1.51 s); 'idm T=21/16' 13 % below it "
+             "(falsified: a hard sat answer). The summary rows give the whole set, the earlier rounds' "
+             "16 instances alone (the target as set before the added ones) and the added seven alone. "
              "verify-certificate: median of 3 cold runs of verify.checker.verify_certificate on the "
              "instance's certificate; pure_python_s with CBFCERT_EXACT_BACKEND=python (no python-flint); "
              "reference_s with the reference primitives of verify.polynomial swapped in (sympy Poly "
