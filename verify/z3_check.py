@@ -57,9 +57,9 @@ def _z3():
     return z3
 
 
-def _q(z3, x: Fraction | int):
+def _q(z3, x: Fraction | int, ctx=None):
     x = Fraction(x)
-    return z3.RealVal(f"{x.numerator}/{x.denominator}")
+    return z3.RealVal(f"{x.numerator}/{x.denominator}", ctx)
 
 
 def _poly_z3(z3, p: Poly, xs):
@@ -84,8 +84,8 @@ def _value_candidates(z3, val) -> list[Fraction]:
     return out
 
 
-def _solver(z3, timeout_s: float):
-    s = z3.SolverFor("QF_NRA")
+def _solver(z3, timeout_s: float, ctx=None):
+    s = z3.SolverFor("QF_NRA", ctx=ctx)
     s.set("timeout", max(1, int(timeout_s * 1000)))
     return s
 
@@ -304,34 +304,36 @@ def cross_check(result, timeout_s: float = 30, *, budget_s: float | None = None)
 def _sympy_poly_z3(z3, expr: sympy.Expr, zv, zv1):
     """A polynomial in ``v, v1`` with rational coefficients -> Z3 term."""
     P = sympy.Poly(sympy.expand(expr), V, V1)
+    ctx = zv.ctx
     terms = []
     for (i, j), c in P.terms():
         if not c.is_Rational:
             raise ValueError(f"coefficient {c} is not rational")
-        t = _q(z3, Fraction(int(c.p), int(c.q)))
+        t = _q(z3, Fraction(int(c.p), int(c.q)), ctx)
         for _ in range(i):
             t = t * zv
         for _ in range(j):
             t = t * zv1
         terms.append(t)
-    return z3.Sum(terms) if terms else z3.RealVal(0)
+    return z3.Sum(terms) if terms else z3.RealVal(0, ctx)
 
 
 def _law_z3(z3, ccc, h, v, v1, A):
     """``eq:safecontroller`` with ``If``; ``A`` is a variable (both values allowed at ``h_CC``)."""
-    q = lambda x: _q(z3, x)  # noqa: E731
+    ctx = h.ctx
+    q = lambda x: _q(z3, x, ctx)  # noqa: E731
     h_st, kappa, v_max = q(ccc.h_st), q(ccc.kappa), q(ccc.v_max)
     alpha, beta = q(ccc.alpha), q(ccc.beta)
     lin = kappa * (h - h_st)
     if ccc.variant is CCCVariant.MOLNAR:
         Vh = z3.If(lin <= v_max, lin, v_max)
     else:
-        Vh = z3.If(h <= h_st, z3.RealVal(0), z3.If(lin <= v_max, lin, v_max))
+        Vh = z3.If(h <= h_st, z3.RealVal(0, ctx), z3.If(lin <= v_max, lin, v_max))
     W = z3.If(v1 <= v_max, v1, v_max)
     cons = []
     if ccc.variant is CCCVariant.TAPERED:
         h_go, h_cc, delta, alpha_cc = q(ccc.h_go), q(ccc.h_cc), q(ccc.delta), q(ccc.alpha_cc)
-        Bh = z3.If(h <= h_go, beta, z3.If(h <= h_cc, beta * (h_cc - h) / delta, z3.RealVal(0)))
+        Bh = z3.If(h <= h_go, beta, z3.If(h <= h_cc, beta * (h_cc - h) / delta, z3.RealVal(0, ctx)))
         # the jump of A at h_CC: both laws are checked there (docs/verification.md#the-pieces)
         cons += [z3.Implies(h < h_cc, A == alpha), z3.Implies(h > h_cc, A == alpha_cc),
                  z3.Or(A == alpha, A == alpha_cc)]
@@ -343,7 +345,7 @@ def _law_z3(z3, ccc, h, v, v1, A):
 
 def _sat_z3(z3, limits, u, v, s):
     """Constraints making ``s = sat(u)`` (eq:adeslimits), closed cases, no division."""
-    q = lambda x: _q(z3, x)  # noqa: E731
+    q = lambda x: _q(z3, x, v.ctx)  # noqa: E731
     lo = None if limits.u_low is None else -q(limits.u_low)
     up = None if limits.u_up is None else q(limits.u_up)
     pm = None if limits.power_per_mass is None else q(limits.power_per_mass)
@@ -397,8 +399,12 @@ def decide_config_z3(config, timeout_s: float = 30) -> tuple[str, float]:
         return "unknown", time.perf_counter() - t0
     z3 = _z3()
     dom = config.domain
-    h, v, v1, a1, A, s = (z3.Real(n) for n in ("h", "v", "v1", "a1", "A", "s"))
-    q = lambda x: _q(z3, x)  # noqa: E731
+    # a fresh context per query: Z3's time on a hard query depends on the terms created
+    # before it in the same context (their ids order its variables), by 100x on the
+    # benchmark's hard instances; a fresh one makes each call as a fresh process would see it
+    ctx = z3.Context()
+    h, v, v1, a1, A, s = (z3.Real(n, ctx) for n in ("h", "v", "v1", "a1", "A", "s"))
+    q = lambda x: _q(z3, x, ctx)  # noqa: E731
     try:
         branches = []
         for br in config.rho.branches():
@@ -412,7 +418,7 @@ def decide_config_z3(config, timeout_s: float = 30) -> tuple[str, float]:
                 _sympy_poly_z3(z3, sympy.diff(rho, V1), v, v1)))
     except ValueError:
         return "unknown", time.perf_counter() - t0
-    sol = _solver(z3, timeout_s)
+    sol = _solver(z3, timeout_s, ctx)
     sol.add(v >= q(dom.v[0]), v <= q(dom.v[1]), v1 >= q(dom.v1[0]), v1 <= q(dom.v1[1]),
             a1 >= q(dom.a1[0]), a1 <= q(dom.a1[1]), h >= 0)
     sol.add(z3.Implies(v1 == q(dom.v1[0]), a1 >= 0), z3.Implies(v1 == q(dom.v1[1]), a1 <= 0))
@@ -421,7 +427,7 @@ def decide_config_z3(config, timeout_s: float = 30) -> tuple[str, float]:
     u, law_cons = _law_z3(z3, config.ccc, h, v, v1, A)
     sol.add(*law_cons)
     sol.add(_sat_z3(z3, config.limits, u, v, s))
-    ueff = z3.If(v <= 0, z3.If(s >= 0, s, z3.RealVal(0)), s)
+    ueff = z3.If(v <= 0, z3.If(s >= 0, s, z3.RealVal(0, ctx)), s)
     gamma = q(config.gamma)
     cases = []
     for region, rho, rv, rv1 in branches:

@@ -158,29 +158,31 @@ HARD = {
     "narrow/rss": VARIANTS["touching_zero/rss"] + NARROW,
     "narrow/braking tau=1.45": VARIANTS["touching_zero/braking"].replace("tau = 2.25", "tau = 1.45") + NARROW,
     "narrow/braking tau=1.0": VARIANTS["touching_zero/braking"].replace("tau = 2.25", "tau = 1.0") + NARROW,
-    # degree-3 rho (above): Z3 about 25 s (its nonlinear arithmetic grows with the degree)
+    # degree-3 rho (above): Z3 25-30 s (its nonlinear arithmetic grows with the degree)
     "cubic": _CUBIC + _CONTROLLER,
-    # the same with gamma = 3/8, 0.3 % above its least certified value (about 0.374: 29/80 is
-    # falsified): a near-threshold class-K gain; also the engine's slowest (provers ~0.5 s)
+    # the same with gamma = 3/8, 0.03 % above its least certified value (about 0.37488:
+    # 7677/20480 is falsified): a near-threshold class-K gain; Z3 about 1 s (the least hard of
+    # the added ones), the engine's slowest here (its provers ~0.3-0.5 s)
     "cubic gamma=3/8": _CUBIC + _CONTROLLER.replace("gamma = 0.5", 'gamma = "3/8"'),
     # power-limited heavy truck (_HEAVY): the sat case s = P/(m_eff v) (Z3: s v = P/m_eff)
-    # meets the degree-3 rho over half the speed range; Z3 about 25 s
+    # meets the degree-3 rho over half the speed range; Z3 25-30 s
     "cubic heavy-truck": _CUBIC + _HEAVY,
     # narrow closing bound |v - v1| <= 0.5 m/s (a platoon at steady speed): Z3 about 5 s
     "cubic narrow": _CUBIC + NARROW,
     # IDM desired gap (above): a bilinear v v1 term in rho; Z3 about 10 s
     "idm": _IDM + _CONTROLLER,
-    # IDM with T = 1549/1024 s, 0.3 % above the least certified T (about 1.51 at this c:
-    # 193/128 is falsified): a near-threshold headway; Z3 about 10 s
-    "idm T=1549/1024": _IDM.replace("T = 2.25", 'T = "1549/1024"') + _CONTROLLER,
-    # IDM with T = 21/16 s, 13 % below that threshold: falsified, and Z3 still needs about 5 s
+    # IDM with T = 3093/2048 s, 0.13 % above the least certified T (about 1.5083 s at this c:
+    # 49423/32768 is falsified): a near-threshold headway; Z3 about 10 s (so were the other
+    # certified values within 0.2 % of the threshold; the falsified ones took 0.03 s)
+    "idm T=3093/2048": _IDM.replace("T = 2.25", 'T = "3093/2048"') + _CONTROLLER,
+    # IDM with T = 21/16 s, 13 % below that threshold: falsified, and Z3 still needs about 10 s
     # to find its model (a hard sat answer, not only hard unsat ones)
     "idm T=21/16": _IDM.replace("T = 2.25", 'T = "21/16"') + _CONTROLLER,
 }
 #: the instances added for issue 14's "cases where Z3 needs seconds"; the summary also reports
 #: the set without them (the 16 instances of the earlier rounds), so the target is not moved
 ADDED_FOR_Z3 = frozenset(("cubic", "cubic gamma=3/8", "cubic heavy-truck", "cubic narrow", "idm",
-                          "idm T=1549/1024", "idm T=21/16"))
+                          "idm T=3093/2048", "idm T=21/16"))
 
 
 def instances():
@@ -513,12 +515,12 @@ def main(argv=None) -> int:
              "seconds, found by bisecting one parameter and timing Z3 at each step (Z3's time is "
              "erratic near a threshold): 'cubic' rho = d0 + T v + v^3/k (a degree-3 user formula, e.g. "
              "a fitted stopping-distance curve with brake fade; k = 12775/4 m/s, 6.5 % above the least "
-             "certified k ~ 2998); 'cubic gamma=3/8' the same with gamma 0.3 % above its threshold "
-             "(~0.374); 'cubic heavy-truck' the same on a 40 t truck with u_up = 0.5 m/s^2 and P = 300 "
+             "certified k ~ 2998); 'cubic gamma=3/8' the same with gamma 0.03 % above its threshold "
+             "(~0.37488; Z3 about 1 s); 'cubic heavy-truck' the same on a 40 t truck with u_up = 0.5 m/s^2 and P = 300 "
              "kW (the power limit binds above 14.7 m/s); 'cubic narrow' the same with |v - v1| <= 0.5 "
              "m/s; 'idm' the IDM desired gap s0 + T v + v (v - v1)/(2 c) (a bilinear v v1 term; c = "
              "215/8 m/s^2, a weak dynamic term: the IDM's usual c ~ 1-2 falsifies this controller); "
-             "'idm T=1549/1024' T 0.3 % above its threshold (~1.51 s); 'idm T=21/16' 13 % below it "
+             "'idm T=3093/2048' T 0.13 % above its threshold (~1.5083 s); 'idm T=21/16' 13 % below it "
              "(falsified: a hard sat answer). The summary rows give the whole set, the earlier rounds' "
              "16 instances alone (the target as set before the added ones) and the added seven alone. "
              "verify-certificate: median of 3 cold runs of verify.checker.verify_certificate on the "
