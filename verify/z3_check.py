@@ -399,9 +399,9 @@ def decide_config_z3(config, timeout_s: float = 30) -> tuple[str, float]:
         return "unknown", time.perf_counter() - t0
     z3 = _z3()
     dom = config.domain
-    # a fresh context per query: Z3's time on a hard query depends on the terms created
-    # before it in the same context (their ids order its variables), by 100x on the
-    # benchmark's hard instances; a fresh one makes each call as a fresh process would see it
+    # a fresh context per query: in the shared default context Z3's time on a hard query
+    # depended on the queries made before it (0.04 s or 10 s for the same query on the
+    # benchmark's hard instances); a fresh one makes each call as a fresh process sees it
     ctx = z3.Context()
     h, v, v1, a1, A, s = (z3.Real(n, ctx) for n in ("h", "v", "v1", "a1", "A", "s"))
     q = lambda x: _q(z3, x, ctx)  # noqa: E731

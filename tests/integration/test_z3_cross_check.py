@@ -132,3 +132,16 @@ def test_highway_and_rho_variants_agree():
         zv = decide_config_z3(cfg, 30)[0]
         if r.verdict in (Verdict.CERTIFIED, Verdict.FALSIFIED) and zv != "unknown":
             assert zv == r.verdict.value
+
+
+def test_config_baseline_has_no_opinion_on_an_implementation():
+    """decide_config_z3 writes only the ideal loop: with a non-ideal [implementation] it must not
+    answer (it would decide the ideal condition, a different question), whatever that answer is;
+    the same config without the table is decided."""
+    ideal = TOUCHING_ZERO.read_text()
+    assert decide_config_z3(parse_config(ideal), 30)[0] == "certified"
+    for table in ("dt_c = 0.1\n", "e_v1 = 0.5\n", "dt_c = 0.1\ntau_a = 0.5\n"):
+        cfg = parse_config(ideal + "\n[implementation]\n" + table)
+        assert not cfg.implementation.is_ideal
+        assert decide_config_z3(cfg, 30)[0] == "unknown"
+
