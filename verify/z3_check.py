@@ -381,7 +381,8 @@ def decide_config_z3(config, timeout_s: float = 30) -> tuple[str, float]:
     disjunction of its branches, each on the closure of its region with its own
     derivatives: the value is that of the if-then-else of the branches (they agree where
     regions meet) and at a kink both one-sided conditions are checked, as docs/verification.md#the-pieces requires.
-    The query "margin < 0" is ``sat`` -> ``falsified``, ``unsat`` -> ``certified``.
+    The query "margin < 0" is ``sat`` -> ``falsified``, ``unsat`` -> ``certified``. Each call
+    builds its query in a fresh Z3 context, so its answer and time do not depend on earlier calls.
 
     Only the ideal loop is written: a config with a non-ideal ``[implementation]`` (sampling,
     actuator lag, sensor errors, V2X age) asks for the robust condition (R) of
