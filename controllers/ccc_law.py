@@ -104,6 +104,45 @@ _ALLOWED = {H, V, V1}
 
 
 _rat = rational  # Fraction -> sympy.Rational, exactly
+_REGION_VARS = frozenset({H, V1})
+
+
+def _plain_degree(expr: sympy.Expr, allowed) -> int | None:
+    """Total degree of ``expr`` if it is built from rational numbers, symbols of ``allowed``,
+    ``+``, ``*`` and powers with natural exponents only, else ``None`` (undecided here).
+
+    Such a tree is a polynomial in ``allowed`` with rational coefficients; its total degree is
+    at most the returned bound (``Add``: max, ``Mul``: sum, ``Pow``: times the exponent),
+    which is exact for the expanded expressions of :func:`ccc_law_pieces` (a bound above 1 for
+    a region only sends it to the sympy test, which decides).
+    """
+    if expr.is_Symbol:
+        return 1 if expr in allowed else None
+    if expr.is_Rational:
+        return 0
+    if expr.is_Add:
+        out = 0
+        for a in expr.args:
+            d = _plain_degree(a, allowed)
+            if d is None:
+                return None
+            out = max(out, d)
+        return out
+    if expr.is_Mul:
+        out = 0
+        for a in expr.args:
+            d = _plain_degree(a, allowed)
+            if d is None:
+                return None
+            out += d
+        return out
+    if expr.is_Pow:
+        base, ex = expr.args
+        if not (ex.is_Integer and ex >= 0):
+            return None
+        d = _plain_degree(base, allowed)
+        return None if d is None else d * int(ex)
+    return None
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -134,6 +173,12 @@ class LawPiece:
         expr = as_expr(self.expr)
         object.__setattr__(self, "expr", expr)
         object.__setattr__(self, "region", tuple(as_expr(g) for g in self.region))
+        # fast path (issue 14): a plain tree of rationals, allowed symbols, + * and natural
+        # powers is a polynomial with rational coefficients, which the sympy tests below accept
+        # too; anything else goes to those tests, which decide (and word the error) as before
+        if _plain_degree(expr, _ALLOWED) is not None and all(
+                (d := _plain_degree(g, _REGION_VARS)) is not None and d <= 1 for g in self.region):
+            return
         if not expr.free_symbols <= _ALLOWED or not expr.is_polynomial(H, V, V1):
             raise ConfigError(
                 f"LawPiece {self.label!r}: expr = {expr}: must be a polynomial in h, v, v1 "

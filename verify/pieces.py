@@ -42,6 +42,7 @@ covers every ``h >= 0``. ``H* = max(h_law, max_D rho)`` is reported as in docs/v
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import lru_cache
 from fractions import Fraction
 from typing import Sequence
 
@@ -476,9 +477,17 @@ def _exact_branch_pieces(ri, br, cb, law, limits, gamma, a1lo, a1hi, b_lo, b_max
                          dom, n_branches) -> list[Piece]:
     """The pieces of one polynomial ``rho`` branch from its compiled polynomials: the same ids,
     boxes, polynomials, constraints and words as the sympy loop of :func:`build_pieces` (the
-    polynomial identity is unique, so exact arithmetic on coefficient maps gives the same maps)."""
+    polynomial identity is unique, so exact arithmetic on coefficient maps gives the same maps).
+
+    eq:cbf_condition's margin times the multiplier is composed from parts shared by many
+    pieces, each computed once per branch (issue 14): ``p = [mult ((v1 - v) + gamma b) -
+    mult rho_v1 a1] - rho_v (u_eff mult)``; the bracket depends only on ``(mult, a1)``, the
+    product ``rho_v (u_eff mult)`` only on the law piece (``u_eff = u``) or on the saturation
+    constant. The sums are the same polynomials as the direct formula (exact arithmetic).
+    """
     (vlo, vhi), (v1lo, v1hi) = dom.v, dom.v1
     P = lambda t: _ExactPoly(t, 3)  # noqa: E731
+    one = P({(0, 0, 0): Fraction(1)})
     Bv, Vv, V1v = P({(1, 0, 0): Fraction(1)}), P({(0, 1, 0): Fraction(1)}), P({(0, 0, 1): Fraction(1)})
     rho, rv, rv1 = cb["rho"], P(cb["rv"]), P(cb["rv1"])
     a1_ends = [a1lo] if a1lo == a1hi else ([None] if not cb["rv1"] else [a1lo, a1hi])
@@ -486,53 +495,76 @@ def _exact_branch_pieces(ri, br, cb, law, limits, gamma, a1lo, a1hi, b_lo, b_max
     regimes = _sat_regimes(limits, vlo, vhi, rat=lambda q: P({(0, 0, 0): Fraction(q)} if q else {}), V=Vv)
     out: list[Piece] = []
     axis_memo: dict = {}  # constraint maps shared by many pieces are classified once
+    x0 = (V1v - Vv) + Bv * gamma
+    bracket_memo: dict = {}  # (multiplier, a1) -> mult ((v1 - v) + gamma b) - mult rho_v1 a1
+    rvu_memo: dict = {}  # (law piece, constant) -> rho_v * u_eff (u_eff already times mult)
+
+    def bracket(mkey, mult, a1):
+        key = (mkey, a1)
+        hit = bracket_memo.get(key)
+        if hit is None:
+            base = mult * x0
+            hit = bracket_memo[key] = (base if a1 is None or not a1 else base - (mult * rv1) * a1).terms
+        return hit
+
+    # the region of a piece is [branch, law piece] + [regime] + [closing, h >= 0]: the first and
+    # last parts are classified once per law piece (same bounds and constraints, see
+    # _classify_region)
+    tail = _classify_region(cb["closing"] + ([] if rho_nonneg else [(rho, "h = rho + b >= 0")]), 3, axis_memo)
     for li, (lp, (u_t, law_gs)) in enumerate(zip(law, cb["laws"])):
         u = P(u_t)
-        law_g = [(g, f"law region {lp.label}") for g in law_gs]
+        head = _classify_region(branch_region + [(g, f"law region {lp.label}") for g in law_gs], 3, axis_memo)
         for reg_name, ueff_of, region_of, mult, (rvlo, rvhi), reg_words in regimes:
             ueff = ueff_of(u)
-            region = (branch_region + law_g + [(g.terms, w) for g, w in region_of(u)] + cb["closing"])
-            if not rho_nonneg:
-                region.append((rho, "h = rho + b >= 0"))
-            mult = P({(0, 0, 0): Fraction(1)}) if mult == 1 else mult
-            # p = multiplier * m (eq:cbf_condition): the a1-free part once per regime
-            base = mult * ((V1v - Vv) + Bv * gamma) - rv * ueff
-            mrv1 = mult * rv1
+            mid = _classify_region([(g.terms, w) for g, w in region_of(u)], 3, axis_memo)
+            mkey = "1" if mult == 1 else "v"
+            mult = one if mult == 1 else mult
+            # u_eff = u (law dependent) or a constant of the regime (law independent)
+            ukey = li if ueff is u else tuple(sorted(ueff.terms.items()))
+            rvu = rvu_memo.get(ukey)
+            if rvu is None:
+                rvu = rvu_memo[ukey] = (-(rv * ueff)).terms
+            reg = _combine_region([[b_lo, b_max], [rvlo, rvhi], [v1lo, v1hi]], [head, mid, tail])
+            if reg is None:
+                continue
             for a1 in a1_ends:
-                p = base if a1 is None or not a1 else base - mrv1 * a1
+                p = poly_add(bracket(mkey, mult, a1), rvu)
                 words = f"{lp.meaning}; {reg_words}; " + (
                     _a1_words(a1) if a1 is not None else "any lead acceleration (rho_v1 = 0)")
                 if n_branches > 1:
                     words = f"rho branch '{br.meaning}'; " + words
                 pid = f"r{ri}/l{li}/{reg_name}/" + ("a1" if a1 is None else ("a1min" if a1 == a1lo else "a1max"))
-                pc = piece_from_polys(pid, words, VARS3, [[b_lo, b_max], [rvlo, rvhi], [v1lo, v1hi]],
-                                      p.terms, mult.terms, region, a1, memo=axis_memo)
-                if pc is not None:
-                    out.append(pc)
+                out.append(_polys_piece(pid, words, VARS3, reg, p, mult.terms, a1))
     if vlo == 0:
         # face v = 0: the stopped truck does not reverse (u_eff = max(sat(u), 0))
         at0 = lambda t: poly_drop_variable(t, 1)  # noqa: E731 - v = 0, (b, v, v1) -> (b, v1)
         rv1_0 = at0(cb["rv1"])
         closing0 = [(at0(g), w) for g, w in cb["closing"]]
+        region0 = [(at0(g), f"rho branch: {br.meaning}") for g in cb["region"]]
+        rho0 = at0(rho)
+        m0_memo: dict = {}
         for li, (lp, (u_t, law_gs)) in enumerate(zip(law, cb["laws"])):
             u0 = at0(u_t)
-            region = ([(at0(g), f"rho branch: {br.meaning}") for g in cb["region"]]
+            region = (region0
                       + [(at0(g), f"law region {lp.label}") for g in law_gs]
                       + [({e: -c for e, c in u0.items()}, "u <= 0 (stopped truck holds still)")]
                       + closing0)
             if not rho_nonneg:
-                region.append((at0(rho), "h = rho + b >= 0"))
+                region.append((rho0, "h = rho + b >= 0"))
+            reg = region_from_polys([[b_lo, b_max], [v1lo, v1hi]], region, 2, memo=axis_memo)
+            if reg is None:
+                continue
             for a1 in a1_ends:
-                a1v = a1 if a1 is not None else 0
-                m0 = poly_add(poly_add({(0, 1): Fraction(1)}, {e: -c * a1v for e, c in rv1_0.items() if c * a1v}),
-                              {(1, 0): Fraction(gamma)} if gamma else {})
+                m0 = m0_memo.get(a1)
+                if m0 is None:
+                    a1v = a1 if a1 is not None else 0
+                    m0 = m0_memo[a1] = poly_add(
+                        poly_add({(0, 1): Fraction(1)}, {e: -c * a1v for e, c in rv1_0.items() if c * a1v}),
+                        {(1, 0): Fraction(gamma)} if gamma else {})
                 words = (f"truck stopped (v = 0), CCC asks to brake so u_eff = 0; {lp.meaning}; "
                          + (_a1_words(a1) if a1 is not None else "any lead acceleration"))
                 pid = f"r{ri}/l{li}/stopped/" + ("a1" if a1 is None else ("a1min" if a1 == a1lo else "a1max"))
-                pc = piece_from_polys(pid, words, VARS_FACE, [[b_lo, b_max], [v1lo, v1hi]], m0,
-                                      {(0, 0): Fraction(1)}, region, a1, memo=axis_memo)
-                if pc is not None:
-                    out.append(pc)
+                out.append(_polys_piece(pid, words, VARS_FACE, reg, m0, {(0, 0): Fraction(1)}, a1))
     return out
 
 
@@ -545,39 +577,97 @@ def piece_from_polys(pid, words, variables, box, p: Poly, mult: Poly, region, a1
     ``memo`` (optional, keyed by the constraint object, which must stay alive and unchanged
     while the memo is used) keeps the classification of constraints shared by many pieces.
     """
-    box = [list(x) for x in box]
-    n = len(variables)
+    reg = region_from_polys(box, region, len(variables), memo=memo)
+    return None if reg is None else _polys_piece(pid, words, variables, reg, p, mult, a1)
+
+
+def _polys_piece(pid, words, variables, reg, p: Poly, mult: Poly, a1) -> Piece:
+    box, constraints, meanings = reg
+    return Piece(id=pid, meaning=words, variables=_names(variables), box=box, p=dict(p),
+                 multiplier=dict(mult), constraints=constraints, constraint_meanings=meanings,
+                 a1=a1, polynomial=True)
+
+
+def region_from_polys(box, region, n: int, *, memo: dict | None = None):
+    """The region part of :func:`piece_from_polys`: ``(box, constraints, meanings)`` after the
+    constant / axis-aligned / duplicate handling, or ``None`` when the region is empty or a
+    face a neighbour covers. Pieces that differ only in ``a1`` share one region (issue 14)."""
+    return _combine_region(box, [_classify_region(region, n, memo)])
+
+
+def _classify_region(region, n: int, memo: dict | None):
+    """Classify the constraints of one part of a region: ``None`` if one is a negative constant
+    (the region is empty), else ``(lo, hi, kept)`` with the per-axis bounds of its axis-aligned
+    constraints (``None``: no bound) and the other constraints ``(g, words, key)`` in order.
+
+    A region split into parts is classified part by part: every constraint is classified on
+    its own, bounds combine by ``max``/``min`` and duplicates are dropped after concatenation
+    (:func:`_combine_region`), so the parts' result is that of the whole list."""
+    lo: list = [None] * n
+    hi: list = [None] * n
     zero = (0,) * n
-    cons: list[tuple[Poly, str]] = []
+    kept: list[tuple[Poly, str, object]] = []
     for gp, w in region:
         hit = None if memo is None else memo.get(id(gp))
         if hit is None or hit[0] is not gp:
             const = all(not any(e) for e in gp)
-            hit = (gp, const, gp.get(zero, 0) < 0 if const else None, None if const else _axis_bound_poly(gp))
+            ab = None if const else _axis_bound_poly(gp)
+            key = None if const or ab is not None else tuple(sorted(gp.items()))
+            if memo is not None and key is not None:
+                # equal maps get one small integer: the duplicate test then hashes no Fractions
+                canon = memo.setdefault("canonical keys", {})
+                key = canon.setdefault(key, len(canon))
+            hit = (gp, const, gp.get(zero, 0) < 0 if const else None, ab, key)
             if memo is not None:
                 memo[id(gp)] = hit
-        _, const, negative, ab = hit
+        _, const, negative, ab, key = hit
         if const:  # a constant
             if negative:
                 return None  # empty region
             continue
         if ab is not None:
-            _tighten_box(box, ab)
+            i, side, val = ab
+            if side == "lo":
+                lo[i] = val if lo[i] is None or val > lo[i] else lo[i]
+            else:
+                hi[i] = val if hi[i] is None or val < hi[i] else hi[i]
             continue
-        cons.append((gp, w))
-    for lo, hi in box:
-        if lo >= hi:  # empty, or a face covered by a neighbour (see module docstring)
+        kept.append((gp, w, key))
+    return lo, hi, kept
+
+
+def _combine_region(box, parts):
+    """``(box, constraints, meanings)`` of a region from its classified parts (in order), or
+    ``None`` when it is empty or has zero width along an axis (see the module docstring)."""
+    lo = [b[0] for b in box]
+    hi = [b[1] for b in box]
+    for part in parts:
+        if part is None:
             return None
-    seen, uniq = set(), []
-    for gp, w in cons:
-        key = tuple(sorted(gp.items()))
-        if key not in seen:
-            seen.add(key)
-            uniq.append((gp, w))
-    return Piece(id=pid, meaning=words, variables=tuple(str(x) for x in variables),
-                 box=tuple((lo, hi) for lo, hi in box), p=dict(p), multiplier=dict(mult),
-                 constraints=tuple(g for g, _ in uniq),
-                 constraint_meanings=tuple(w for _, w in uniq), a1=a1, polynomial=True)
+        plo, phi, _ = part
+        for i, x in enumerate(plo):
+            if x is not None and x > lo[i]:
+                lo[i] = x
+        for i, x in enumerate(phi):
+            if x is not None and x < hi[i]:
+                hi[i] = x
+    for a, b in zip(lo, hi):
+        if a >= b:  # empty, or a face covered by a neighbour (see module docstring)
+            return None
+    seen, cons, words = set(), [], []
+    for part in parts:
+        for gp, w, key in part[2]:
+            if key not in seen:
+                seen.add(key)
+                cons.append(gp)
+                words.append(w)
+    return tuple(zip(lo, hi)), tuple(cons), tuple(words)
+
+
+@lru_cache(maxsize=64)
+def _names(variables: tuple) -> tuple[str, ...]:
+    """The variables' names (printing sympy symbols is slow; the same few tuples recur)."""
+    return tuple(str(x) for x in variables)
 
 
 def _tighten_box(box: list[list[Fraction]], ab: tuple[int, str, Fraction]) -> None:
