@@ -48,6 +48,7 @@ from ._interval import (
     tighten_linear,
 )
 from .domain import Domain
+from .polynomial import sign_oracle
 
 __all__ = ["Assumption1Verdict", "Assumption1Result", "check_assumption1"]
 
@@ -247,14 +248,25 @@ def check_assumption1(rho: AbstractRhoModel, domain: Domain) -> Assumption1Resul
                 cons.append(gp)
         branches.append(_Branch(i, br, d_expr, ipoly_from_sympy(d_expr), cons, other))
 
+    # exact signs in integer arithmetic (verify.polynomial.sign_oracle), each polynomial
+    # scaled once: the same decisions as ipoly_eval_exact(...) >= 0 / > 0 (issue 14)
+    exact_region = {b.index: not b.other_cons and all(ipoly_is_exact(g) for g in b.cons) for b in branches}
+    region_signs = {b.index: sign_oracle([_exact_poly(g) for g in b.cons], 2)
+                    for b in branches if exact_region[b.index]}
+    strict_signs = {b.index: sign_oracle([_exact_poly(g) for g in b.cons if ipoly_is_exact(g)], 2, strict=True)
+                    for b in branches}
+    d_positive = {b.index: sign_oracle([_exact_poly(b.d)], 2, strict=True)
+                  for b in branches if b.d is not None and ipoly_is_exact(b.d)}
+
     def in_region(b: _Branch, pv: Fraction, pv1: Fraction) -> bool:
         if not domain.contains(pv, pv1):
             return False
-        if b.other_cons or not all(ipoly_is_exact(g) for g in b.cons):
+        if not exact_region[b.index]:
             return b.br.contains(pv, pv1)  # sympy: exact for algebraic constants
-        return all(ipoly_eval_exact(g, pv, pv1) >= 0 for g in b.cons)
+        signs = region_signs[b.index]((pv, pv1))
+        return all(signs(k) for k in range(len(b.cons)))
 
-    cleared: set[tuple[int, Fraction, Fraction]] = set()
+    cleared: set[tuple[int, int, int, int, int]] = set()
 
     def try_point(b: _Branch, pv: Fraction, pv1: Fraction) -> None:
         """Raise _Refuted if (pv, pv1) is a confirmed counterexample on branch b.
@@ -263,7 +275,7 @@ def check_assumption1(rho: AbstractRhoModel, domain: Domain) -> Assumption1Resul
         centre and the vertices of every undecided box, and neighbouring boxes share vertices.
         The test is deterministic, so skipping a repeat changes nothing but the time.
         """
-        key = (b.index, pv, pv1)
+        key = (b.index, *_pair_key(pv, pv1))
         if key in cleared:
             return
         _try_point(b, pv, pv1)
@@ -272,8 +284,8 @@ def check_assumption1(rho: AbstractRhoModel, domain: Domain) -> Assumption1Resul
     def _try_point(b: _Branch, pv: Fraction, pv1: Fraction) -> None:
         if not in_region(b, pv, pv1):
             return
-        if b.d is not None and ipoly_is_exact(b.d):
-            if ipoly_eval_exact(b.d, pv, pv1) > 0:
+        if b.index in d_positive:
+            if d_positive[b.index]((pv, pv1))(0):
                 return
         else:
             # non-polynomial (sqrt): the sign of rho_v decided exactly by rigorous enclosure
@@ -296,9 +308,12 @@ def check_assumption1(rho: AbstractRhoModel, domain: Domain) -> Assumption1Resul
     def candidates(b: _Branch) -> list[tuple[Fraction, Fraction]]:
         (vlo, vhi), (wlo, whi) = domain.v, domain.v1
         pts = [(a, c) for a in (vlo, vhi) for c in (wlo, whi)]
-        for k in range(GRID + 1):
-            for m in range(GRID + 1):
-                pts.append((vlo + (vhi - vlo) * k / GRID, wlo + (whi - wlo) * m / GRID))
+        # the grid values are the same for every row and column: computed once
+        gv = [vlo + (vhi - vlo) * k / GRID for k in range(GRID + 1)]
+        gw = [wlo + (whi - wlo) * m / GRID for m in range(GRID + 1)]
+        for x in gv:
+            for w in gw:
+                pts.append((x, w))
         # on branch boundaries: linear constraints solved for one variable on the grid
         for g in b.cons:
             if not ipoly_is_exact(g) or any(i + j > 1 for (i, j) in g):
@@ -308,18 +323,29 @@ def check_assumption1(rho: AbstractRhoModel, domain: Domain) -> Assumption1Resul
             k0 = g.get((0, 0), Interval.point(0)).lo
             for k in range(GRID + 1):
                 if c_v != 0:
-                    w = wlo + (whi - wlo) * k / GRID
+                    w = gw[k]
                     pts.append((-(k0 + c_w * w) / c_v, w))
                 if c_w != 0:
-                    x = vlo + (vhi - vlo) * k / GRID
+                    x = gv[k]
                     pts.append((x, -(k0 + c_v * x) / c_w))
         # points strictly inside the region first: a kink point may belong to a neighbour
-        exact = [g for g in b.cons if ipoly_is_exact(g)]
+        signs = strict_signs[b.index]
+        n_exact = sum(1 for g in b.cons if ipoly_is_exact(g))
 
         def strictly_inside(p: tuple[Fraction, Fraction]) -> bool:
-            return all(ipoly_eval_exact(g, p[0], p[1]) > 0 for g in exact)
+            at = signs(p)
+            return all(at(k) for k in range(n_exact))
 
-        return sorted(dict.fromkeys(pts), key=lambda p: not strictly_inside(p))
+        # first occurrences of equal points, as dict.fromkeys keeps them (keyed by the
+        # normalised numerators and denominators: no Fraction hashing)
+        seen: set = set()
+        uniq = []
+        for p in pts:
+            key = _pair_key(*p)
+            if key not in seen:
+                seen.add(key)
+                uniq.append(p)
+        return sorted(uniq, key=lambda p: not strictly_inside(p))
 
     sym = _symbolic_branches(rho)
     notes: list[str] = []
@@ -385,6 +411,16 @@ def check_assumption1(rho: AbstractRhoModel, domain: Domain) -> Assumption1Resul
                                  failing_region=region)
     verdict = Assumption1Verdict.UNKNOWN if undecided else Assumption1Verdict.PROVEN
     return Assumption1Result(verdict=verdict, method="; ".join(notes), derivative=derivative)
+
+
+def _exact_poly(g: IPoly) -> dict[tuple[int, int], Fraction]:
+    """The rational coefficients of an exact interval polynomial (:func:`ipoly_is_exact`)."""
+    return {e: c.lo for e, c in g.items()}
+
+
+def _pair_key(pv, pv1) -> tuple[int, int, int, int]:
+    """Equal rationals give equal keys (``Fraction`` and ``int`` are normalised)."""
+    return pv.numerator, pv.denominator, pv1.numerator, pv1.denominator
 
 
 def _domain_exprs(domain) -> list[sympy.Expr]:

@@ -344,8 +344,9 @@ def nonneg_tester(polys: Sequence[Poly], n: int):
     return lambda point: all(map(signs(point), idx))
 
 
-def sign_oracle(polys: Sequence[Poly], n: int):
-    """``point -> (k -> polys[k](point) >= 0)``, exact, each sign computed at most once per point.
+def sign_oracle(polys: Sequence[Poly], n: int, *, strict: bool = False):
+    """``point -> (k -> polys[k](point) >= 0)``, exact, each sign computed at most once per point
+    (``> 0`` with ``strict``).
 
     Each polynomial is scaled by the positive lcm of its denominators once, and a point's
     powers ``n_i^k d_i^(D_i - k)`` (a positive factor ``prod d_i^(D_i)`` away from ``x^k``) are
@@ -379,7 +380,7 @@ def sign_oracle(polys: Sequence[Poly], n: int):
                     for i in range(n):
                         c *= powers[i][e[i]]
                     total += c
-                hit = memo[k] = total >= 0
+                hit = memo[k] = total > 0 if strict else total >= 0
             return hit
 
         return nonneg

@@ -222,3 +222,58 @@ def test_safety_filter_vectorised(limits, rows):
     for k, r in enumerate(rows):
         ue, ae = safety_filter_exact(*r, limits)
         assert close(u[k], ue) and active[k] == ae.code
+
+
+_LEAVES = [H, V, V1, sympy.Symbol("x"), sympy.Integer(0), sympy.Rational(3, 7), sympy.Integer(-2),
+           sympy.Float(0.5), sympy.sqrt(2), sympy.pi]
+
+
+@st.composite
+def _trees(draw, depth=3):
+    """Random sympy trees over the law's symbols, another symbol, rationals, a float, sqrt(2), pi."""
+    if depth == 0 or draw(st.booleans()):
+        return draw(st.sampled_from(_LEAVES))
+    kind = draw(st.sampled_from(["add", "mul", "pow", "sqrt"]))
+    if kind == "pow":
+        return sympy.Pow(draw(_trees(depth - 1)), draw(st.sampled_from([0, 1, 2, 3, -1])))
+    if kind == "sqrt":
+        return sympy.sqrt(draw(_trees(depth - 1)))
+    args = draw(st.lists(_trees(depth - 1), min_size=2, max_size=3))
+    return (sympy.Add if kind == "add" else sympy.Mul)(*args)
+
+
+def _sympy_accepts(expr, region) -> bool:
+    """The sympy tests of LawPiece.__post_init__, as they were before the plain-tree fast path."""
+    allowed = {H, V, V1}
+    if not expr.free_symbols <= allowed or not expr.is_polynomial(H, V, V1):
+        return False
+    if not all(c.is_Rational for c in sympy.Poly(expr, H, V, V1).coeffs()):
+        return False
+    for g in region:
+        if (not g.free_symbols <= {H, V1} or not g.is_polynomial(H, V1)
+                or sympy.Poly(g, H, V1).total_degree() > 1
+                or not all(c.is_Rational for c in sympy.Poly(g, H, V1).coeffs())):
+            return False
+    return True
+
+
+@settings(max_examples=150, deadline=None)
+@given(_trees(), st.lists(_trees(depth=2), max_size=2))
+def test_law_piece_accepts_exactly_what_the_sympy_tests_accept(expr, region):
+    # the plain-tree walk only short-cuts expressions the sympy tests accept; everything else
+    # is decided by those tests, so acceptance is unchanged
+    from controllers.ccc_law import LawPiece
+    from controllers.errors import ConfigError
+
+    try:
+        expected = _sympy_accepts(expr, region)
+    except sympy.PolynomialError:
+        expected = None  # the sympy tests themselves raise: LawPiece must not accept silently
+    try:
+        LawPiece(expr=expr, region=tuple(region), meaning="m", label="l")
+        accepted = True
+    except ConfigError:
+        accepted = False
+    except sympy.PolynomialError:
+        accepted = None
+    assert accepted == expected

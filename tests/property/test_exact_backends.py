@@ -144,6 +144,33 @@ def test_compiled_sign_tests_decide_like_evaluation(case):
     n = len(pt)
     gs = [p for _, _, p in ps]
     assert P.nonneg_tester(gs, n)(pt) == all(P.poly_eval_reference(g, pt) >= 0 for g in gs)
+    # each sign on its own, both the >= 0 and the strict > 0 oracle (Assumption 1 uses both)
+    weak, strict = P.sign_oracle(gs, n)(pt), P.sign_oracle(gs, n, strict=True)(pt)
+    for k, g in enumerate(gs):
+        val = P.poly_eval_reference(g, pt)
+        assert weak(k) == (val >= 0) and strict(k) == (val > 0)
+
+
+@given(st.integers(1, 4).flatmap(lambda n: st.tuples(st.just(n), polys(n=n), polys(n=n))))
+def test_products_and_sums_keep_the_term_order_of_fraction_arithmetic(case):
+    # poly_mul scales to integers and poly_add keeps lone terms as they are: the same maps as
+    # the Fraction loops they replace, key order included (pieces are compared in order)
+    n, (_, _, a), (_, _, b) = case
+    prod: dict = {}
+    for e1, c1 in a.items():
+        for e2, c2 in b.items():
+            e = tuple(x + y for x, y in zip(e1, e2))
+            prod[e] = prod.get(e, 0) + c1 * c2
+    prod = {e: c for e, c in prod.items() if c}
+    total = dict(a)
+    for e, c in b.items():
+        s = total.get(e, 0) + c
+        if s:
+            total[e] = s
+        else:
+            total.pop(e, None)
+    assert list(P.poly_mul(a, b).items()) == list(prod.items())
+    assert list(P.poly_add(a, b).items()) == list(total.items())
 
 
 def _configs():
