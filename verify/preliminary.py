@@ -20,10 +20,10 @@ from fractions import Fraction
 import sympy
 
 from controllers.exact import fraction_str, parse_fraction
-from controllers.symbols import v as V, v1 as V1
+from controllers.symbols import as_expr, v as V, v1 as V1
 
-from .pieces import Piece, domain_box_constraints, identically_zero, make_piece, rat
-from .polynomial import poly_eval
+from .pieces import Piece, domain_box_constraints, identically_zero, make_piece, piece_from_polys, rat
+from .polynomial import poly_add, poly_diff, poly_drop_variable, poly_eval, poly_from_sympy
 
 __all__ = ["preliminary_pieces", "nonpolynomial_witness", "recheck_witness", "PrelimSpec", "preliminary_specs",
            "witness_is_conclusive",
@@ -88,13 +88,78 @@ def preliminary_specs(config) -> list[PrelimSpec]:
 
 
 def preliminary_pieces(config) -> tuple[list[Piece], list[Piece]]:
-    """The pieces of the two checks: ``(validity pieces, collision pieces)``."""
+    """The pieces of the two checks: ``(validity pieces, collision pieces)``.
+
+    When every branch of ``rho``, its region and the closing constraints are plain rational
+    polynomials, the pieces are composed on exact coefficient maps (:func:`_exact_pieces`,
+    issue 14); otherwise from the sympy data of :func:`preliminary_specs`. Both give the same
+    pieces (tests/property/test_exact_backends.py).
+    """
+    exact = _exact_pieces(config)
+    if exact is not None:
+        return exact
     valid, coll = [], []
     for sp in preliminary_specs(config):
         pc = make_piece(sp.id, sp.words, sp.variables, [list(b) for b in sp.box], sp.expr, sympy.Integer(1),
                         list(sp.region), None, sp.polynomial)
         if pc is not None:
             (valid if sp.check == "cbf_valid_under_limits" else coll).append(pc)
+    return valid, coll
+
+
+def _exact_pieces(config) -> tuple[list[Piece], list[Piece]] | None:
+    """:func:`preliminary_specs` followed by :func:`~verify.pieces.make_piece`, on coefficient
+    maps in ``(v, v1)``: the same ids, words, boxes, polynomials and constraints, in the same
+    order. ``None`` when something is not a plain rational polynomial (the sympy path decides)."""
+    dom, lim = config.domain, config.limits
+    (vlo, vhi), (v1lo, v1hi) = dom.v, dom.v1
+    vs = (V, V1)
+    try:
+        closing = [(poly_from_sympy(as_expr(g), vs), w) for g, w in domain_box_constraints(config)]
+        compiled = []
+        for br in config.rho.branches():
+            if not br.is_polynomial:
+                return None
+            rho = poly_from_sympy(as_expr(br.expr), vs)
+            region = [(poly_from_sympy(as_expr(g), vs), f"rho branch: {br.meaning}") for g in br.region]
+            compiled.append((br, rho, region))
+    except Exception:  # noqa: BLE001 - not a plain rational polynomial: the sympy path, as before
+        return None
+    at0 = lambda t: poly_drop_variable(t, 0)  # noqa: E731 - v = 0, (v, v1) -> (v1,)
+    box2 = [[vlo, vhi], [v1lo, v1hi]]
+    one2, one1 = {(0, 0): Fraction(1)}, {(0,): Fraction(1)}
+    valid: list[Piece] = []
+    coll: list[Piece] = []
+    memo: dict = {}
+    for ri, (br, rho, region) in enumerate(compiled):
+        rv, rv1 = poly_diff(rho, 0), poly_diff(rho, 1)
+        region = region + closing
+        ends = [None] if not rv1 else [dom.a1[0], dom.a1[1]]
+        region0 = [(at0(g), w) for g, w in region]
+        for a1 in ends:
+            a1v = Fraction(0) if a1 is None else Fraction(a1)
+            tag = "a1" if a1 is None else ("a1min" if a1 == dom.a1[0] else "a1max")
+            rv1a = {e: c * a1v for e, c in rv1.items() if c * a1v}
+            if lim.u_low is not None:
+                # (v1 - v) + rho_v u_low - rho_v1 a1 (full braking, b = 0)
+                expr = poly_add(poly_add({(0, 1): Fraction(1), (1, 0): Fraction(-1)},
+                                         {e: c * Fraction(lim.u_low) for e, c in rv.items() if c * lim.u_low}),
+                                {e: -c for e, c in rv1a.items()})
+                pc = piece_from_polys(f"valid/r{ri}/{tag}",
+                                      f"full braking u = -u_low on the boundary b = 0 ({br.meaning})",
+                                      (V, V1), box2, expr, one2, region, None, memo=memo)
+                if pc is not None:
+                    valid.append(pc)
+            if vlo == 0:
+                expr0 = at0(poly_add({(0, 1): Fraction(1)}, {e: -c for e, c in rv1a.items()}))
+                pc = piece_from_polys(f"valid/r{ri}/stopped/{tag}", "stopped truck holds still (u_eff = 0) at b = 0",
+                                      (V1,), [[v1lo, v1hi]], expr0, one1, region0, None, memo=memo)
+                if pc is not None:
+                    valid.append(pc)
+        pc = piece_from_polys(f"collision/r{ri}", f"rho >= 0 ({br.meaning})", (V, V1), box2, rho, one2,
+                              region, None, memo=memo)
+        if pc is not None:
+            coll.append(pc)
     return valid, coll
 
 

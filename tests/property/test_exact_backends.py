@@ -343,3 +343,25 @@ def test_compiled_pieces_equal_the_sympy_pieces(name, b_lo, backend_name):
     assert [pc.describe() for pc in fast.pieces] == [pc.describe() for pc in slow.pieces]
     assert [(pc.p, pc.multiplier, pc.constraints, pc.box) for pc in fast.pieces] == [
         (pc.p, pc.multiplier, pc.constraints, pc.box) for pc in slow.pieces]
+
+
+@given(st.sampled_from(sorted(SHIPPED)), st.sampled_from(BACKENDS))
+def test_compiled_preliminary_pieces_equal_the_sympy_pieces(name, backend_name):
+    # preliminary_pieces composes coefficient maps when rho is polynomial; the sympy path of
+    # preliminary_specs + make_piece, forced here, must give the same pieces in the same order
+    from verify import preliminary as prelim_mod
+
+    cfg = SHIPPED[name]
+
+    def run():
+        valid, coll = prelim_mod.preliminary_pieces(cfg)
+        return [(pc.describe(), pc.p, pc.multiplier, pc.constraints, pc.box) for pc in (*valid, *coll)]
+
+    fast = _with_backend(backend_name, run)
+    saved = prelim_mod._exact_pieces
+    prelim_mod._exact_pieces = lambda *a, **k: None
+    try:
+        slow = _with_backend(backend_name, run)
+    finally:
+        prelim_mod._exact_pieces = saved
+    assert fast == slow

@@ -263,3 +263,30 @@ def test_the_examples_pieces_are_the_pointwise_margin(name):
             for k in range(5):
                 _check_state(cfg, pset, pset.b_lo + (pset.b_max - pset.b_lo) * F(k, 4),
                              vlo + (vhi - vlo) * F(i, 6), v1lo + (v1hi - v1lo) * F(j, 6))
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.filter_too_much, HealthCheck.too_slow])
+@given(cfg=configs(), tol=st.sampled_from([F(0), F(1, 10), F(3)]))
+def test_compiled_pieces_are_the_sympy_pieces_in_order(cfg, tol):
+    # build_pieces and preliminary_pieces compose coefficient maps from parts shared by many
+    # pieces (issue 14); the sympy loops, forced here, must give the same pieces, same order
+    from verify import pieces as pieces_mod, preliminary as prelim_mod
+
+    b_lo = -tol / F(cfg.gamma) if cfg.gamma else F(0)
+
+    def run():
+        P.clear_caches()
+        ps = pieces_mod.build_pieces(cfg, b_lo=b_lo)
+        valid, coll = prelim_mod.preliminary_pieces(cfg)
+        return [(pc.describe(), pc.p, pc.multiplier, pc.constraints, pc.box, pc.a1)
+                for pc in (*ps.pieces, *valid, *coll)]
+
+    fast = run()
+    saved = pieces_mod._compiled_branch, prelim_mod._exact_pieces
+    pieces_mod._compiled_branch = lambda *a, **k: None
+    prelim_mod._exact_pieces = lambda *a, **k: None
+    try:
+        slow = run()
+    finally:
+        pieces_mod._compiled_branch, prelim_mod._exact_pieces = saved
+    assert fast == slow
