@@ -428,7 +428,7 @@ class _ExactPoly:
     def _lift(self, other) -> "_ExactPoly":
         if isinstance(other, _ExactPoly):
             return other
-        c = Fraction(other)
+        c = other if type(other) is Fraction else Fraction(other)
         return _ExactPoly({(0,) * self.n: c} if c else {}, self.n)
 
     def __add__(self, other):
@@ -440,15 +440,33 @@ class _ExactPoly:
         return _ExactPoly({e: -c for e, c in self.terms.items()}, self.n)
 
     def __sub__(self, other):
-        return self + (-self._lift(other))
+        return _ExactPoly(_psub(self.terms, self._lift(other).terms), self.n)
 
     def __rsub__(self, other):
-        return self._lift(other) + (-self)
+        return _ExactPoly(_psub(self._lift(other).terms, self.terms), self.n)
 
     def __mul__(self, other):
         return _ExactPoly(poly_mul(self.terms, self._lift(other).terms), self.n)
 
     __rmul__ = __mul__
+
+
+def _psub(a: Poly, b: Poly) -> Poly:
+    """``a - b``: the map of ``poly_add(a, -b)`` (same values, same term order) without
+    negating the terms of ``b`` that cancel or merge."""
+    out = dict(a)
+    for e, c in b.items():
+        o = out.get(e)
+        if o is None:
+            if c:
+                out[e] = -c
+            continue
+        s = o - c
+        if s:
+            out[e] = s
+        else:
+            del out[e]
+    return out
 
 
 def _compiled_branch(br, law, closing):
@@ -492,7 +510,7 @@ def _exact_branch_pieces(ri, br, cb, law, limits, gamma, a1lo, a1hi, b_lo, b_max
     rho, rv, rv1 = cb["rho"], P(cb["rv"]), P(cb["rv1"])
     a1_ends = [a1lo] if a1lo == a1hi else ([None] if not cb["rv1"] else [a1lo, a1hi])
     branch_region = [(g, f"rho branch: {br.meaning}") for g in cb["region"]]
-    regimes = _sat_regimes(limits, vlo, vhi, rat=lambda q: P({(0, 0, 0): Fraction(q)} if q else {}), V=Vv)
+    regimes = _sat_regimes(limits, vlo, vhi, rat=lambda q: P({(0, 0, 0): q if type(q) is Fraction else Fraction(q)} if q else {}), V=Vv)
     out: list[Piece] = []
     axis_memo: dict = {}  # constraint maps shared by many pieces are classified once
     x0 = (V1v - Vv) + Bv * gamma
@@ -523,12 +541,12 @@ def _exact_branch_pieces(ri, br, cb, law, limits, gamma, a1lo, a1hi, b_lo, b_max
             ukey = li if ueff is u else tuple(sorted(ueff.terms.items()))
             rvu = rvu_memo.get(ukey)
             if rvu is None:
-                rvu = rvu_memo[ukey] = (-(rv * ueff)).terms
+                rvu = rvu_memo[ukey] = (rv * ueff).terms
             reg = _combine_region([[b_lo, b_max], [rvlo, rvhi], [v1lo, v1hi]], [head, mid, tail])
             if reg is None:
                 continue
             for a1 in a1_ends:
-                p = poly_add(bracket(mkey, mult, a1), rvu)
+                p = _psub(bracket(mkey, mult, a1), rvu)
                 words = f"{lp.meaning}; {reg_words}; " + (
                     _a1_words(a1) if a1 is not None else "any lead acceleration (rho_v1 = 0)")
                 if n_branches > 1:
@@ -747,6 +765,8 @@ def _poly_or_none(g, variables) -> Poly | None:
 
 def _axis_bound_poly(gp: Poly):
     """:func:`_axis_bound` on exact coefficients: ``c x_i + d`` with ``c != 0`` -> (i, side, -d/c)."""
+    if len(gp) > 2:  # c x_i + d has at most two terms
+        return None
     axis = None
     for e in gp:
         nz = [i for i, k in enumerate(e) if k]

@@ -271,11 +271,29 @@ def poly_substitute(p: Poly, k: int, q: Poly) -> Poly:
     powers = [{(0,) * n: Fraction(1)}]
     out: Poly = {}
     for e, c in p.items():
+        rest = tuple(0 if i == k else x for i, x in enumerate(e))
+        if not e[k]:  # q^0 = 1: the term itself
+            _add_term(out, rest, c)
+            continue
         while len(powers) <= e[k]:
             powers.append(_pmul(powers[-1], q))
-        rest = tuple(0 if i == k else x for i, x in enumerate(e))
-        out = _padd(out, {tuple(a + b for a, b in zip(f, rest)): c * d for f, d in powers[e[k]].items()})
+        for f, d in powers[e[k]].items():
+            _add_term(out, tuple(map(add, f, rest)), c * d)
     return out
+
+
+def _add_term(out: Poly, e: tuple[int, ...], c) -> None:
+    """``out += c x^e`` in place, as :func:`poly_add` would (zero sums dropped, order kept)."""
+    o = out.get(e)
+    if o is None:
+        if c:
+            out[e] = c
+        return
+    s = o + c
+    if s:
+        out[e] = s
+    else:
+        del out[e]
 
 
 def poly_drop_variable(p: Poly, k: int) -> Poly:
