@@ -479,10 +479,16 @@ def _compiled_branch(br, law, closing):
         lift = {(0, *e): c for e, c in rho2.items()}
         h_sub = poly_add(lift, {(1, 0, 0): Fraction(1)})  # h = rho + b (b = h - rho)
         laws = []
+        subst: dict = {}  # law pieces share region constraints (h >= h_go, ...): substituted once
+
+        def at_h(g):
+            hit = subst.get(g)
+            if hit is None:
+                hit = subst[g] = poly_substitute(poly_from_sympy(as_expr(g), (H, V, V1)), 0, h_sub)
+            return hit
+
         for lp in law:
-            u = poly_substitute(poly_from_sympy(as_expr(lp.expr), (H, V, V1)), 0, h_sub)
-            gs = [poly_substitute(poly_from_sympy(as_expr(g), (H, V, V1)), 0, h_sub) for g in lp.region]
-            laws.append((u, gs))
+            laws.append((at_h(lp.expr), [at_h(g) for g in lp.region]))
         region = [{(0, *e): c for e, c in poly_from_sympy(as_expr(g), (V, V1)).items()} for g in br.region]
         cl = [(poly_from_sympy(as_expr(g), VARS3), w) for g, w in closing]
     except Exception:  # noqa: BLE001 - not a plain rational polynomial: the sympy path, as before
@@ -499,9 +505,10 @@ def _exact_branch_pieces(ri, br, cb, law, limits, gamma, a1lo, a1hi, b_lo, b_max
 
     eq:cbf_condition's margin times the multiplier is composed from parts shared by many
     pieces, each computed once per branch (issue 14): ``p = [mult ((v1 - v) + gamma b) -
-    mult rho_v1 a1] - rho_v (u_eff mult)``; the bracket depends only on ``(mult, a1)``, the
-    product ``rho_v (u_eff mult)`` only on the law piece (``u_eff = u``) or on the saturation
-    constant. The sums are the same polynomials as the direct formula (exact arithmetic).
+    rho_v (u_eff mult)] - mult rho_v1 a1``; the bracket depends only on the multiplier and on
+    ``u_eff`` (the law piece where ``u_eff = u``, else the saturation constant), the last term
+    only on ``(mult, a1)``. The operations are those of the direct formula, in its order, so
+    the maps are the same, term order included.
     """
     (vlo, vhi), (v1lo, v1hi) = dom.v, dom.v1
     P = lambda t: _ExactPoly(t, 3)  # noqa: E731
@@ -514,16 +521,21 @@ def _exact_branch_pieces(ri, br, cb, law, limits, gamma, a1lo, a1hi, b_lo, b_max
     out: list[Piece] = []
     axis_memo: dict = {}  # constraint maps shared by many pieces are classified once
     x0 = (V1v - Vv) + Bv * gamma
-    bracket_memo: dict = {}  # (multiplier, a1) -> mult ((v1 - v) + gamma b) - mult rho_v1 a1
-    rvu_memo: dict = {}  # (law piece, constant) -> rho_v * u_eff (u_eff already times mult)
+    base_memo: dict = {}  # (multiplier, u_eff) -> mult ((v1 - v) + gamma b) - rho_v (u_eff mult)
+    a1_memo: dict = {}  # (multiplier, a1) -> mult rho_v1 a1
 
-    def bracket(mkey, mult, a1):
-        key = (mkey, a1)
-        hit = bracket_memo.get(key)
-        if hit is None:
-            base = mult * x0
-            hit = bracket_memo[key] = (base if a1 is None or not a1 else base - (mult * rv1) * a1).terms
-        return hit
+    def margin(mkey, mult, ukey, ueff, a1):
+        # p = [mult ((v1 - v) + gamma b) - rho_v u_eff] - mult rho_v1 a1, the formula of the
+        # sympy loop with the same operations in the same order (same map, same term order)
+        base = base_memo.get((mkey, ukey))
+        if base is None:
+            base = base_memo[(mkey, ukey)] = _psub((mult * x0).terms, (rv * ueff).terms)
+        if a1 is None or not a1:
+            return base
+        t = a1_memo.get((mkey, a1))
+        if t is None:
+            t = a1_memo[(mkey, a1)] = ((mult * rv1) * a1).terms
+        return _psub(base, t)
 
     # the region of a piece is [branch, law piece] + [regime] + [closing, h >= 0]: the first and
     # last parts are classified once per law piece (same bounds and constraints, see
@@ -539,14 +551,11 @@ def _exact_branch_pieces(ri, br, cb, law, limits, gamma, a1lo, a1hi, b_lo, b_max
             mult = one if mult == 1 else mult
             # u_eff = u (law dependent) or a constant of the regime (law independent)
             ukey = li if ueff is u else tuple(sorted(ueff.terms.items()))
-            rvu = rvu_memo.get(ukey)
-            if rvu is None:
-                rvu = rvu_memo[ukey] = (rv * ueff).terms
             reg = _combine_region([[b_lo, b_max], [rvlo, rvhi], [v1lo, v1hi]], [head, mid, tail])
             if reg is None:
                 continue
             for a1 in a1_ends:
-                p = _psub(bracket(mkey, mult, a1), rvu)
+                p = margin(mkey, mult, ukey, ueff, a1)
                 words = f"{lp.meaning}; {reg_words}; " + (
                     _a1_words(a1) if a1 is not None else "any lead acceleration (rho_v1 = 0)")
                 if n_branches > 1:
