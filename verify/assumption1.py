@@ -48,7 +48,7 @@ from ._interval import (
     tighten_linear,
 )
 from .domain import Domain
-from .polynomial import sign_oracle
+from .polynomial import sign_values
 
 __all__ = ["Assumption1Verdict", "Assumption1Result", "check_assumption1"]
 
@@ -248,23 +248,31 @@ def check_assumption1(rho: AbstractRhoModel, domain: Domain) -> Assumption1Resul
                 cons.append(gp)
         branches.append(_Branch(i, br, d_expr, ipoly_from_sympy(d_expr), cons, other))
 
-    # exact signs in integer arithmetic (verify.polynomial.sign_oracle), each polynomial
-    # scaled once: the same decisions as ipoly_eval_exact(...) >= 0 / > 0 (issue 14)
+    # exact signs in integer arithmetic (verify.polynomial.sign_values), each polynomial scaled
+    # once, each point's signs computed once per branch: the same decisions as
+    # ipoly_eval_exact(...) >= 0 / > 0 (issue 14). Per branch: the exact constraints, then rho_v.
     exact_region = {b.index: not b.other_cons and all(ipoly_is_exact(g) for g in b.cons) for b in branches}
-    region_signs = {b.index: sign_oracle([_exact_poly(g) for g in b.cons], 2)
-                    for b in branches if exact_region[b.index]}
-    strict_signs = {b.index: sign_oracle([_exact_poly(g) for g in b.cons if ipoly_is_exact(g)], 2, strict=True)
-                    for b in branches}
-    d_positive = {b.index: sign_oracle([_exact_poly(b.d)], 2, strict=True)
-                  for b in branches if b.d is not None and ipoly_is_exact(b.d)}
+    exact_cons = {b.index: [_exact_poly(g) for g in b.cons if ipoly_is_exact(g)] for b in branches}
+    d_exact = {b.index: b.d is not None and ipoly_is_exact(b.d) for b in branches}
+    oracles = {b.index: sign_values(exact_cons[b.index] + ([_exact_poly(b.d)] if d_exact[b.index] else []), 2)
+               for b in branches}
+    point_signs: dict = {b.index: {} for b in branches}
+
+    def signs_at(b: _Branch, pv: Fraction, pv1: Fraction):
+        memo = point_signs[b.index]
+        key = _pair_key(pv, pv1)
+        hit = memo.get(key)
+        if hit is None:
+            hit = memo[key] = oracles[b.index]((pv, pv1))
+        return hit
 
     def in_region(b: _Branch, pv: Fraction, pv1: Fraction) -> bool:
         if not domain.contains(pv, pv1):
             return False
         if not exact_region[b.index]:
             return b.br.contains(pv, pv1)  # sympy: exact for algebraic constants
-        signs = region_signs[b.index]((pv, pv1))
-        return all(signs(k) for k in range(len(b.cons)))
+        sign = signs_at(b, pv, pv1)
+        return all(sign(k) >= 0 for k in range(len(b.cons)))
 
     cleared: set[tuple[int, int, int, int, int]] = set()
 
@@ -284,8 +292,8 @@ def check_assumption1(rho: AbstractRhoModel, domain: Domain) -> Assumption1Resul
     def _try_point(b: _Branch, pv: Fraction, pv1: Fraction) -> None:
         if not in_region(b, pv, pv1):
             return
-        if b.index in d_positive:
-            if d_positive[b.index]((pv, pv1))(0):
+        if d_exact[b.index]:
+            if signs_at(b, pv, pv1)(len(exact_cons[b.index])) > 0:
                 return
         else:
             # non-polynomial (sqrt): the sign of rho_v decided exactly by rigorous enclosure
@@ -329,12 +337,11 @@ def check_assumption1(rho: AbstractRhoModel, domain: Domain) -> Assumption1Resul
                     x = gv[k]
                     pts.append((x, -(k0 + c_v * x) / c_w))
         # points strictly inside the region first: a kink point may belong to a neighbour
-        signs = strict_signs[b.index]
-        n_exact = sum(1 for g in b.cons if ipoly_is_exact(g))
+        n_exact = len(exact_cons[b.index])
 
         def strictly_inside(p: tuple[Fraction, Fraction]) -> bool:
-            at = signs(p)
-            return all(at(k) for k in range(n_exact))
+            sign = signs_at(b, *p)
+            return all(sign(k) > 0 for k in range(n_exact))
 
         # first occurrences of equal points, as dict.fromkeys keeps them (keyed by the
         # normalised numerators and denominators: no Fraction hashing)

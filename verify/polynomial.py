@@ -44,6 +44,7 @@ __all__ = [
     "poly_eval",
     "nonneg_tester",
     "sign_oracle",
+    "sign_values",
     "poly_degrees",
     "UnitPolynomial",
     "to_unit_box",
@@ -370,24 +371,10 @@ def sign_oracle(polys: Sequence[Poly], n: int, *, strict: bool = False):
     powers ``n_i^k d_i^(D_i - k)`` (a positive factor ``prod d_i^(D_i)`` away from ``x^k``) are
     shared by all of them: only signs are needed (the coverage check of the checker).
     """
-    degs = [0] * n
-    forms = []
-    for p in polys:
-        L = 1
-        for c in p.values():
-            L = lcm(L, c.denominator)
-        forms.append(tuple((e, c.numerator * (L // c.denominator)) for e, c in p.items()))
-        for e in p:
-            for i in range(n):
-                if e[i] > degs[i]:
-                    degs[i] = e[i]
+    forms, degs = _sign_forms(polys, n)
 
     def at(point: Sequence[Fraction]):
-        powers = []
-        for x, dmax in zip(point, degs):
-            x = Fraction(x)
-            nu, de = x.numerator, x.denominator
-            powers.append([nu ** k * de ** (dmax - k) for k in range(dmax + 1)])
+        powers = _scaled_powers(point, degs)
         memo: dict[int, bool] = {}
 
         def nonneg(k: int) -> bool:
@@ -404,6 +391,58 @@ def sign_oracle(polys: Sequence[Poly], n: int, *, strict: bool = False):
         return nonneg
 
     return at
+
+
+def sign_values(polys: Sequence[Poly], n: int):
+    """``point -> (k -> sign of polys[k](point))`` in ``{-1, 0, 1}``: :func:`sign_oracle`'s
+    integer evaluation, for callers that need both ``>= 0`` and ``> 0`` at the same point."""
+    forms, degs = _sign_forms(polys, n)
+
+    def at(point: Sequence[Fraction]):
+        powers = _scaled_powers(point, degs)
+        memo: dict[int, int] = {}
+
+        def sign(k: int) -> int:
+            hit = memo.get(k)
+            if hit is None:
+                total = 0
+                for e, c in forms[k]:
+                    for i in range(n):
+                        c *= powers[i][e[i]]
+                    total += c
+                hit = memo[k] = (total > 0) - (total < 0)
+            return hit
+
+        return sign
+
+    return at
+
+
+def _sign_forms(polys: Sequence[Poly], n: int):
+    """Each polynomial times the lcm of its denominators (integer terms) and the degree per axis."""
+    degs = [0] * n
+    forms = []
+    for p in polys:
+        L = 1
+        for c in p.values():
+            L = lcm(L, c.denominator)
+        forms.append(tuple((e, c.numerator * (L // c.denominator)) for e, c in p.items()))
+        for e in p:
+            for i in range(n):
+                if e[i] > degs[i]:
+                    degs[i] = e[i]
+    return forms, degs
+
+
+def _scaled_powers(point: Sequence[Fraction], degs: Sequence[int]) -> list[list[int]]:
+    """``[n_i^k d_i^(D_i - k) for k <= D_i]`` per axis (``x_i = n_i / d_i``): ``x^k`` times the
+    positive ``d_i^(D_i)``."""
+    powers = []
+    for x, dmax in zip(point, degs):
+        x = _rational(x)
+        nu, de = x.numerator, x.denominator
+        powers.append([nu ** k * de ** (dmax - k) for k in range(dmax + 1)])
+    return powers
 
 
 def poly_eval_reference(p: Poly, point: Sequence[Fraction]) -> Fraction:

@@ -146,9 +146,11 @@ def test_compiled_sign_tests_decide_like_evaluation(case):
     assert P.nonneg_tester(gs, n)(pt) == all(P.poly_eval_reference(g, pt) >= 0 for g in gs)
     # each sign on its own, both the >= 0 and the strict > 0 oracle (Assumption 1 uses both)
     weak, strict = P.sign_oracle(gs, n)(pt), P.sign_oracle(gs, n, strict=True)(pt)
+    sign = P.sign_values(gs, n)(pt)
     for k, g in enumerate(gs):
         val = P.poly_eval_reference(g, pt)
         assert weak(k) == (val >= 0) and strict(k) == (val > 0)
+        assert sign(k) == (val > 0) - (val < 0)
 
 
 @given(st.integers(1, 4).flatmap(lambda n: st.tuples(st.just(n), polys(n=n), polys(n=n))))
