@@ -639,11 +639,10 @@ def _classify_region(region, n: int, memo: dict | None):
         if hit is None or hit[0] is not gp:
             const = all(not any(e) for e in gp)
             ab = None if const else _axis_bound_poly(gp)
-            key = None if const or ab is not None else tuple(sorted(gp.items()))
-            if memo is not None and key is not None:
-                # equal maps get one small integer: the duplicate test then hashes no Fractions
-                canon = memo.setdefault("canonical keys", {})
-                key = canon.setdefault(key, len(canon))
+            # equal maps have equal keys (exponents with normalised numerators and denominators:
+            # hashing those integers is cheaper than hashing Fractions)
+            key = None if const or ab is not None else tuple(sorted(
+                (e, c.numerator, c.denominator) for e, c in gp.items()))
             hit = (gp, const, gp.get(zero, 0) < 0 if const else None, ab, key)
             if memo is not None:
                 memo[id(gp)] = hit
