@@ -41,7 +41,6 @@ from ._interval import (
     IPoly,
     Interval,
     ipoly_bounder,
-    ipoly_eval_exact,
     ipoly_from_sympy,
     ipoly_is_exact,
     ipoly_shift_exact,

@@ -517,7 +517,10 @@ def _exact_branch_pieces(ri, br, cb, law, limits, gamma, a1lo, a1hi, b_lo, b_max
     rho, rv, rv1 = cb["rho"], P(cb["rv"]), P(cb["rv1"])
     a1_ends = [a1lo] if a1lo == a1hi else ([None] if not cb["rv1"] else [a1lo, a1hi])
     branch_region = [(g, f"rho branch: {br.meaning}") for g in cb["region"]]
-    regimes = _sat_regimes(limits, vlo, vhi, rat=lambda q: P({(0, 0, 0): q if type(q) is Fraction else Fraction(q)} if q else {}), V=Vv)
+    def const(q):
+        return P({(0, 0, 0): q if type(q) is Fraction else Fraction(q)} if q else {})
+
+    regimes = _sat_regimes(limits, vlo, vhi, rat=const, V=Vv)
     out: list[Piece] = []
     axis_memo: dict = {}  # constraint maps shared by many pieces are classified once
     x0 = (V1v - Vv) + Bv * gamma
@@ -578,7 +581,7 @@ def _exact_branch_pieces(ri, br, cb, law, limits, gamma, a1lo, a1hi, b_lo, b_max
                       + closing0)
             if not rho_nonneg:
                 region.append((rho0, "h = rho + b >= 0"))
-            reg = region_from_polys([[b_lo, b_max], [v1lo, v1hi]], region, 2, memo=axis_memo)
+            reg = _region_from_polys([[b_lo, b_max], [v1lo, v1hi]], region, 2, memo=axis_memo)
             if reg is None:
                 continue
             for a1 in a1_ends:
@@ -604,7 +607,7 @@ def piece_from_polys(pid, words, variables, box, p: Poly, mult: Poly, region, a1
     ``memo`` (optional, keyed by the constraint object, which must stay alive and unchanged
     while the memo is used) keeps the classification of constraints shared by many pieces.
     """
-    reg = region_from_polys(box, region, len(variables), memo=memo)
+    reg = _region_from_polys(box, region, len(variables), memo=memo)
     return None if reg is None else _polys_piece(pid, words, variables, reg, p, mult, a1)
 
 
@@ -615,7 +618,7 @@ def _polys_piece(pid, words, variables, reg, p: Poly, mult: Poly, a1) -> Piece:
                  a1=a1, polynomial=True)
 
 
-def region_from_polys(box, region, n: int, *, memo: dict | None = None):
+def _region_from_polys(box, region, n: int, *, memo: dict | None = None):
     """The region part of :func:`piece_from_polys`: ``(box, constraints, meanings)`` after the
     constant / axis-aligned / duplicate handling, or ``None`` when the region is empty or a
     face a neighbour covers. Pieces that differ only in ``a1`` share one region (issue 14)."""
