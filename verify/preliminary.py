@@ -109,8 +109,10 @@ def preliminary_pieces(config) -> tuple[list[Piece], list[Piece]]:
 
 def _exact_pieces(config) -> tuple[list[Piece], list[Piece]] | None:
     """:func:`preliminary_specs` followed by :func:`~verify.pieces.make_piece`, on coefficient
-    maps in ``(v, v1)``: the same ids, words, boxes, polynomials and constraints, in the same
-    order. ``None`` when something is not a plain rational polynomial (the sympy path decides)."""
+    maps in ``(v, v1)``: the same ids, words, boxes, polynomials and constraints (equal maps;
+    the order of the terms within a map may differ, as it does between the exact backends), the
+    pieces in the same order. ``None`` when something is not a plain rational polynomial (the
+    sympy path decides)."""
     dom, lim = config.domain, config.limits
     (vlo, vhi), (v1lo, v1hi) = dom.v, dom.v1
     vs = (V, V1)
@@ -131,6 +133,7 @@ def _exact_pieces(config) -> tuple[list[Piece], list[Piece]] | None:
     valid: list[Piece] = []
     coll: list[Piece] = []
     memo: dict = {}
+    u_low = None if lim.u_low is None else Fraction(lim.u_low)
     for ri, (br, rho, region) in enumerate(compiled):
         rv, rv1 = poly_diff(rho, 0), poly_diff(rho, 1)
         region = region + closing
@@ -140,10 +143,10 @@ def _exact_pieces(config) -> tuple[list[Piece], list[Piece]] | None:
             a1v = Fraction(0) if a1 is None else Fraction(a1)
             tag = "a1" if a1 is None else ("a1min" if a1 == dom.a1[0] else "a1max")
             rv1a = {e: c * a1v for e, c in rv1.items() if c * a1v}
-            if lim.u_low is not None:
+            if u_low is not None:
                 # (v1 - v) + rho_v u_low - rho_v1 a1 (full braking, b = 0)
                 expr = poly_add(poly_add({(0, 1): Fraction(1), (1, 0): Fraction(-1)},
-                                         {e: c * Fraction(lim.u_low) for e, c in rv.items() if c * lim.u_low}),
+                                         {e: c * u_low for e, c in rv.items() if c * u_low}),
                                 {e: -c for e, c in rv1a.items()})
                 pc = piece_from_polys(f"valid/r{ri}/{tag}",
                                       f"full braking u = -u_low on the boundary b = 0 ({br.meaning})",
