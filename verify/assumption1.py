@@ -438,6 +438,28 @@ def _domain_exprs(domain) -> list[sympy.Expr]:
     return out
 
 
+def _upper_below_zero(g: IPoly) -> Callable[[Box], bool]:
+    """``box -> ipoly_bounder(g)(box).hi < 0`` (the box is outside ``g >= 0``).
+
+    For an affine ``g = c00 + c10 v + c01 v1`` with rational coefficients the bound is its
+    exact maximum (verify/_interval.py ``ipoly_bounder``), taken at the corner the signs of
+    ``c10``, ``c01`` pick: the same rational with half the products."""
+    if all(i + j <= 1 for i, j in g) and ipoly_is_exact(g):
+        zero = Fraction(0)
+        c00 = g[(0, 0)].lo if (0, 0) in g else zero
+        c10 = g[(1, 0)].lo if (1, 0) in g else zero
+        c01 = g[(0, 1)].lo if (0, 1) in g else zero
+        iv = 1 if c10 > 0 else 0
+        iw = 1 if c01 > 0 else 0
+
+        def affine(box: Box) -> bool:
+            return c00 + c10 * box.v[iv] + c01 * box.v1[iw] < 0
+
+        return affine
+    bound = ipoly_bounder(g)
+    return lambda box: bound(box).hi < 0
+
+
 def _branch_and_bound(b: _Branch, box: Box,
                       try_point: Callable[[_Branch, Fraction, Fraction], None]
                       ) -> tuple[bool, str]:
@@ -448,7 +470,7 @@ def _branch_and_bound(b: _Branch, box: Box,
     stack: list[tuple[Box, int]] = [(box, 0)]
     proved = skipped = examined = 0
     # each polynomial specialised once (same bounds as ipoly_bounds, verify/_interval.py)
-    cons_bounds = [ipoly_bounder(g) for g in b.cons]
+    outside = [_upper_below_zero(g) for g in b.cons]
     d_bounds = ipoly_bounder(b.d)
     min_lb: Fraction | None = None
     while stack:
@@ -457,7 +479,7 @@ def _branch_and_bound(b: _Branch, box: Box,
         if examined > MAX_BOXES:
             return False, (f"unknown: branch-and-bound stopped after {MAX_BOXES} boxes "
                            f"({proved} proven, {skipped} outside the region)")
-        if any(gb(cur).hi < 0 for gb in cons_bounds):
+        if any(out(cur) for out in outside):
             skipped += 1
             continue
         bound = d_bounds(cur)

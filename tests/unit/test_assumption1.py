@@ -8,6 +8,7 @@ from typing import ClassVar
 
 import numpy as np
 import pytest
+from hypothesis import given, settings, strategies as st
 import sympy
 
 import rho_models
@@ -261,3 +262,24 @@ def test_non_affine_bounder_delegates_to_ipoly_bounds():
          (1, 0): Interval(Fraction(-1), Fraction(1, 2))}
     box = Box((Fraction(0), Fraction(3)), (Fraction(1), Fraction(2)))
     assert ipoly_bounder(p)(box) == ipoly_bounds(p, box)
+
+
+_q = st.fractions(min_value=-20, max_value=20, max_denominator=12)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.tuples(st.sampled_from([(0, 0), (1, 0), (0, 1), (2, 0), (1, 1)]), _q), max_size=4),
+       _q, _q, st.fractions(min_value=Fraction(1, 16), max_value=10, max_denominator=16),
+       st.fractions(min_value=Fraction(1, 16), max_value=10, max_denominator=16))
+def test_outside_test_is_the_interval_bound_test(terms, v0, w0, dv, dw):
+    # the branch-and-bound skips a box when the constraint's upper bound is < 0; the affine
+    # shortcut must decide exactly as the interval bound does (and other polynomials use it)
+    from verify._interval import Box, Interval, ipoly_bounder
+
+    g = {}
+    for e, c in terms:
+        g[e] = Interval.point(c)
+    if not g:
+        g[(0, 0)] = Interval.point(Fraction(0))
+    box = Box((v0, v0 + dv), (w0, w0 + dw))
+    assert a1mod._upper_below_zero(g)(box) == (ipoly_bounder(g)(box).hi < 0)
