@@ -41,13 +41,13 @@ from ._interval import (
     IPoly,
     Interval,
     ipoly_bounder,
-    ipoly_eval_exact,
     ipoly_from_sympy,
     ipoly_is_exact,
     ipoly_shift_exact,
     tighten_linear,
 )
 from .domain import Domain
+from .polynomial import sign_values
 
 __all__ = ["Assumption1Verdict", "Assumption1Result", "check_assumption1"]
 
@@ -247,14 +247,33 @@ def check_assumption1(rho: AbstractRhoModel, domain: Domain) -> Assumption1Resul
                 cons.append(gp)
         branches.append(_Branch(i, br, d_expr, ipoly_from_sympy(d_expr), cons, other))
 
+    # exact signs in integer arithmetic (verify.polynomial.sign_values), each polynomial scaled
+    # once, each point's signs computed once per branch: the same decisions as
+    # ipoly_eval_exact(...) >= 0 / > 0 (issue 14). Per branch: the exact constraints, then rho_v.
+    exact_region = {b.index: not b.other_cons and all(ipoly_is_exact(g) for g in b.cons) for b in branches}
+    exact_cons = {b.index: [_exact_poly(g) for g in b.cons if ipoly_is_exact(g)] for b in branches}
+    d_exact = {b.index: b.d is not None and ipoly_is_exact(b.d) for b in branches}
+    oracles = {b.index: sign_values(exact_cons[b.index] + ([_exact_poly(b.d)] if d_exact[b.index] else []), 2)
+               for b in branches}
+    point_signs: dict = {b.index: {} for b in branches}
+
+    def signs_at(b: _Branch, pv: Fraction, pv1: Fraction):
+        memo = point_signs[b.index]
+        key = _pair_key(pv, pv1)
+        hit = memo.get(key)
+        if hit is None:
+            hit = memo[key] = oracles[b.index]((pv, pv1))
+        return hit
+
     def in_region(b: _Branch, pv: Fraction, pv1: Fraction) -> bool:
         if not domain.contains(pv, pv1):
             return False
-        if b.other_cons or not all(ipoly_is_exact(g) for g in b.cons):
+        if not exact_region[b.index]:
             return b.br.contains(pv, pv1)  # sympy: exact for algebraic constants
-        return all(ipoly_eval_exact(g, pv, pv1) >= 0 for g in b.cons)
+        sign = signs_at(b, pv, pv1)
+        return all(sign(k) >= 0 for k in range(len(b.cons)))
 
-    cleared: set[tuple[int, Fraction, Fraction]] = set()
+    cleared: set[tuple[int, int, int, int, int]] = set()
 
     def try_point(b: _Branch, pv: Fraction, pv1: Fraction) -> None:
         """Raise _Refuted if (pv, pv1) is a confirmed counterexample on branch b.
@@ -263,7 +282,7 @@ def check_assumption1(rho: AbstractRhoModel, domain: Domain) -> Assumption1Resul
         centre and the vertices of every undecided box, and neighbouring boxes share vertices.
         The test is deterministic, so skipping a repeat changes nothing but the time.
         """
-        key = (b.index, pv, pv1)
+        key = (b.index, *_pair_key(pv, pv1))
         if key in cleared:
             return
         _try_point(b, pv, pv1)
@@ -272,8 +291,8 @@ def check_assumption1(rho: AbstractRhoModel, domain: Domain) -> Assumption1Resul
     def _try_point(b: _Branch, pv: Fraction, pv1: Fraction) -> None:
         if not in_region(b, pv, pv1):
             return
-        if b.d is not None and ipoly_is_exact(b.d):
-            if ipoly_eval_exact(b.d, pv, pv1) > 0:
+        if d_exact[b.index]:
+            if signs_at(b, pv, pv1)(len(exact_cons[b.index])) > 0:
                 return
         else:
             # non-polynomial (sqrt): the sign of rho_v decided exactly by rigorous enclosure
@@ -296,9 +315,12 @@ def check_assumption1(rho: AbstractRhoModel, domain: Domain) -> Assumption1Resul
     def candidates(b: _Branch) -> list[tuple[Fraction, Fraction]]:
         (vlo, vhi), (wlo, whi) = domain.v, domain.v1
         pts = [(a, c) for a in (vlo, vhi) for c in (wlo, whi)]
-        for k in range(GRID + 1):
-            for m in range(GRID + 1):
-                pts.append((vlo + (vhi - vlo) * k / GRID, wlo + (whi - wlo) * m / GRID))
+        # the grid values are the same for every row and column: computed once
+        gv = [vlo + (vhi - vlo) * k / GRID for k in range(GRID + 1)]
+        gw = [wlo + (whi - wlo) * m / GRID for m in range(GRID + 1)]
+        for x in gv:
+            for w in gw:
+                pts.append((x, w))
         # on branch boundaries: linear constraints solved for one variable on the grid
         for g in b.cons:
             if not ipoly_is_exact(g) or any(i + j > 1 for (i, j) in g):
@@ -308,18 +330,28 @@ def check_assumption1(rho: AbstractRhoModel, domain: Domain) -> Assumption1Resul
             k0 = g.get((0, 0), Interval.point(0)).lo
             for k in range(GRID + 1):
                 if c_v != 0:
-                    w = wlo + (whi - wlo) * k / GRID
+                    w = gw[k]
                     pts.append((-(k0 + c_w * w) / c_v, w))
                 if c_w != 0:
-                    x = vlo + (vhi - vlo) * k / GRID
+                    x = gv[k]
                     pts.append((x, -(k0 + c_v * x) / c_w))
         # points strictly inside the region first: a kink point may belong to a neighbour
-        exact = [g for g in b.cons if ipoly_is_exact(g)]
+        n_exact = len(exact_cons[b.index])
 
         def strictly_inside(p: tuple[Fraction, Fraction]) -> bool:
-            return all(ipoly_eval_exact(g, p[0], p[1]) > 0 for g in exact)
+            sign = signs_at(b, *p)
+            return all(sign(k) > 0 for k in range(n_exact))
 
-        return sorted(dict.fromkeys(pts), key=lambda p: not strictly_inside(p))
+        # first occurrences of equal points, as dict.fromkeys keeps them (keyed by the
+        # normalised numerators and denominators: no Fraction hashing)
+        seen: set = set()
+        uniq = []
+        for p in pts:
+            key = _pair_key(*p)
+            if key not in seen:
+                seen.add(key)
+                uniq.append(p)
+        return sorted(uniq, key=lambda p: not strictly_inside(p))
 
     sym = _symbolic_branches(rho)
     notes: list[str] = []
@@ -387,6 +419,16 @@ def check_assumption1(rho: AbstractRhoModel, domain: Domain) -> Assumption1Resul
     return Assumption1Result(verdict=verdict, method="; ".join(notes), derivative=derivative)
 
 
+def _exact_poly(g: IPoly) -> dict[tuple[int, int], Fraction]:
+    """The rational coefficients of an exact interval polynomial (:func:`ipoly_is_exact`)."""
+    return {e: c.lo for e, c in g.items()}
+
+
+def _pair_key(pv, pv1) -> tuple[int, int, int, int]:
+    """Equal rationals give equal keys (``Fraction`` and ``int`` are normalised)."""
+    return pv.numerator, pv.denominator, pv1.numerator, pv1.denominator
+
+
 def _domain_exprs(domain) -> list[sympy.Expr]:
     (vlo, vhi), (wlo, whi) = domain.v, domain.v1
     out = [V_SYM - _rat(vlo), _rat(vhi) - V_SYM, V1_SYM - _rat(wlo), _rat(whi) - V1_SYM]
@@ -394,6 +436,28 @@ def _domain_exprs(domain) -> list[sympy.Expr]:
         c = _rat(domain.closing_max)
         out += [c - V_SYM + V1_SYM, c + V_SYM - V1_SYM]
     return out
+
+
+def _upper_below_zero(g: IPoly) -> Callable[[Box], bool]:
+    """``box -> ipoly_bounder(g)(box).hi < 0`` (the box is outside ``g >= 0``).
+
+    For an affine ``g = c00 + c10 v + c01 v1`` with rational coefficients the bound is its
+    exact maximum (verify/_interval.py ``ipoly_bounder``), taken at the corner the signs of
+    ``c10``, ``c01`` pick: the same rational with half the products."""
+    if all(i + j <= 1 for i, j in g) and ipoly_is_exact(g):
+        zero = Fraction(0)
+        c00 = g[(0, 0)].lo if (0, 0) in g else zero
+        c10 = g[(1, 0)].lo if (1, 0) in g else zero
+        c01 = g[(0, 1)].lo if (0, 1) in g else zero
+        iv = 1 if c10 > 0 else 0
+        iw = 1 if c01 > 0 else 0
+
+        def affine(box: Box) -> bool:
+            return c00 + c10 * box.v[iv] + c01 * box.v1[iw] < 0
+
+        return affine
+    bound = ipoly_bounder(g)
+    return lambda box: bound(box).hi < 0
 
 
 def _branch_and_bound(b: _Branch, box: Box,
@@ -406,7 +470,7 @@ def _branch_and_bound(b: _Branch, box: Box,
     stack: list[tuple[Box, int]] = [(box, 0)]
     proved = skipped = examined = 0
     # each polynomial specialised once (same bounds as ipoly_bounds, verify/_interval.py)
-    cons_bounds = [ipoly_bounder(g) for g in b.cons]
+    outside = [_upper_below_zero(g) for g in b.cons]
     d_bounds = ipoly_bounder(b.d)
     min_lb: Fraction | None = None
     while stack:
@@ -415,7 +479,7 @@ def _branch_and_bound(b: _Branch, box: Box,
         if examined > MAX_BOXES:
             return False, (f"unknown: branch-and-bound stopped after {MAX_BOXES} boxes "
                            f"({proved} proven, {skipped} outside the region)")
-        if any(gb(cur).hi < 0 for gb in cons_bounds):
+        if any(out(cur) for out in outside):
             skipped += 1
             continue
         bound = d_bounds(cur)

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from fractions import Fraction
 from functools import lru_cache
 from math import comb, gcd, lcm
+from operator import add
 from typing import Mapping, Sequence
 
 import numpy as np
@@ -43,6 +44,7 @@ __all__ = [
     "poly_eval",
     "nonneg_tester",
     "sign_oracle",
+    "sign_values",
     "poly_degrees",
     "UnitPolynomial",
     "to_unit_box",
@@ -171,21 +173,42 @@ def _walk_flint(expr, index, ctx, flint, memo):
 def _padd(a: Poly, b: Poly) -> Poly:
     out = dict(a)
     for e, c in b.items():
-        s = out.get(e, 0) + c
+        o = out.get(e)
+        if o is None:
+            if c:  # a term of b alone is kept as it is (no ``0 + c``, a new Fraction)
+                out[e] = c
+            continue
+        s = o + c
         if s:
             out[e] = s
         else:
-            out.pop(e, None)
+            del out[e]
     return out
 
 
 def _pmul(a: Poly, b: Poly) -> Poly:
-    out: dict = {}
-    for e1, c1 in a.items():
-        for e2, c2 in b.items():
-            e = tuple(x + y for x, y in zip(e1, e2))
-            out[e] = out.get(e, 0) + c1 * c2
-    return {e: c for e, c in out.items() if c}
+    """``a * b`` with the coefficients scaled to integers: ``a = A / L_a``, ``b = B / L_b``
+    (``L`` the lcm of the denominators), so ``a b = (A B) / (L_a L_b)`` with the products and
+    sums in Python integers and one ``Fraction`` per term of the result (the same value and
+    the same term order as the ``Fraction`` sums; 3x faster, issue 14)."""
+    if not a or not b:
+        return {}
+    la = lb = 1
+    for c in a.values():
+        la = lcm(la, _rational(c).denominator)
+    for c in b.values():
+        lb = lcm(lb, _rational(c).denominator)
+    ib = [(e, _rational(c).numerator * (lb // _rational(c).denominator)) for e, c in b.items()]
+    acc: dict = {}
+    get = acc.get
+    for e1, c in a.items():
+        c = _rational(c)
+        c1 = c.numerator * (la // c.denominator)
+        for e2, c2 in ib:
+            e = tuple(map(add, e1, e2))
+            acc[e] = get(e, 0) + c1 * c2
+    d = la * lb
+    return {e: Fraction(k, d) for e, k in acc.items() if k}
 
 
 def _walk_python(expr, index, n) -> Poly:
@@ -249,11 +272,29 @@ def poly_substitute(p: Poly, k: int, q: Poly) -> Poly:
     powers = [{(0,) * n: Fraction(1)}]
     out: Poly = {}
     for e, c in p.items():
+        rest = tuple(0 if i == k else x for i, x in enumerate(e))
+        if not e[k]:  # q^0 = 1: the term itself
+            _add_term(out, rest, c)
+            continue
         while len(powers) <= e[k]:
             powers.append(_pmul(powers[-1], q))
-        rest = tuple(0 if i == k else x for i, x in enumerate(e))
-        out = _padd(out, {tuple(a + b for a, b in zip(f, rest)): c * d for f, d in powers[e[k]].items()})
+        for f, d in powers[e[k]].items():
+            _add_term(out, tuple(map(add, f, rest)), c * d)
     return out
+
+
+def _add_term(out: Poly, e: tuple[int, ...], c) -> None:
+    """``out += c x^e`` in place, as :func:`poly_add` would (zero sums dropped, order kept)."""
+    o = out.get(e)
+    if o is None:
+        if c:
+            out[e] = c
+        return
+    s = o + c
+    if s:
+        out[e] = s
+    else:
+        del out[e]
 
 
 def poly_drop_variable(p: Poly, k: int) -> Poly:
@@ -322,13 +363,63 @@ def nonneg_tester(polys: Sequence[Poly], n: int):
     return lambda point: all(map(signs(point), idx))
 
 
-def sign_oracle(polys: Sequence[Poly], n: int):
-    """``point -> (k -> polys[k](point) >= 0)``, exact, each sign computed at most once per point.
+def sign_oracle(polys: Sequence[Poly], n: int, *, strict: bool = False):
+    """``point -> (k -> polys[k](point) >= 0)``, exact, each sign computed at most once per point
+    (``> 0`` with ``strict``).
 
     Each polynomial is scaled by the positive lcm of its denominators once, and a point's
     powers ``n_i^k d_i^(D_i - k)`` (a positive factor ``prod d_i^(D_i)`` away from ``x^k``) are
     shared by all of them: only signs are needed (the coverage check of the checker).
     """
+    forms, degs = _sign_forms(polys, n)
+
+    def at(point: Sequence[Fraction]):
+        powers = _scaled_powers(point, degs)
+        memo: dict[int, bool] = {}
+
+        def nonneg(k: int) -> bool:
+            hit = memo.get(k)
+            if hit is None:
+                total = 0
+                for e, c in forms[k]:
+                    for i in range(n):
+                        c *= powers[i][e[i]]
+                    total += c
+                hit = memo[k] = total > 0 if strict else total >= 0
+            return hit
+
+        return nonneg
+
+    return at
+
+
+def sign_values(polys: Sequence[Poly], n: int):
+    """``point -> (k -> sign of polys[k](point))`` in ``{-1, 0, 1}``: :func:`sign_oracle`'s
+    integer evaluation, for callers that need both ``>= 0`` and ``> 0`` at the same point."""
+    forms, degs = _sign_forms(polys, n)
+
+    def at(point: Sequence[Fraction]):
+        powers = _scaled_powers(point, degs)
+        memo: dict[int, int] = {}
+
+        def sign(k: int) -> int:
+            hit = memo.get(k)
+            if hit is None:
+                total = 0
+                for e, c in forms[k]:
+                    for i in range(n):
+                        c *= powers[i][e[i]]
+                    total += c
+                hit = memo[k] = (total > 0) - (total < 0)
+            return hit
+
+        return sign
+
+    return at
+
+
+def _sign_forms(polys: Sequence[Poly], n: int):
+    """Each polynomial times the lcm of its denominators (integer terms) and the degree per axis."""
     degs = [0] * n
     forms = []
     for p in polys:
@@ -340,29 +431,18 @@ def sign_oracle(polys: Sequence[Poly], n: int):
             for i in range(n):
                 if e[i] > degs[i]:
                     degs[i] = e[i]
+    return forms, degs
 
-    def at(point: Sequence[Fraction]):
-        powers = []
-        for x, dmax in zip(point, degs):
-            x = Fraction(x)
-            nu, de = x.numerator, x.denominator
-            powers.append([nu ** k * de ** (dmax - k) for k in range(dmax + 1)])
-        memo: dict[int, bool] = {}
 
-        def nonneg(k: int) -> bool:
-            hit = memo.get(k)
-            if hit is None:
-                total = 0
-                for e, c in forms[k]:
-                    for i in range(n):
-                        c *= powers[i][e[i]]
-                    total += c
-                hit = memo[k] = total >= 0
-            return hit
-
-        return nonneg
-
-    return at
+def _scaled_powers(point: Sequence[Fraction], degs: Sequence[int]) -> list[list[int]]:
+    """``[n_i^k d_i^(D_i - k) for k <= D_i]`` per axis (``x_i = n_i / d_i``): ``x^k`` times the
+    positive ``d_i^(D_i)``."""
+    powers = []
+    for x, dmax in zip(point, degs):
+        x = _rational(x)
+        nu, de = x.numerator, x.denominator
+        powers.append([nu ** k * de ** (dmax - k) for k in range(dmax + 1)])
+    return powers
 
 
 def poly_eval_reference(p: Poly, point: Sequence[Fraction]) -> Fraction:

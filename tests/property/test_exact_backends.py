@@ -144,6 +144,35 @@ def test_compiled_sign_tests_decide_like_evaluation(case):
     n = len(pt)
     gs = [p for _, _, p in ps]
     assert P.nonneg_tester(gs, n)(pt) == all(P.poly_eval_reference(g, pt) >= 0 for g in gs)
+    # each sign on its own, both the >= 0 and the strict > 0 oracle (Assumption 1 uses both)
+    weak, strict = P.sign_oracle(gs, n)(pt), P.sign_oracle(gs, n, strict=True)(pt)
+    sign = P.sign_values(gs, n)(pt)
+    for k, g in enumerate(gs):
+        val = P.poly_eval_reference(g, pt)
+        assert weak(k) == (val >= 0) and strict(k) == (val > 0)
+        assert sign(k) == (val > 0) - (val < 0)
+
+
+@given(st.integers(1, 4).flatmap(lambda n: st.tuples(st.just(n), polys(n=n), polys(n=n))))
+def test_products_and_sums_keep_the_term_order_of_fraction_arithmetic(case):
+    # poly_mul scales to integers and poly_add keeps lone terms as they are: the same maps as
+    # the Fraction loops they replace, key order included (pieces are compared in order)
+    n, (_, _, a), (_, _, b) = case
+    prod: dict = {}
+    for e1, c1 in a.items():
+        for e2, c2 in b.items():
+            e = tuple(x + y for x, y in zip(e1, e2))
+            prod[e] = prod.get(e, 0) + c1 * c2
+    prod = {e: c for e, c in prod.items() if c}
+    total = dict(a)
+    for e, c in b.items():
+        s = total.get(e, 0) + c
+        if s:
+            total[e] = s
+        else:
+            total.pop(e, None)
+    assert list(P.poly_mul(a, b).items()) == list(prod.items())
+    assert list(P.poly_add(a, b).items()) == list(total.items())
 
 
 def _configs():
@@ -316,3 +345,25 @@ def test_compiled_pieces_equal_the_sympy_pieces(name, b_lo, backend_name):
     assert [pc.describe() for pc in fast.pieces] == [pc.describe() for pc in slow.pieces]
     assert [(pc.p, pc.multiplier, pc.constraints, pc.box) for pc in fast.pieces] == [
         (pc.p, pc.multiplier, pc.constraints, pc.box) for pc in slow.pieces]
+
+
+@given(st.sampled_from(sorted(SHIPPED)), st.sampled_from(BACKENDS))
+def test_compiled_preliminary_pieces_equal_the_sympy_pieces(name, backend_name):
+    # preliminary_pieces composes coefficient maps when rho is polynomial; the sympy path of
+    # preliminary_specs + make_piece, forced here, must give the same pieces in the same order
+    from verify import preliminary as prelim_mod
+
+    cfg = SHIPPED[name]
+
+    def run():
+        valid, coll = prelim_mod.preliminary_pieces(cfg)
+        return [(pc.describe(), pc.p, pc.multiplier, pc.constraints, pc.box) for pc in (*valid, *coll)]
+
+    fast = _with_backend(backend_name, run)
+    saved = prelim_mod._exact_pieces
+    prelim_mod._exact_pieces = lambda *a, **k: None
+    try:
+        slow = _with_backend(backend_name, run)
+    finally:
+        prelim_mod._exact_pieces = saved
+    assert fast == slow
