@@ -483,7 +483,7 @@ def _lp_matrix(Gn: np.ndarray, M: int, K: int, k: int) -> _CSC:
 def search_tree(p: UnitPolynomial, gs: Sequence[UnitPolynomial], *, max_boxes: int = 200_000,
                 max_level: int = 40, deadline: float | None = None,
                 stop_on_counterexample: bool = True, use_lp: bool = True,
-                lp_min_level: int = 3, lp_max_boxes: int = 400) -> SearchResult:
+                lp_min_level: int = 0, lp_max_boxes: int = 400) -> SearchResult:
     """Find a Bernstein tree in floating point; the caller re-checks it exactly."""
     shape = p.coeffs.shape
     n = len(shape)
@@ -549,17 +549,9 @@ def search_tree(p: UnitPolynomial, gs: Sequence[UnitPolynomial], *, max_boxes: i
             has = ok.any(axis=0)
             lam_by[u[has]] = ok.argmax(axis=0)[has]
             undecided &= lam_by < 0
-        # several multipliers at once: one LP (Clarabel) for the boxes still undecided
-        lm_by: dict[int, list[float]] = {}
-        if k >= 2 and undecided.any() and use_lp:
-            cand = np.nonzero(undecided & (level.sum(axis=1) >= lp_min_level))[0][:lp_max_boxes]
-            if len(cand):
-                sols = _multi_lambda_lp(P2[cand], [G3[i][cand] for i in range(k)])
-                for j, mus in zip(cand, sols):
-                    if mus is not None:
-                        lm_by[int(j)] = mus
-                        undecided[j] = False
-        # counterexample hints at box corners
+        # counterexample hints at box corners, before the LP: a box with a corner in the region
+        # where p < 0 has no certificate (a corner coefficient is the value there), so its LP
+        # would be wasted, and a counterexample search stops here without solving any LP
         if undecided.any():
             corners_p = P2[:, corner_flat]  # the same values as stacking Pb[:, corner] per corner
             inside = np.ones(corners_p.shape, dtype=bool)
@@ -576,6 +568,19 @@ def search_tree(p: UnitPolynomial, gs: Sequence[UnitPolynomial], *, max_boxes: i
                 cex.append(pt)
             if cex and stop_on_counterexample:
                 return SearchResult(None, total, cex, "counterexample candidate")
+            hopeless = bad.any(axis=1)
+        else:
+            hopeless = np.zeros(N, dtype=bool)
+        # several multipliers at once: one LP (Clarabel) for the boxes still undecided
+        lm_by: dict[int, list[float]] = {}
+        if k >= 2 and undecided.any() and use_lp:
+            cand = np.nonzero(undecided & ~hopeless & (level.sum(axis=1) >= lp_min_level))[0][:lp_max_boxes]
+            if len(cand):
+                sols = _multi_lambda_lp(P2[cand], [G3[i][cand] for i in range(k)])
+                for j, mus in zip(cand, sols):
+                    if mus is not None:
+                        lm_by[int(j)] = mus
+                        undecided[j] = False
         for j in np.nonzero(proven)[0]:
             decided[int(ids[j])] = Leaf("P")
         for j in np.nonzero(excl_by >= 0)[0]:

@@ -58,14 +58,22 @@ def prove_piece(piece: Piece, *, deadline: float | None = None, max_boxes: int =
                           reason="undecided: the rho branch is not polynomial (sqrt); no exact prover "
                                  "of this tool handles it, so the piece can only be falsified")
     up, ugs = unit_polys(piece)
-    try:
-        res = search_tree(up, ugs, max_boxes=max_boxes, deadline=deadline)
-    except OverflowError:
-        # the float search cannot represent the coefficients (e.g. a constant 1e-320 in rho);
-        # no proof and no counterexample: undecided, never a traceback
-        return PieceProof(PieceStatus.UNPROVEN, seconds=time.perf_counter() - t0,
-                          reason="undecided: the piece's coefficients overflow the float search")
-    if res.tree is not None:
+    reason = ""
+    # the LP for several multipliers from the root box on (one LP often decides a piece without
+    # any bisection); should its multipliers not survive exact rounding (an LP optimum on the
+    # edge of the feasible set), the search is repeated with LPs from level 3 only, on boxes
+    # small enough to leave the multipliers slack
+    for lp_min_level in (0, 3):
+        try:
+            res = search_tree(up, ugs, max_boxes=max_boxes, deadline=deadline, lp_min_level=lp_min_level)
+        except OverflowError:
+            # the float search cannot represent the coefficients (e.g. a constant 1e-320 in rho);
+            # no proof and no counterexample: undecided, never a traceback
+            return PieceProof(PieceStatus.UNPROVEN, seconds=time.perf_counter() - t0,
+                              reason="undecided: the piece's coefficients overflow the float search")
+        if res.tree is None:
+            reason = res.reason
+            break
         try:
             tree = finalize_tree(res.tree, up, ugs)
             check_tree(tree, up, ugs)  # the same check verify-certificate runs
@@ -74,8 +82,8 @@ def prove_piece(piece: Piece, *, deadline: float | None = None, max_boxes: int =
                               seconds=time.perf_counter() - t0, boxes=res.boxes)
         except CertificateError as err:
             reason = f"exact re-check of the float search failed: {err}"
-    else:
-        reason = res.reason
+        if not any(isinstance(nd, tuple) and nd[0] == "LM" for nd in res.tree.nodes):
+            break  # no LP leaf: the same search would fail the same way
     if res.counterexamples:
         pts = [_unit_to_point(piece, s) for s in res.counterexamples]
         return PieceProof(PieceStatus.COUNTEREXAMPLE, seconds=time.perf_counter() - t0,
