@@ -377,6 +377,105 @@ def _float_bernstein(up: UnitPolynomial) -> tuple[np.ndarray, int]:
     return np.array([x / m for x in B.flat]).reshape(B.shape), m
 
 
+#: outcome of :func:`_margin_simplex` for one box: multipliers with a margin, float-infeasible, or
+#: too close to call (no margin either way: left to the interior-point LP)
+_MARGIN_FOUND, _MARGIN_NONE, _MARGIN_UNCLEAR = "found", "none", "unclear"
+
+
+def _margin_simplex(Pn: np.ndarray, Gn: np.ndarray, *, cap: float = 1.0,
+                    max_pivots: int = 200) -> tuple[str, np.ndarray | None]:
+    """Multipliers ``mu >= 0`` maximising the margin ``t`` in ``Pn - Gn mu >= t`` (one box).
+
+    ``Pn`` (``K``) and ``Gn`` (``K, k``) are Bernstein coefficients of ``p`` and the ``g_i``
+    scaled to magnitude <= 1; coefficients that are zero in ``p`` and every ``g_i`` (an exact
+    zero stays zero in float) need no margin and are dropped. The LP "maximise ``t``, ``t <=
+    cap``" starts feasible at ``mu = 0``, ``t = min Pn``, so a dense primal simplex (Bland's
+    rule: no cycling on the many ties of touching-zero pieces) needs no phase one; a few pivots
+    on a condensed tableau of ~40 x 10 floats, several times cheaper than an interior-point solve.
+
+    A margin ``t > 1e-9`` leaves the rounding to rationals room (the exact check decides);
+    ``t < -1e-7``: the box has no multipliers (a float verdict, so at worst a wasted bisection);
+    in between, or when the pivots run out, ``unclear``. Floats only: never a proof.
+    """
+    K, k = Gn.shape
+    keep = (Pn != 0) | (Gn != 0).any(axis=1)
+    Pk, Gk = Pn[keep], Gn[keep]
+    R = len(Pk) + 1
+    if R == 1:
+        return _MARGIN_UNCLEAR, None
+    t0 = float(Pk.min())
+    # condensed (Tucker) tableau: a row per basic variable (the slacks at first) and the
+    # objective, a column per non-basic variable (mu_1..mu_k, t') and the right-hand side
+    T = np.zeros((R + 1, k + 2))
+    T[: R - 1, :k] = Gk
+    T[: R - 1, k] = 1.0  # the margin t' = t - t0 >= 0 in every kept coefficient
+    T[R - 1, k] = 1.0  # t' <= cap - t0 keeps the LP bounded
+    T[: R - 1, -1] = Pk - t0
+    T[R - 1, -1] = max(cap - t0, 0.0)
+    T[R, k] = -1.0  # maximise t'
+    nonbasic = list(range(k + 1))  # variables 0..k: mu, t'; k+1..: the slacks
+    basis = list(range(k + 1, k + 1 + R))
+    for _ in range(max_pivots):
+        red = T[R, :-1]
+        enter = np.nonzero(red < -1e-12)[0]
+        if not len(enter):
+            break
+        j = min(enter, key=lambda c: nonbasic[c])  # Bland: smallest variable index
+        col = T[:R, j]
+        pos = np.nonzero(col > 1e-12)[0]
+        if not len(pos):  # unbounded: impossible with the cap, a numerical breakdown
+            return _MARGIN_UNCLEAR, None
+        ratio = T[pos, -1] / col[pos]
+        rmin = ratio.min()
+        ties = pos[ratio <= rmin + 1e-15 * max(1.0, abs(rmin))]
+        i = int(min(ties, key=lambda r: basis[r]))
+        piv = T[i, j]
+        colj = T[:, j].copy()
+        rowi = T[i] / piv
+        T -= np.outer(colj, rowi)
+        T[i] = rowi
+        T[:, j] = -colj / piv
+        T[i, j] = 1.0 / piv
+        basis[i], nonbasic[j] = nonbasic[j], basis[i]
+    else:
+        return _MARGIN_UNCLEAR, None
+    x = np.zeros(k + 1)
+    for r, var in enumerate(basis):
+        if var <= k:
+            x[var] = T[r, -1]
+    t = t0 + x[k]
+    mu = np.maximum(x[:k], 0.0)
+    if t > 1e-9:
+        return _MARGIN_FOUND, mu
+    if t < -1e-7:
+        return _MARGIN_NONE, None
+    return _MARGIN_UNCLEAR, None
+
+
+def _multi_lambda(P: np.ndarray, Gs: list[np.ndarray]) -> list[list[float] | None]:
+    """:func:`_multi_lambda_lp`'s answer per box: the margin simplex first, the interior-point LP
+    for the boxes it leaves unclear (no margin either way: touching-zero coefficients)."""
+    M = P.shape[0]
+    scale = np.maximum(np.abs(P).max(axis=1, keepdims=True), 1e-300)
+    Pn = P / scale
+    Gn = np.stack([G / scale for G in Gs], axis=2)  # (M, K, k)
+    Gn = Gn / np.maximum(np.abs(Gn).max(axis=1, keepdims=True), 1e-300)
+    gsc = np.stack([np.maximum(np.abs(G / scale).max(axis=1), 1e-300) for G in Gs], axis=1)  # (M, k)
+    out: list[list[float] | None] = [None] * M
+    unclear = []
+    for r in range(M):
+        verdict, mu = _margin_simplex(Pn[r], Gn[r])
+        if verdict == _MARGIN_FOUND:
+            # Gn's column i was divided by gsc[r, i]: mu_i / gsc is the multiplier of G_i / scale
+            out[r] = [float(m) for m in mu / gsc[r]]
+        elif verdict == _MARGIN_UNCLEAR:
+            unclear.append(r)
+    if unclear:
+        for r, mus in zip(unclear, _multi_lambda_lp(P[unclear], [G[unclear] for G in Gs])):
+            out[r] = mus
+    return out
+
+
 def _multi_lambda_lp(P: np.ndarray, Gs: list[np.ndarray]) -> list[list[float] | None]:
     """For each row (a box): ``mu >= 0`` with ``P - sum_i mu_i G_i >= 0`` (Bernstein coefficients).
 
@@ -576,7 +675,7 @@ def search_tree(p: UnitPolynomial, gs: Sequence[UnitPolynomial], *, max_boxes: i
         if k >= 2 and undecided.any() and use_lp:
             cand = np.nonzero(undecided & ~hopeless & (level.sum(axis=1) >= lp_min_level))[0][:lp_max_boxes]
             if len(cand):
-                sols = _multi_lambda_lp(P2[cand], [G3[i][cand] for i in range(k)])
+                sols = _multi_lambda(P2[cand], [G3[i][cand] for i in range(k)])
                 for j, mus in zip(cand, sols):
                     if mus is not None:
                         lm_by[int(j)] = mus

@@ -237,3 +237,107 @@ def test_lp_without_scipy_matrices_solves_like_scipy_matrices():
         sols.append(np.asarray(clarabel.DefaultSolver(P_, q, A_, b, [clarabel.NonnegativeConeT(A.shape[0])],
                                                       st_).solve().x))
     assert np.array_equal(sols[0], sols[1])
+
+
+# ---- issue 14: the margin simplex before the interior-point LP --------------------------------
+def _margin_case(seed, K, k, margin, zeros):
+    import numpy as np
+
+    rng = np.random.default_rng(seed)
+    G = rng.normal(size=(K, k))
+    G[rng.uniform(size=(K, k)) < zeros] = 0.0
+    mu = rng.uniform(0, 2, size=k) * (rng.uniform(size=k) < 0.7)
+    s = margin + rng.uniform(0, 0.3, size=K)
+    return G @ mu + s, G
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 10**6), K=st.integers(1, 40), k=st.integers(2, 8),
+       margin=st.floats(0.01, 0.3), zeros=st.floats(0.0, 0.8))
+def test_margin_simplex_finds_a_margin_where_one_exists(seed, K, k, margin, zeros):
+    """P = G mu* + s with s >= margin: the simplex (optimal for the margin, capped at 1) must
+    return mu >= 0 whose margin min(P - G mu) is at least min(margin, 1) (up to float error)."""
+    import numpy as np
+
+    from verify.bernstein import _MARGIN_FOUND, _margin_simplex
+
+    P, G = _margin_case(seed, K, k, margin, zeros)
+    verdict, mu = _margin_simplex(P, G, cap=1.0)
+    assert verdict == _MARGIN_FOUND
+    assert (mu >= 0).all()
+    assert (P - G @ mu).min() >= min(margin, 1.0) - 1e-9 * (1 + np.abs(P).max() + np.abs(G).max())
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 10**6), K=st.integers(1, 40), k=st.integers(2, 8), zeros=st.floats(0.0, 0.8),
+       neg=st.floats(1e-6, 1.0))
+def test_margin_simplex_refuses_an_infeasible_box(seed, K, k, zeros, neg):
+    """A coefficient with P_j < 0 and every G_ij >= 0 makes P - G mu >= 0 impossible for mu >= 0:
+    never 'found' (a float verdict of 'none' or 'unclear' only)."""
+    import numpy as np
+
+    from verify.bernstein import _MARGIN_FOUND, _margin_simplex
+
+    P, G = _margin_case(seed, K, k, 0.01, zeros)
+    j = seed % K
+    G[j] = np.abs(G[j])
+    P[j] = -neg
+    verdict, mu = _margin_simplex(P, G)
+    assert verdict != _MARGIN_FOUND and mu is None
+
+
+def test_multi_lambda_agrees_with_the_interior_point_lp_on_feasibility():
+    """Boxes with a margin: both methods find multipliers that leave P - sum mu G >= 0."""
+    import numpy as np
+
+    from verify.bernstein import _multi_lambda, _multi_lambda_lp
+
+    rows = [_margin_case(s, 24, 5, 0.05, 0.3) for s in range(6)]
+    P = np.stack([r[0] for r in rows])
+    Gs = [np.stack([r[1][:, i] for r in rows]) for i in range(5)]
+    for sols in (_multi_lambda(P, Gs), _multi_lambda_lp(P, Gs)):
+        for r, mus in enumerate(sols):
+            assert mus is not None
+            assert (P[r] - sum(m * G[r] for m, G in zip(mus, Gs))).min() >= -1e-9
+
+
+def test_prove_piece_repeats_the_search_when_lp_multipliers_fail_exactly(monkeypatch):
+    """LP multipliers that do not survive the exact check at coarse boxes: prove_piece searches
+    again with the LP from level 3 only, and what it returns passed check_tree."""
+    from pathlib import Path
+
+    from verify import prover
+    from verify.bernstein import search_tree as real_search, tree_from_json
+    from verify.config import load_config
+    from verify.pieces import build_pieces
+
+    root = Path(__file__).resolve().parents[2]
+    pset = build_pieces(load_config(root / "examples" / "touching_zero.toml"))
+    levels = []
+
+    def spoiled(up, ugs, **kw):
+        levels.append(kw["lp_min_level"])
+        res = real_search(up, ugs, **kw)
+        if kw["lp_min_level"] == 0 and res.tree is not None:
+            # multipliers far too large: p - sum lambda g < 0 somewhere, the exact check fails
+            res.tree.nodes = [("LM", tuple((i, 1e6) for i, _ in nd[1])) if isinstance(nd, tuple)
+                              and nd[0] == "LM" else nd for nd in res.tree.nodes]
+        return res
+
+    monkeypatch.setattr(prover, "search_tree", spoiled)
+    with_lm = 0
+    for pc in pset.pieces:
+        levels.clear()
+        res0 = real_search(*prover.unit_polys(pc), lp_min_level=0)
+        has_lm = res0.tree is not None and any(isinstance(nd, tuple) and nd[0] == "LM" for nd in res0.tree.nodes)
+        pr = prover.prove_piece(pc, try_sos=False)
+        if has_lm:
+            with_lm += 1
+            assert levels == [0, 3]
+        else:
+            assert levels == [0]
+        if pr.status is prover.PieceStatus.PROVEN:
+            up, ugs = prover.unit_polys(pc)
+            check_tree(tree_from_json(pr.certificate["tree"], len(pc.variables), len(pc.constraints)),
+                       up, ugs)
+    assert with_lm >= 1  # the example exercises the repeat
