@@ -587,11 +587,12 @@ def search_tree(p: UnitPolynomial, gs: Sequence[UnitPolynomial], *, max_boxes: i
     shape = p.coeffs.shape
     n = len(shape)
     k = len(gs)
-    Pb, norm_p = _float_bernstein(p)
-    Pb = Pb[None]
+    Pf, norm_p = _float_bernstein(p)
     gnorm = [_float_bernstein(g) for g in gs]
-    Gb = [x[None] for x, _ in gnorm]
     norm_g = [m for _, m in gnorm]
+    # every box's float Bernstein tensors of p and the g_i in one array (k + 1, boxes, *shape):
+    # A[0] is p, A[i + 1] is g_i, so a bisection is one tensordot for all of them
+    A = np.stack([Pf] + [x for x, _ in gnorm])[:, None]
     # per box: level and index per axis (exact position in the unit cube)
     level = np.zeros((1, n), dtype=np.int64)
     index = np.zeros((1, n), dtype=np.int64)
@@ -604,8 +605,8 @@ def search_tree(p: UnitPolynomial, gs: Sequence[UnitPolynomial], *, max_boxes: i
     corner_idx = [tuple((0 if (c >> a) & 1 == 0 else shape[a] - 1) for a in range(n))
                   for c in range(2 ** n)]
     active_axes = [a for a in range(n) if shape[a] > 1]
-    # axes permutation taking tensordot's output (new axis first) back to (box, axis 0, ...)
-    back_perm = [tuple(list(range(1, a + 2)) + [0] + list(range(a + 2, n + 1))) for a in range(n)]
+    # axes permutation taking tensordot's output (new axis first) back to (poly, box, axis 0, ...)
+    back_perm = [tuple(list(range(1, a + 3)) + [0] + list(range(a + 3, n + 2))) for a in range(n)]
     # flat positions of the box corners in a (box, -1) reshape
     corner_flat = np.array([np.ravel_multi_index(c, shape) for c in corner_idx], dtype=np.intp)
     while len(ids):
@@ -615,7 +616,8 @@ def search_tree(p: UnitPolynomial, gs: Sequence[UnitPolynomial], *, max_boxes: i
             return SearchResult(None, total, cex, f"more than {max_boxes} boxes")
         if deadline is not None and time.perf_counter() > deadline:
             return SearchResult(None, total, cex, "time budget exhausted")
-        P2 = Pb.reshape(N, -1)
+        A2 = A.reshape(k + 1, N, -1)
+        P2 = A2[0]
         pabs = np.abs(P2).max(axis=1)
         pmin = P2.min(axis=1)
         proven = pmin >= -1e-12 * pabs
@@ -625,7 +627,7 @@ def search_tree(p: UnitPolynomial, gs: Sequence[UnitPolynomial], *, max_boxes: i
         if k:
             # every constraint at once, (k, N, coefficients): the same elementwise float operations
             # as one constraint at a time, and each box takes the first constraint that decides it
-            G3 = np.stack([Gb[i].reshape(N, -1) for i in range(k)])
+            G3 = A2[1:]
             gabs3 = np.abs(G3).max(axis=2)
             exm = (G3.max(axis=2) < -1e-10 * gabs3) & undecided
             excl_by = np.where(exm.any(axis=0), exm.argmax(axis=0), -1)
@@ -652,11 +654,9 @@ def search_tree(p: UnitPolynomial, gs: Sequence[UnitPolynomial], *, max_boxes: i
         # where p < 0 has no certificate (a corner coefficient is the value there), so its LP
         # would be wasted, and a counterexample search stops here without solving any LP
         if undecided.any():
-            corners_p = P2[:, corner_flat]  # the same values as stacking Pb[:, corner] per corner
-            inside = np.ones(corners_p.shape, dtype=bool)
-            for i in range(k):
-                corners_g = Gb[i].reshape(N, -1)[:, corner_flat]
-                inside &= corners_g >= 0
+            corners = A2[:, :, corner_flat]  # (k + 1, boxes, corners): the values there
+            corners_p = corners[0]
+            inside = (corners[1:] >= 0).all(axis=0)
             bad = (corners_p < -1e-9 * pabs[:, None]) & inside & undecided[:, None]
             for bi, ci in zip(*np.nonzero(bad)):
                 if len(cex) >= 8:
@@ -696,7 +696,8 @@ def search_tree(p: UnitPolynomial, gs: Sequence[UnitPolynomial], *, max_boxes: i
             return SearchResult(None, total, cex, "constant polynomial is negative")
         # choose split axis: largest normalised Bernstein variation (p and undecided g's)
         var = np.zeros((len(und), n))
-        Pu = Pb[und]
+        Au = A[:, und]
+        Pu = Au[0]
         scale_p = np.maximum(np.abs(Pu.reshape(len(und), -1)).max(axis=1), 1e-300)
         for a in active_axes:
             var[:, a] = np.abs(np.diff(Pu, axis=a + 1)).reshape(len(und), -1).max(axis=1) / scale_p
@@ -704,7 +705,7 @@ def search_tree(p: UnitPolynomial, gs: Sequence[UnitPolynomial], *, max_boxes: i
             # every constraint at once (same elementwise operations); the terms are added to var
             # one constraint after the other, in the order of before
             nu = len(und)
-            Gu3 = np.stack([Gb[i][und] for i in range(k)])  # (k, boxes, *shape)
+            Gu3 = Au[1:]  # (k, boxes, *shape)
             G2u = Gu3.reshape(k, nu, -1)
             mixed = (G2u.max(axis=2) >= 0) & (G2u.min(axis=2) < 0)
             sg = np.maximum(np.abs(G2u).max(axis=2), 1e-300)
@@ -723,7 +724,7 @@ def search_tree(p: UnitPolynomial, gs: Sequence[UnitPolynomial], *, max_boxes: i
         axis = var.argmax(axis=1)
         if (var.max(axis=1) < 0).any():
             return SearchResult(None, total, cex, f"box side below 2^-{max_level}")
-        newP, newG = [], [[] for _ in range(k)]
+        newA = []
         newL, newI, newIds = [], [], []
         for a in active_axes:
             sel = und[axis == a]
@@ -732,12 +733,9 @@ def search_tree(p: UnitPolynomial, gs: Sequence[UnitPolynomial], *, max_boxes: i
             Lm, Rm = _halving_float(shape[a] - 1)
             perm = back_perm[a]
             for M, off in ((Lm, 0), (Rm, 1)):
-                # tensordot puts the new axis first; transpose(perm) = moveaxis(., 0, a + 1), the
-                # same view without moveaxis's Python-level checks (values untouched: the float
-                # products are tensordot's, so the trees are those of before)
-                newP.append(np.tensordot(M, Pb[sel], axes=([1], [a + 1])).transpose(perm))
-                for i in range(k):
-                    newG[i].append(np.tensordot(M, Gb[i][sel], axes=([1], [a + 1])).transpose(perm))
+                # tensordot puts the new axis first; transpose(perm) = moveaxis(., 0, a + 2), the
+                # same view without moveaxis's Python-level checks
+                newA.append(np.tensordot(M, A[:, sel], axes=([1], [a + 2])).transpose(perm))
                 lvl = level[sel].copy()
                 lvl[:, a] += 1
                 ind = index[sel].copy()
@@ -752,9 +750,8 @@ def search_tree(p: UnitPolynomial, gs: Sequence[UnitPolynomial], *, max_boxes: i
                 children[int(pid)] = (a, int(lid), int(rid))
             newIds.append(left_ids)
             newIds.append(right_ids)
-        # keep the same order as newP (left block then right block per axis)
-        Pb = np.concatenate(newP)
-        Gb = [np.concatenate(x) for x in newG] if k else []
+        # keep the same order as newA (left block then right block per axis)
+        A = np.concatenate(newA, axis=1)
         level = np.concatenate(newL)
         index = np.concatenate(newI)
         ids = np.concatenate(newIds)
