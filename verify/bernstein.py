@@ -11,8 +11,9 @@ v = v1 = 0``) is no numerical dead end. The box is bisected (de Casteljau) until
 * ``X i``: all coefficients of ``g_i`` are ``< 0``: the leaf misses the region;
 * ``L``: ``p - sum_i lambda_i g_i`` has coefficients ``>= 0`` with exact ``lambda_i >= 0``, so
   ``p >= sum lambda_i g_i >= 0`` on the region. Multipliers are found exactly (an interval of
-  admissible values for one constraint) or by an LP (Clarabel, called directly) for several, then
-  rounded to rationals; either way the exact check below decides.
+  admissible values for one constraint) or by an LP for several (a margin-maximising dense
+  simplex, Clarabel for the boxes it leaves unclear), then rounded to rationals; either way the
+  exact check below decides.
 
 The search runs in floating point (vectorised numpy); the resulting tree is then re-checked
 in exact integer arithmetic (:func:`check_tree`), which is also what ``verify-certificate``
@@ -587,6 +588,14 @@ def search_tree(p: UnitPolynomial, gs: Sequence[UnitPolynomial], *, max_boxes: i
     shape = p.coeffs.shape
     n = len(shape)
     k = len(gs)
+    # the root box decided in exact integers first (a third of the pieces of a configuration):
+    # every coefficient of p >= 0 is a P leaf, every coefficient of some g_i < 0 an X leaf; the
+    # same priority as the float tests below, a few integer comparisons instead of the float arrays
+    if min(bernstein_int(p).flat) >= 0:
+        return SearchResult(BernsteinTree([Leaf("P")]), 1, [])
+    for i, g in enumerate(gs):
+        if max(bernstein_int(g).flat) < 0:
+            return SearchResult(BernsteinTree([Leaf("X", index=i)]), 1, [])
     Pf, norm_p = _float_bernstein(p)
     gnorm = [_float_bernstein(g) for g in gs]
     norm_g = [m for _, m in gnorm]
