@@ -414,26 +414,27 @@ def _margin_simplex(Pn: np.ndarray, Gn: np.ndarray, *, cap: float = 1.0,
     T[: R - 1, -1] = Pk - t0
     T[R - 1, -1] = max(cap - t0, 0.0)
     T[R, k] = -1.0  # maximise t'
-    nonbasic = list(range(k + 1))  # variables 0..k: mu, t'; k+1..: the slacks
-    basis = list(range(k + 1, k + 1 + R))
+    nonbasic = np.arange(k + 1)  # variables 0..k: mu, t'; k+1..: the slacks
+    basis = np.arange(k + 1, k + 1 + R)
+    # (ndarray methods and broadcasting rather than the np.nonzero / np.outer wrappers: on a
+    # tableau this small the Python-level overhead is most of a pivot's cost)
     for _ in range(max_pivots):
-        red = T[R, :-1]
-        enter = np.nonzero(red < -1e-12)[0]
-        if not len(enter):
+        enter = (T[R, :-1] < -1e-12).nonzero()[0]
+        if not enter.size:
             break
-        j = min(enter, key=lambda c: nonbasic[c])  # Bland: smallest variable index
+        j = enter[nonbasic[enter].argmin()]  # Bland: the smallest variable index
         col = T[:R, j]
-        pos = np.nonzero(col > 1e-12)[0]
-        if not len(pos):  # unbounded: impossible with the cap, a numerical breakdown
+        pos = (col > 1e-12).nonzero()[0]
+        if not pos.size:  # unbounded: impossible with the cap, a numerical breakdown
             return _MARGIN_UNCLEAR, None
         ratio = T[pos, -1] / col[pos]
         rmin = ratio.min()
         ties = pos[ratio <= rmin + 1e-15 * max(1.0, abs(rmin))]
-        i = int(min(ties, key=lambda r: basis[r]))
+        i = ties[basis[ties].argmin()]  # Bland again among the tied rows
         piv = T[i, j]
-        colj = T[:, j].copy()
         rowi = T[i] / piv
-        T -= np.outer(colj, rowi)
+        colj = T[:, j].copy()
+        T -= colj[:, None] * rowi
         T[i] = rowi
         T[:, j] = -colj / piv
         T[i, j] = 1.0 / piv
@@ -441,9 +442,8 @@ def _margin_simplex(Pn: np.ndarray, Gn: np.ndarray, *, cap: float = 1.0,
     else:
         return _MARGIN_UNCLEAR, None
     x = np.zeros(k + 1)
-    for r, var in enumerate(basis):
-        if var <= k:
-            x[var] = T[r, -1]
+    in_x = basis <= k
+    x[basis[in_x]] = T[:R, -1][in_x]
     t = t0 + x[k]
     mu = np.maximum(x[:k], 0.0)
     if t > 1e-9:
