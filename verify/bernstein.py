@@ -369,7 +369,21 @@ class SearchResult:
 
 
 def _float_bernstein(up: UnitPolynomial) -> tuple[np.ndarray, int]:
-    """Float Bernstein coefficients divided by ``m`` = their largest magnitude (returned too)."""
+    """Float Bernstein coefficients divided by ``m`` = their largest magnitude (returned too).
+
+    Memoised on the :class:`UnitPolynomial` like :func:`bernstein_int` (the pieces of one
+    configuration share constraints on the same boxes, and ``to_unit_box`` returns the shared
+    object); read-only, as the search only reads it."""
+    cached = up.__dict__.get("_bernstein_float")
+    if cached is not None:
+        return cached
+    out = _float_bernstein_of(up)
+    out[0].flags.writeable = False
+    up.__dict__["_bernstein_float"] = out
+    return out
+
+
+def _float_bernstein_of(up: UnitPolynomial) -> tuple[np.ndarray, int]:
     B = bernstein_int(up)
     m = max((abs(x) for x in B.flat), default=0)
     if m == 0:
@@ -798,25 +812,47 @@ def _round_multipliers(mus, tmap, scales, path) -> Leaf:
 
 
 def finalize_tree(tree: BernsteinTree, p: UnitPolynomial, gs: Sequence[UnitPolynomial]) -> BernsteinTree:
-    """Turn float ``("L1", i)`` leaves into exact multipliers by an exact walk.
+    """Turn the float multiplier leaves (``("L1", i)``, ``("LM", mus)``) into exact ``L`` leaves
+    by an exact walk; each new leaf has passed the exact leaf check.
 
-    Raises :class:`CertificateError` if a leaf fails exactly (the caller may refine).
+    The walk carries only the tensors the float leaves below a node need (``p`` and their
+    ``g_i``) and skips subtrees without such leaves: ``P`` and ``X`` leaves are already exact and
+    left to :func:`check_tree`, which the caller runs on the whole tree. Raises
+    :class:`CertificateError` if a multiplier fails exactly (the caller may refine).
     """
     nodes = tree.nodes
     out = list(nodes)
     scales = [p.scale] + [g.scale for g in gs]
     shape = p.coeffs.shape
-    pos = [0]
+    need: list[frozenset[int]] = [frozenset()] * len(nodes)
+    ends = [0] * len(nodes)
 
-    def walk(tens: list[np.ndarray], path: str) -> None:
-        i = pos[0]
-        pos[0] += 1
+    def scan(i: int) -> int:
+        node = nodes[i]
+        if isinstance(node, tuple) and node[0] == "S":
+            j = scan(i + 1)
+            ends[i] = scan(j)
+            need[i] = need[i + 1] | need[j]
+            return ends[i]
+        if isinstance(node, tuple) and node[0] == "L1":
+            need[i] = frozenset((0, node[1] + 1))
+        elif isinstance(node, tuple) and node[0] == "LM":
+            need[i] = frozenset([0] + [j + 1 for j, _ in node[1]])
+        ends[i] = i + 1
+        return i + 1
+
+    scan(0)
+
+    def walk(i: int, tens: dict[int, np.ndarray], path: str) -> None:
         node = nodes[i]
         if isinstance(node, tuple) and node[0] == "S":
             ax = node[1]
             Lm, Rm = _halving_int(shape[ax] - 1)
-            walk(_gcd_normalise([_apply_axis(Lm, t, ax) for t in tens]), path + f"{ax}L")
-            walk(_gcd_normalise([_apply_axis(Rm, t, ax) for t in tens]), path + f"{ax}R")
+            for child, M, side in ((i + 1, Lm, "L"), (ends[i + 1], Rm, "R")):
+                keys = sorted(need[child])
+                if keys:
+                    sub = _gcd_normalise([_apply_axis(M, tens[key], ax) for key in keys])
+                    walk(child, dict(zip(keys, sub)), path + f"{ax}{side}")
             return
         if isinstance(node, tuple) and node[0] == "L1":
             gi = node[1]
@@ -826,14 +862,11 @@ def finalize_tree(tree: BernsteinTree, p: UnitPolynomial, gs: Sequence[UnitPolyn
             lam = mu * scales[gi + 1] / scales[0]
             leaf = Leaf("L", lambdas=((gi, lam),))
             out[i] = leaf
-            _check_leaf(leaf, {0: tens[0], gi + 1: tens[gi + 1]}, scales, path)
+            _check_leaf(leaf, tens, scales, path)
             return
-        tmap = {j: t for j, t in enumerate(tens)}
         if isinstance(node, tuple) and node[0] == "LM":
-            out[i] = _round_multipliers(node[1], tmap, scales, path)
-            return
-        _check_leaf(node, tmap, scales, path)
+            out[i] = _round_multipliers(node[1], tens, scales, path)
 
-    roots = [bernstein_int(p)] + [bernstein_int(g) for g in gs]
-    walk(roots, "")
+    if need[0]:
+        walk(0, {key: bernstein_int(p) if key == 0 else bernstein_int(gs[key - 1]) for key in need[0]}, "")
     return BernsteinTree(out)
