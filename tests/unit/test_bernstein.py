@@ -341,3 +341,45 @@ def test_prove_piece_repeats_the_search_when_lp_multipliers_fail_exactly(monkeyp
             check_tree(tree_from_json(pr.certificate["tree"], len(pc.variables), len(pc.constraints)),
                        up, ugs)
     assert with_lm >= 1  # the example exercises the repeat
+
+
+@settings(max_examples=60, deadline=None)
+@given(shape=st.lists(st.integers(1, 3), min_size=1, max_size=3), seed=st.integers(0, 10**6), data=st.data())
+def test_root_box_decided_exactly_when_p_or_a_constraint_has_one_sign(shape, seed, data):
+    """Defining property of the root fast path: all integer Bernstein coefficients of p >= 0
+    gives the one-leaf tree P; otherwise the first g_i with all coefficients < 0 gives X i; the
+    tree passes check_tree. Coefficients of 10**400 (beyond the float range) change nothing: the
+    root decision is integer comparisons."""
+    import numpy as np
+
+    from verify.bernstein import bernstein_int
+    from verify.polynomial import UnitPolynomial
+
+    rng = np.random.default_rng(seed)
+    big = data.draw(st.sampled_from([1, 10**400]))
+
+    def poly():
+        c = np.empty(tuple(shape), dtype=object)
+        for idx in np.ndindex(*shape):
+            c[idx] = int(rng.integers(-4, 5)) * big
+        return UnitPolynomial(coeffs=c, scale=F(1))
+
+    up = poly()
+    ugs = [poly() for _ in range(data.draw(st.integers(0, 3)))]
+    if data.draw(st.booleans()) and ugs:
+        j = data.draw(st.integers(0, len(ugs) - 1))
+        c = np.zeros(tuple(shape), dtype=object)
+        c[(0,) * len(shape)] = -3 * big  # a negative constant: every Bernstein coefficient < 0
+        ugs[j] = UnitPolynomial(coeffs=c, scale=F(1))
+    p_pos = min(bernstein_int(up).flat) >= 0
+    first_x = next((i for i, g in enumerate(ugs) if max(bernstein_int(g).flat) < 0), None)
+    if not p_pos and first_x is None:
+        return
+    res = search_tree(up, ugs)
+    assert res.boxes == 1 and len(res.tree.nodes) == 1
+    leaf = res.tree.nodes[0]
+    if p_pos:
+        assert leaf == Leaf("P")
+    else:
+        assert leaf == Leaf("X", index=first_x)
+    check_tree(res.tree, up, ugs)
