@@ -22,6 +22,7 @@ runs. A float decision is never a proof.
 
 from __future__ import annotations
 
+import enum
 import math
 import time
 from dataclasses import dataclass, field
@@ -392,13 +393,16 @@ def _float_bernstein_of(up: UnitPolynomial) -> tuple[np.ndarray, int]:
     return np.array([x / m for x in B.flat]).reshape(B.shape), m
 
 
-#: outcome of :func:`_margin_simplex` for one box: multipliers with a margin, float-infeasible, or
-#: too close to call (no margin either way: left to the interior-point LP)
-_MARGIN_FOUND, _MARGIN_NONE, _MARGIN_UNCLEAR = "found", "none", "unclear"
+class _Margin(enum.Enum):
+    """Outcome of :func:`_margin_simplex` for one box (a float verdict, never a proof)."""
+
+    FOUND = "multipliers with a margin"
+    NONE = "no multipliers (float-infeasible by a margin)"
+    UNCLEAR = "no margin either way: left to the interior-point LP"
 
 
 def _margin_simplex(Pn: np.ndarray, Gn: np.ndarray, *, cap: float = 1.0,
-                    max_pivots: int = 200) -> tuple[str, np.ndarray | None]:
+                    max_pivots: int = 200) -> tuple[_Margin, np.ndarray | None]:
     """Multipliers ``mu >= 0`` maximising the margin ``t`` in ``Pn - Gn mu >= t`` (one box).
 
     ``Pn`` (``K``) and ``Gn`` (``K, k``) are Bernstein coefficients of ``p`` and the ``g_i``
@@ -412,12 +416,12 @@ def _margin_simplex(Pn: np.ndarray, Gn: np.ndarray, *, cap: float = 1.0,
     ``t < -1e-7``: the box has no multipliers (a float verdict, so at worst a wasted bisection);
     in between, or when the pivots run out, ``unclear``. Floats only: never a proof.
     """
-    K, k = Gn.shape
+    k = Gn.shape[1]
     keep = (Pn != 0) | (Gn != 0).any(axis=1)
     Pk, Gk = Pn[keep], Gn[keep]
     R = len(Pk) + 1
     if R == 1:
-        return _MARGIN_UNCLEAR, None
+        return _Margin.UNCLEAR, None
     t0 = float(Pk.min())
     # condensed (Tucker) tableau: a row per basic variable (the slacks at first) and the
     # objective, a column per non-basic variable (mu_1..mu_k, t') and the right-hand side
@@ -440,7 +444,7 @@ def _margin_simplex(Pn: np.ndarray, Gn: np.ndarray, *, cap: float = 1.0,
         col = T[:R, j]
         pos = (col > 1e-12).nonzero()[0]
         if not pos.size:  # unbounded: impossible with the cap, a numerical breakdown
-            return _MARGIN_UNCLEAR, None
+            return _Margin.UNCLEAR, None
         ratio = T[pos, -1] / col[pos]
         rmin = ratio.min()
         ties = pos[ratio <= rmin + 1e-15 * max(1.0, abs(rmin))]
@@ -454,17 +458,17 @@ def _margin_simplex(Pn: np.ndarray, Gn: np.ndarray, *, cap: float = 1.0,
         T[i, j] = 1.0 / piv
         basis[i], nonbasic[j] = nonbasic[j], basis[i]
     else:
-        return _MARGIN_UNCLEAR, None
+        return _Margin.UNCLEAR, None
     x = np.zeros(k + 1)
     in_x = basis <= k
     x[basis[in_x]] = T[:R, -1][in_x]
     t = t0 + x[k]
     mu = np.maximum(x[:k], 0.0)
     if t > 1e-9:
-        return _MARGIN_FOUND, mu
+        return _Margin.FOUND, mu
     if t < -1e-7:
-        return _MARGIN_NONE, None
-    return _MARGIN_UNCLEAR, None
+        return _Margin.NONE, None
+    return _Margin.UNCLEAR, None
 
 
 def _multi_lambda(P: np.ndarray, Gs: list[np.ndarray]) -> list[list[float] | None]:
@@ -480,10 +484,10 @@ def _multi_lambda(P: np.ndarray, Gs: list[np.ndarray]) -> list[list[float] | Non
     unclear = []
     for r in range(M):
         verdict, mu = _margin_simplex(Pn[r], Gn[r])
-        if verdict == _MARGIN_FOUND:
+        if verdict is _Margin.FOUND:
             # Gn's column i was divided by gsc[r, i]: mu_i / gsc is the multiplier of G_i / scale
             out[r] = [float(m) for m in mu / gsc[r]]
-        elif verdict == _MARGIN_UNCLEAR:
+        elif verdict is _Margin.UNCLEAR:
             unclear.append(r)
     if unclear:
         for r, mus in zip(unclear, _multi_lambda_lp(P[unclear], [G[unclear] for G in Gs])):

@@ -259,11 +259,11 @@ def test_margin_simplex_finds_a_margin_where_one_exists(seed, K, k, margin, zero
     return mu >= 0 whose margin min(P - G mu) is at least min(margin, 1) (up to float error)."""
     import numpy as np
 
-    from verify.bernstein import _MARGIN_FOUND, _margin_simplex
+    from verify.bernstein import _Margin, _margin_simplex
 
     P, G = _margin_case(seed, K, k, margin, zeros)
     verdict, mu = _margin_simplex(P, G, cap=1.0)
-    assert verdict == _MARGIN_FOUND
+    assert verdict is _Margin.FOUND
     assert (mu >= 0).all()
     assert (P - G @ mu).min() >= min(margin, 1.0) - 1e-9 * (1 + np.abs(P).max() + np.abs(G).max())
 
@@ -276,14 +276,14 @@ def test_margin_simplex_refuses_an_infeasible_box(seed, K, k, zeros, neg):
     never 'found' (a float verdict of 'none' or 'unclear' only)."""
     import numpy as np
 
-    from verify.bernstein import _MARGIN_FOUND, _margin_simplex
+    from verify.bernstein import _Margin, _margin_simplex
 
     P, G = _margin_case(seed, K, k, 0.01, zeros)
     j = seed % K
     G[j] = np.abs(G[j])
     P[j] = -neg
     verdict, mu = _margin_simplex(P, G)
-    assert verdict != _MARGIN_FOUND and mu is None
+    assert verdict is not _Margin.FOUND and mu is None
 
 
 def test_multi_lambda_agrees_with_the_interior_point_lp_on_feasibility():
