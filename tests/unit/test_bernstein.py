@@ -383,3 +383,23 @@ def test_root_box_decided_exactly_when_p_or_a_constraint_has_one_sign(shape, see
     else:
         assert leaf == Leaf("X", index=first_x)
     check_tree(res.tree, up, ugs)
+
+
+def test_a_box_with_a_bad_region_corner_gets_no_lp(monkeypatch):
+    """p < 0 at a corner inside the region: no certificate exists for the box, so the search
+    reports the corner as a counterexample candidate without solving any LP."""
+    from verify import bernstein
+
+    def no_lp(*args, **kwargs):
+        raise AssertionError("an LP for a box that has no certificate")
+
+    monkeypatch.setattr(bernstein, "_multi_lambda", no_lp)
+    monkeypatch.setattr(bernstein, "_multi_lambda_lp", no_lp)
+    # at b = 0, v = 0, v1 = 0: p = -1 while g1 = 2 and g2 = 3 (inside the region)
+    p = b + v + v1 - 1
+    up, ugs = _setup(p, [2 - v + v1, 3 + v - v1], [(0, 4), (0, 4), (0, 4)])
+    res = search_tree(up, ugs)
+    assert res.tree is None and res.reason == "counterexample candidate"
+    assert (0.0, 0.0, 0.0) in res.counterexamples
+    # and the candidate really is a violation: p < 0 and every g_i >= 0 there
+    assert poly_eval(poly_from_sympy(p, VARS), (F(0), F(0), F(0))) < 0
