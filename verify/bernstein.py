@@ -11,8 +11,9 @@ v = v1 = 0``) is no numerical dead end. The box is bisected (de Casteljau) until
 * ``X i``: all coefficients of ``g_i`` are ``< 0``: the leaf misses the region;
 * ``L``: ``p - sum_i lambda_i g_i`` has coefficients ``>= 0`` with exact ``lambda_i >= 0``, so
   ``p >= sum lambda_i g_i >= 0`` on the region. Multipliers are found exactly (an interval of
-  admissible values for one constraint) or by an LP (Clarabel, called directly) for several, then
-  rounded to rationals; either way the exact check below decides.
+  admissible values for one constraint) or by an LP for several (a margin-maximising dense
+  simplex, Clarabel for the boxes it leaves unclear), then rounded to rationals; either way the
+  exact check below decides.
 
 The search runs in floating point (vectorised numpy); the resulting tree is then re-checked
 in exact integer arithmetic (:func:`check_tree`), which is also what ``verify-certificate``
@@ -21,6 +22,7 @@ runs. A float decision is never a proof.
 
 from __future__ import annotations
 
+import enum
 import math
 import time
 from dataclasses import dataclass, field
@@ -368,13 +370,129 @@ class SearchResult:
 
 
 def _float_bernstein(up: UnitPolynomial) -> tuple[np.ndarray, int]:
-    """Float Bernstein coefficients divided by ``m`` = their largest magnitude (returned too)."""
+    """Float Bernstein coefficients divided by ``m`` = their largest magnitude (returned too).
+
+    Memoised on the :class:`UnitPolynomial` like :func:`bernstein_int` (the pieces of one
+    configuration share constraints on the same boxes, and ``to_unit_box`` returns the shared
+    object); read-only, as the search only reads it."""
+    cached = up.__dict__.get("_bernstein_float")
+    if cached is not None:
+        return cached
+    out = _float_bernstein_of(up)
+    out[0].flags.writeable = False
+    up.__dict__["_bernstein_float"] = out
+    return out
+
+
+def _float_bernstein_of(up: UnitPolynomial) -> tuple[np.ndarray, int]:
     B = bernstein_int(up)
     m = max((abs(x) for x in B.flat), default=0)
     if m == 0:
         return np.zeros(B.shape), 1
     # int / int is correctly rounded, so x / m is float(Fraction(x, m)) without the Fraction
     return np.array([x / m for x in B.flat]).reshape(B.shape), m
+
+
+class _Margin(enum.Enum):
+    """Outcome of :func:`_margin_simplex` for one box (a float verdict, never a proof)."""
+
+    FOUND = "multipliers with a margin"
+    NONE = "no multipliers (float-infeasible by a margin)"
+    UNCLEAR = "no margin either way: left to the interior-point LP"
+
+
+def _margin_simplex(Pn: np.ndarray, Gn: np.ndarray, *, cap: float = 1.0,
+                    max_pivots: int = 200) -> tuple[_Margin, np.ndarray | None]:
+    """Multipliers ``mu >= 0`` maximising the margin ``t`` in ``Pn - Gn mu >= t`` (one box).
+
+    ``Pn`` (``K``) and ``Gn`` (``K, k``) are Bernstein coefficients of ``p`` and the ``g_i``
+    scaled to magnitude <= 1; coefficients that are zero in ``p`` and every ``g_i`` (an exact
+    zero stays zero in float) need no margin and are dropped. The LP "maximise ``t``, ``t <=
+    cap``" starts feasible at ``mu = 0``, ``t = min Pn``, so a dense primal simplex (Bland's
+    rule: no cycling on the many ties of touching-zero pieces) needs no phase one; a few pivots
+    on a condensed tableau of ~40 x 10 floats, several times cheaper than an interior-point solve.
+
+    A margin ``t > 1e-9`` leaves the rounding to rationals room (the exact check decides);
+    ``t < -1e-7``: the box has no multipliers (a float verdict, so at worst a wasted bisection);
+    in between, or when the pivots run out, ``unclear``. Floats only: never a proof.
+    """
+    k = Gn.shape[1]
+    keep = (Pn != 0) | (Gn != 0).any(axis=1)
+    Pk, Gk = Pn[keep], Gn[keep]
+    R = len(Pk) + 1
+    if R == 1:
+        return _Margin.UNCLEAR, None
+    t0 = float(Pk.min())
+    # condensed (Tucker) tableau: a row per basic variable (the slacks at first) and the
+    # objective, a column per non-basic variable (mu_1..mu_k, t') and the right-hand side
+    T = np.zeros((R + 1, k + 2))
+    T[: R - 1, :k] = Gk
+    T[: R - 1, k] = 1.0  # the margin t' = t - t0 >= 0 in every kept coefficient
+    T[R - 1, k] = 1.0  # t' <= cap - t0 keeps the LP bounded
+    T[: R - 1, -1] = Pk - t0
+    T[R - 1, -1] = max(cap - t0, 0.0)
+    T[R, k] = -1.0  # maximise t'
+    nonbasic = np.arange(k + 1)  # variables 0..k: mu, t'; k+1..: the slacks
+    basis = np.arange(k + 1, k + 1 + R)
+    # (ndarray methods and broadcasting rather than the np.nonzero / np.outer wrappers: on a
+    # tableau this small the Python-level overhead is most of a pivot's cost)
+    for _ in range(max_pivots):
+        enter = (T[R, :-1] < -1e-12).nonzero()[0]
+        if not enter.size:
+            break
+        j = enter[nonbasic[enter].argmin()]  # Bland: the smallest variable index
+        col = T[:R, j]
+        pos = (col > 1e-12).nonzero()[0]
+        if not pos.size:  # unbounded: impossible with the cap, a numerical breakdown
+            return _Margin.UNCLEAR, None
+        ratio = T[pos, -1] / col[pos]
+        rmin = ratio.min()
+        ties = pos[ratio <= rmin + 1e-15 * max(1.0, abs(rmin))]
+        i = ties[basis[ties].argmin()]  # Bland again among the tied rows
+        piv = T[i, j]
+        rowi = T[i] / piv
+        colj = T[:, j].copy()
+        T -= colj[:, None] * rowi
+        T[i] = rowi
+        T[:, j] = -colj / piv
+        T[i, j] = 1.0 / piv
+        basis[i], nonbasic[j] = nonbasic[j], basis[i]
+    else:
+        return _Margin.UNCLEAR, None
+    x = np.zeros(k + 1)
+    in_x = basis <= k
+    x[basis[in_x]] = T[:R, -1][in_x]
+    t = t0 + x[k]
+    mu = np.maximum(x[:k], 0.0)
+    if t > 1e-9:
+        return _Margin.FOUND, mu
+    if t < -1e-7:
+        return _Margin.NONE, None
+    return _Margin.UNCLEAR, None
+
+
+def _multi_lambda(P: np.ndarray, Gs: list[np.ndarray]) -> list[list[float] | None]:
+    """:func:`_multi_lambda_lp`'s answer per box: the margin simplex first, the interior-point LP
+    for the boxes it leaves unclear (no margin either way: touching-zero coefficients)."""
+    M = P.shape[0]
+    scale = np.maximum(np.abs(P).max(axis=1, keepdims=True), 1e-300)
+    Pn = P / scale
+    Gn = np.stack([G / scale for G in Gs], axis=2)  # (M, K, k)
+    Gn = Gn / np.maximum(np.abs(Gn).max(axis=1, keepdims=True), 1e-300)
+    gsc = np.stack([np.maximum(np.abs(G / scale).max(axis=1), 1e-300) for G in Gs], axis=1)  # (M, k)
+    out: list[list[float] | None] = [None] * M
+    unclear = []
+    for r in range(M):
+        verdict, mu = _margin_simplex(Pn[r], Gn[r])
+        if verdict is _Margin.FOUND:
+            # Gn's column i was divided by gsc[r, i]: mu_i / gsc is the multiplier of G_i / scale
+            out[r] = [float(m) for m in mu / gsc[r]]
+        elif verdict is _Margin.UNCLEAR:
+            unclear.append(r)
+    if unclear:
+        for r, mus in zip(unclear, _multi_lambda_lp(P[unclear], [G[unclear] for G in Gs])):
+            out[r] = mus
+    return out
 
 
 def _multi_lambda_lp(P: np.ndarray, Gs: list[np.ndarray]) -> list[list[float] | None]:
@@ -483,16 +601,25 @@ def _lp_matrix(Gn: np.ndarray, M: int, K: int, k: int) -> _CSC:
 def search_tree(p: UnitPolynomial, gs: Sequence[UnitPolynomial], *, max_boxes: int = 200_000,
                 max_level: int = 40, deadline: float | None = None,
                 stop_on_counterexample: bool = True, use_lp: bool = True,
-                lp_min_level: int = 3, lp_max_boxes: int = 400) -> SearchResult:
+                lp_min_level: int = 0, lp_max_boxes: int = 400) -> SearchResult:
     """Find a Bernstein tree in floating point; the caller re-checks it exactly."""
     shape = p.coeffs.shape
     n = len(shape)
     k = len(gs)
-    Pb, norm_p = _float_bernstein(p)
-    Pb = Pb[None]
+    # the root box decided in exact integers first (a third of the pieces of a configuration):
+    # every coefficient of p >= 0 is a P leaf, every coefficient of some g_i < 0 an X leaf; the
+    # same priority as the float tests below, a few integer comparisons instead of the float arrays
+    if min(bernstein_int(p).flat) >= 0:
+        return SearchResult(BernsteinTree([Leaf("P")]), 1, [])
+    for i, g in enumerate(gs):
+        if max(bernstein_int(g).flat) < 0:
+            return SearchResult(BernsteinTree([Leaf("X", index=i)]), 1, [])
+    Pf, norm_p = _float_bernstein(p)
     gnorm = [_float_bernstein(g) for g in gs]
-    Gb = [x[None] for x, _ in gnorm]
     norm_g = [m for _, m in gnorm]
+    # every box's float Bernstein tensors of p and the g_i in one array (k + 1, boxes, *shape):
+    # A[0] is p, A[i + 1] is g_i, so a bisection is one tensordot for all of them
+    A = np.stack([Pf] + [x for x, _ in gnorm])[:, None]
     # per box: level and index per axis (exact position in the unit cube)
     level = np.zeros((1, n), dtype=np.int64)
     index = np.zeros((1, n), dtype=np.int64)
@@ -505,8 +632,8 @@ def search_tree(p: UnitPolynomial, gs: Sequence[UnitPolynomial], *, max_boxes: i
     corner_idx = [tuple((0 if (c >> a) & 1 == 0 else shape[a] - 1) for a in range(n))
                   for c in range(2 ** n)]
     active_axes = [a for a in range(n) if shape[a] > 1]
-    # axes permutation taking tensordot's output (new axis first) back to (box, axis 0, ...)
-    back_perm = [tuple(list(range(1, a + 2)) + [0] + list(range(a + 2, n + 1))) for a in range(n)]
+    # axes permutation taking tensordot's output (new axis first) back to (poly, box, axis 0, ...)
+    back_perm = [tuple(list(range(1, a + 3)) + [0] + list(range(a + 3, n + 2))) for a in range(n)]
     # flat positions of the box corners in a (box, -1) reshape
     corner_flat = np.array([np.ravel_multi_index(c, shape) for c in corner_idx], dtype=np.intp)
     while len(ids):
@@ -516,7 +643,8 @@ def search_tree(p: UnitPolynomial, gs: Sequence[UnitPolynomial], *, max_boxes: i
             return SearchResult(None, total, cex, f"more than {max_boxes} boxes")
         if deadline is not None and time.perf_counter() > deadline:
             return SearchResult(None, total, cex, "time budget exhausted")
-        P2 = Pb.reshape(N, -1)
+        A2 = A.reshape(k + 1, N, -1)
+        P2 = A2[0]
         pabs = np.abs(P2).max(axis=1)
         pmin = P2.min(axis=1)
         proven = pmin >= -1e-12 * pabs
@@ -526,7 +654,7 @@ def search_tree(p: UnitPolynomial, gs: Sequence[UnitPolynomial], *, max_boxes: i
         if k:
             # every constraint at once, (k, N, coefficients): the same elementwise float operations
             # as one constraint at a time, and each box takes the first constraint that decides it
-            G3 = np.stack([Gb[i].reshape(N, -1) for i in range(k)])
+            G3 = A2[1:]
             gabs3 = np.abs(G3).max(axis=2)
             exm = (G3.max(axis=2) < -1e-10 * gabs3) & undecided
             excl_by = np.where(exm.any(axis=0), exm.argmax(axis=0), -1)
@@ -549,23 +677,13 @@ def search_tree(p: UnitPolynomial, gs: Sequence[UnitPolynomial], *, max_boxes: i
             has = ok.any(axis=0)
             lam_by[u[has]] = ok.argmax(axis=0)[has]
             undecided &= lam_by < 0
-        # several multipliers at once: one LP (Clarabel) for the boxes still undecided
-        lm_by: dict[int, list[float]] = {}
-        if k >= 2 and undecided.any() and use_lp:
-            cand = np.nonzero(undecided & (level.sum(axis=1) >= lp_min_level))[0][:lp_max_boxes]
-            if len(cand):
-                sols = _multi_lambda_lp(P2[cand], [G3[i][cand] for i in range(k)])
-                for j, mus in zip(cand, sols):
-                    if mus is not None:
-                        lm_by[int(j)] = mus
-                        undecided[j] = False
-        # counterexample hints at box corners
+        # counterexample hints at box corners, before the LP: a box with a corner in the region
+        # where p < 0 has no certificate (a corner coefficient is the value there), so its LP
+        # would be wasted, and a counterexample search stops here without solving any LP
         if undecided.any():
-            corners_p = P2[:, corner_flat]  # the same values as stacking Pb[:, corner] per corner
-            inside = np.ones(corners_p.shape, dtype=bool)
-            for i in range(k):
-                corners_g = Gb[i].reshape(N, -1)[:, corner_flat]
-                inside &= corners_g >= 0
+            corners = A2[:, :, corner_flat]  # (k + 1, boxes, corners): the values there
+            corners_p = corners[0]
+            inside = (corners[1:] >= 0).all(axis=0)
             bad = (corners_p < -1e-9 * pabs[:, None]) & inside & undecided[:, None]
             for bi, ci in zip(*np.nonzero(bad)):
                 if len(cex) >= 8:
@@ -576,6 +694,19 @@ def search_tree(p: UnitPolynomial, gs: Sequence[UnitPolynomial], *, max_boxes: i
                 cex.append(pt)
             if cex and stop_on_counterexample:
                 return SearchResult(None, total, cex, "counterexample candidate")
+            hopeless = bad.any(axis=1)
+        else:
+            hopeless = np.zeros(N, dtype=bool)
+        # several multipliers at once: one LP (Clarabel) for the boxes still undecided
+        lm_by: dict[int, list[float]] = {}
+        if k >= 2 and undecided.any() and use_lp:
+            cand = np.nonzero(undecided & ~hopeless & (level.sum(axis=1) >= lp_min_level))[0][:lp_max_boxes]
+            if len(cand):
+                sols = _multi_lambda(P2[cand], [G3[i][cand] for i in range(k)])
+                for j, mus in zip(cand, sols):
+                    if mus is not None:
+                        lm_by[int(j)] = mus
+                        undecided[j] = False
         for j in np.nonzero(proven)[0]:
             decided[int(ids[j])] = Leaf("P")
         for j in np.nonzero(excl_by >= 0)[0]:
@@ -592,7 +723,8 @@ def search_tree(p: UnitPolynomial, gs: Sequence[UnitPolynomial], *, max_boxes: i
             return SearchResult(None, total, cex, "constant polynomial is negative")
         # choose split axis: largest normalised Bernstein variation (p and undecided g's)
         var = np.zeros((len(und), n))
-        Pu = Pb[und]
+        Au = A[:, und]
+        Pu = Au[0]
         scale_p = np.maximum(np.abs(Pu.reshape(len(und), -1)).max(axis=1), 1e-300)
         for a in active_axes:
             var[:, a] = np.abs(np.diff(Pu, axis=a + 1)).reshape(len(und), -1).max(axis=1) / scale_p
@@ -600,7 +732,7 @@ def search_tree(p: UnitPolynomial, gs: Sequence[UnitPolynomial], *, max_boxes: i
             # every constraint at once (same elementwise operations); the terms are added to var
             # one constraint after the other, in the order of before
             nu = len(und)
-            Gu3 = np.stack([Gb[i][und] for i in range(k)])  # (k, boxes, *shape)
+            Gu3 = Au[1:]  # (k, boxes, *shape)
             G2u = Gu3.reshape(k, nu, -1)
             mixed = (G2u.max(axis=2) >= 0) & (G2u.min(axis=2) < 0)
             sg = np.maximum(np.abs(G2u).max(axis=2), 1e-300)
@@ -619,7 +751,7 @@ def search_tree(p: UnitPolynomial, gs: Sequence[UnitPolynomial], *, max_boxes: i
         axis = var.argmax(axis=1)
         if (var.max(axis=1) < 0).any():
             return SearchResult(None, total, cex, f"box side below 2^-{max_level}")
-        newP, newG = [], [[] for _ in range(k)]
+        newA = []
         newL, newI, newIds = [], [], []
         for a in active_axes:
             sel = und[axis == a]
@@ -628,12 +760,9 @@ def search_tree(p: UnitPolynomial, gs: Sequence[UnitPolynomial], *, max_boxes: i
             Lm, Rm = _halving_float(shape[a] - 1)
             perm = back_perm[a]
             for M, off in ((Lm, 0), (Rm, 1)):
-                # tensordot puts the new axis first; transpose(perm) = moveaxis(., 0, a + 1), the
-                # same view without moveaxis's Python-level checks (values untouched: the float
-                # products are tensordot's, so the trees are those of before)
-                newP.append(np.tensordot(M, Pb[sel], axes=([1], [a + 1])).transpose(perm))
-                for i in range(k):
-                    newG[i].append(np.tensordot(M, Gb[i][sel], axes=([1], [a + 1])).transpose(perm))
+                # tensordot puts the new axis first; transpose(perm) = moveaxis(., 0, a + 2), the
+                # same view without moveaxis's Python-level checks
+                newA.append(np.tensordot(M, A[:, sel], axes=([1], [a + 2])).transpose(perm))
                 lvl = level[sel].copy()
                 lvl[:, a] += 1
                 ind = index[sel].copy()
@@ -648,9 +777,8 @@ def search_tree(p: UnitPolynomial, gs: Sequence[UnitPolynomial], *, max_boxes: i
                 children[int(pid)] = (a, int(lid), int(rid))
             newIds.append(left_ids)
             newIds.append(right_ids)
-        # keep the same order as newP (left block then right block per axis)
-        Pb = np.concatenate(newP)
-        Gb = [np.concatenate(x) for x in newG] if k else []
+        # keep the same order as newA (left block then right block per axis)
+        A = np.concatenate(newA, axis=1)
         level = np.concatenate(newL)
         index = np.concatenate(newI)
         ids = np.concatenate(newIds)
@@ -688,25 +816,47 @@ def _round_multipliers(mus, tmap, scales, path) -> Leaf:
 
 
 def finalize_tree(tree: BernsteinTree, p: UnitPolynomial, gs: Sequence[UnitPolynomial]) -> BernsteinTree:
-    """Turn float ``("L1", i)`` leaves into exact multipliers by an exact walk.
+    """Turn the float multiplier leaves (``("L1", i)``, ``("LM", mus)``) into exact ``L`` leaves
+    by an exact walk; each new leaf has passed the exact leaf check.
 
-    Raises :class:`CertificateError` if a leaf fails exactly (the caller may refine).
+    The walk carries only the tensors the float leaves below a node need (``p`` and their
+    ``g_i``) and skips subtrees without such leaves: ``P`` and ``X`` leaves are already exact and
+    left to :func:`check_tree`, which the caller runs on the whole tree. Raises
+    :class:`CertificateError` if a multiplier fails exactly (the caller may refine).
     """
     nodes = tree.nodes
     out = list(nodes)
     scales = [p.scale] + [g.scale for g in gs]
     shape = p.coeffs.shape
-    pos = [0]
+    need: list[frozenset[int]] = [frozenset()] * len(nodes)
+    ends = [0] * len(nodes)
 
-    def walk(tens: list[np.ndarray], path: str) -> None:
-        i = pos[0]
-        pos[0] += 1
+    def scan(i: int) -> int:
+        node = nodes[i]
+        if isinstance(node, tuple) and node[0] == "S":
+            j = scan(i + 1)
+            ends[i] = scan(j)
+            need[i] = need[i + 1] | need[j]
+            return ends[i]
+        if isinstance(node, tuple) and node[0] == "L1":
+            need[i] = frozenset((0, node[1] + 1))
+        elif isinstance(node, tuple) and node[0] == "LM":
+            need[i] = frozenset([0] + [j + 1 for j, _ in node[1]])
+        ends[i] = i + 1
+        return i + 1
+
+    scan(0)
+
+    def walk(i: int, tens: dict[int, np.ndarray], path: str) -> None:
         node = nodes[i]
         if isinstance(node, tuple) and node[0] == "S":
             ax = node[1]
             Lm, Rm = _halving_int(shape[ax] - 1)
-            walk(_gcd_normalise([_apply_axis(Lm, t, ax) for t in tens]), path + f"{ax}L")
-            walk(_gcd_normalise([_apply_axis(Rm, t, ax) for t in tens]), path + f"{ax}R")
+            for child, M, side in ((i + 1, Lm, "L"), (ends[i + 1], Rm, "R")):
+                keys = sorted(need[child])
+                if keys:
+                    sub = _gcd_normalise([_apply_axis(M, tens[key], ax) for key in keys])
+                    walk(child, dict(zip(keys, sub)), path + f"{ax}{side}")
             return
         if isinstance(node, tuple) and node[0] == "L1":
             gi = node[1]
@@ -716,14 +866,11 @@ def finalize_tree(tree: BernsteinTree, p: UnitPolynomial, gs: Sequence[UnitPolyn
             lam = mu * scales[gi + 1] / scales[0]
             leaf = Leaf("L", lambdas=((gi, lam),))
             out[i] = leaf
-            _check_leaf(leaf, {0: tens[0], gi + 1: tens[gi + 1]}, scales, path)
+            _check_leaf(leaf, tens, scales, path)
             return
-        tmap = {j: t for j, t in enumerate(tens)}
         if isinstance(node, tuple) and node[0] == "LM":
-            out[i] = _round_multipliers(node[1], tmap, scales, path)
-            return
-        _check_leaf(node, tmap, scales, path)
+            out[i] = _round_multipliers(node[1], tens, scales, path)
 
-    roots = [bernstein_int(p)] + [bernstein_int(g) for g in gs]
-    walk(roots, "")
+    if need[0]:
+        walk(0, {key: bernstein_int(p) if key == 0 else bernstein_int(gs[key - 1]) for key in need[0]}, "")
     return BernsteinTree(out)

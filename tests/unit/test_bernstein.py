@@ -237,3 +237,169 @@ def test_lp_without_scipy_matrices_solves_like_scipy_matrices():
         sols.append(np.asarray(clarabel.DefaultSolver(P_, q, A_, b, [clarabel.NonnegativeConeT(A.shape[0])],
                                                       st_).solve().x))
     assert np.array_equal(sols[0], sols[1])
+
+
+# ---- issue 14: the margin simplex before the interior-point LP --------------------------------
+def _margin_case(seed, K, k, margin, zeros):
+    import numpy as np
+
+    rng = np.random.default_rng(seed)
+    G = rng.normal(size=(K, k))
+    G[rng.uniform(size=(K, k)) < zeros] = 0.0
+    mu = rng.uniform(0, 2, size=k) * (rng.uniform(size=k) < 0.7)
+    s = margin + rng.uniform(0, 0.3, size=K)
+    return G @ mu + s, G
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 10**6), K=st.integers(1, 40), k=st.integers(2, 8),
+       margin=st.floats(0.01, 0.3), zeros=st.floats(0.0, 0.8))
+def test_margin_simplex_finds_a_margin_where_one_exists(seed, K, k, margin, zeros):
+    """P = G mu* + s with s >= margin: the simplex (optimal for the margin, capped at 1) must
+    return mu >= 0 whose margin min(P - G mu) is at least min(margin, 1) (up to float error)."""
+    import numpy as np
+
+    from verify.bernstein import _Margin, _margin_simplex
+
+    P, G = _margin_case(seed, K, k, margin, zeros)
+    verdict, mu = _margin_simplex(P, G, cap=1.0)
+    assert verdict is _Margin.FOUND
+    assert (mu >= 0).all()
+    assert (P - G @ mu).min() >= min(margin, 1.0) - 1e-9 * (1 + np.abs(P).max() + np.abs(G).max())
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 10**6), K=st.integers(1, 40), k=st.integers(2, 8), zeros=st.floats(0.0, 0.8),
+       neg=st.floats(1e-6, 1.0))
+def test_margin_simplex_refuses_an_infeasible_box(seed, K, k, zeros, neg):
+    """A coefficient with P_j < 0 and every G_ij >= 0 makes P - G mu >= 0 impossible for mu >= 0:
+    never 'found' (a float verdict of 'none' or 'unclear' only)."""
+    import numpy as np
+
+    from verify.bernstein import _Margin, _margin_simplex
+
+    P, G = _margin_case(seed, K, k, 0.01, zeros)
+    j = seed % K
+    G[j] = np.abs(G[j])
+    P[j] = -neg
+    verdict, mu = _margin_simplex(P, G)
+    assert verdict is not _Margin.FOUND and mu is None
+
+
+def test_multi_lambda_agrees_with_the_interior_point_lp_on_feasibility():
+    """Boxes with a margin: both methods find multipliers that leave P - sum mu G >= 0."""
+    import numpy as np
+
+    from verify.bernstein import _multi_lambda, _multi_lambda_lp
+
+    rows = [_margin_case(s, 24, 5, 0.05, 0.3) for s in range(6)]
+    P = np.stack([r[0] for r in rows])
+    Gs = [np.stack([r[1][:, i] for r in rows]) for i in range(5)]
+    for sols in (_multi_lambda(P, Gs), _multi_lambda_lp(P, Gs)):
+        for r, mus in enumerate(sols):
+            assert mus is not None
+            assert (P[r] - sum(m * G[r] for m, G in zip(mus, Gs))).min() >= -1e-9
+
+
+def test_prove_piece_repeats_the_search_when_lp_multipliers_fail_exactly(monkeypatch):
+    """LP multipliers that do not survive the exact check at coarse boxes: prove_piece searches
+    again with the LP from level 3 only, and what it returns passed check_tree."""
+    from pathlib import Path
+
+    from verify import prover
+    from verify.bernstein import search_tree as real_search, tree_from_json
+    from verify.config import load_config
+    from verify.pieces import build_pieces
+
+    root = Path(__file__).resolve().parents[2]
+    pset = build_pieces(load_config(root / "examples" / "touching_zero.toml"))
+    levels = []
+
+    def spoiled(up, ugs, **kw):
+        levels.append(kw["lp_min_level"])
+        res = real_search(up, ugs, **kw)
+        if kw["lp_min_level"] == 0 and res.tree is not None:
+            # multipliers far too large: p - sum lambda g < 0 somewhere, the exact check fails
+            res.tree.nodes = [("LM", tuple((i, 1e6) for i, _ in nd[1])) if isinstance(nd, tuple)
+                              and nd[0] == "LM" else nd for nd in res.tree.nodes]
+        return res
+
+    monkeypatch.setattr(prover, "search_tree", spoiled)
+    with_lm = 0
+    for pc in pset.pieces:
+        levels.clear()
+        res0 = real_search(*prover.unit_polys(pc), lp_min_level=0)
+        has_lm = res0.tree is not None and any(isinstance(nd, tuple) and nd[0] == "LM" for nd in res0.tree.nodes)
+        pr = prover.prove_piece(pc, try_sos=False)
+        if has_lm:
+            with_lm += 1
+            assert levels == [0, 3]
+        else:
+            assert levels == [0]
+        if pr.status is prover.PieceStatus.PROVEN:
+            up, ugs = prover.unit_polys(pc)
+            check_tree(tree_from_json(pr.certificate["tree"], len(pc.variables), len(pc.constraints)),
+                       up, ugs)
+    assert with_lm >= 1  # the example exercises the repeat
+
+
+@settings(max_examples=60, deadline=None)
+@given(shape=st.lists(st.integers(1, 3), min_size=1, max_size=3), seed=st.integers(0, 10**6), data=st.data())
+def test_root_box_decided_exactly_when_p_or_a_constraint_has_one_sign(shape, seed, data):
+    """Defining property of the root fast path: all integer Bernstein coefficients of p >= 0
+    gives the one-leaf tree P; otherwise the first g_i with all coefficients < 0 gives X i; the
+    tree passes check_tree. Coefficients of 10**400 (beyond the float range) change nothing: the
+    root decision is integer comparisons."""
+    import numpy as np
+
+    from verify.bernstein import bernstein_int
+    from verify.polynomial import UnitPolynomial
+
+    rng = np.random.default_rng(seed)
+    big = data.draw(st.sampled_from([1, 10**400]))
+
+    def poly():
+        c = np.empty(tuple(shape), dtype=object)
+        for idx in np.ndindex(*shape):
+            c[idx] = int(rng.integers(-4, 5)) * big
+        return UnitPolynomial(coeffs=c, scale=F(1))
+
+    up = poly()
+    ugs = [poly() for _ in range(data.draw(st.integers(0, 3)))]
+    if data.draw(st.booleans()) and ugs:
+        j = data.draw(st.integers(0, len(ugs) - 1))
+        c = np.zeros(tuple(shape), dtype=object)
+        c[(0,) * len(shape)] = -3 * big  # a negative constant: every Bernstein coefficient < 0
+        ugs[j] = UnitPolynomial(coeffs=c, scale=F(1))
+    p_pos = min(bernstein_int(up).flat) >= 0
+    first_x = next((i for i, g in enumerate(ugs) if max(bernstein_int(g).flat) < 0), None)
+    if not p_pos and first_x is None:
+        return
+    res = search_tree(up, ugs)
+    assert res.boxes == 1 and len(res.tree.nodes) == 1
+    leaf = res.tree.nodes[0]
+    if p_pos:
+        assert leaf == Leaf("P")
+    else:
+        assert leaf == Leaf("X", index=first_x)
+    check_tree(res.tree, up, ugs)
+
+
+def test_a_box_with_a_bad_region_corner_gets_no_lp(monkeypatch):
+    """p < 0 at a corner inside the region: no certificate exists for the box, so the search
+    reports the corner as a counterexample candidate without solving any LP."""
+    from verify import bernstein
+
+    def no_lp(*args, **kwargs):
+        raise AssertionError("an LP for a box that has no certificate")
+
+    monkeypatch.setattr(bernstein, "_multi_lambda", no_lp)
+    monkeypatch.setattr(bernstein, "_multi_lambda_lp", no_lp)
+    # at b = 0, v = 0, v1 = 0: p = -1 while g1 = 2 and g2 = 3 (inside the region)
+    p = b + v + v1 - 1
+    up, ugs = _setup(p, [2 - v + v1, 3 + v - v1], [(0, 4), (0, 4), (0, 4)])
+    res = search_tree(up, ugs)
+    assert res.tree is None and res.reason == "counterexample candidate"
+    assert (0.0, 0.0, 0.0) in res.counterexamples
+    # and the candidate really is a violation: p < 0 and every g_i >= 0 there
+    assert poly_eval(poly_from_sympy(p, VARS), (F(0), F(0), F(0))) < 0
