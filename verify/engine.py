@@ -191,7 +191,7 @@ def certify(config, *, tolerance: Fraction | None = None, time_budget: float = 1
     notes: list[str] = []
 
     def tick(phase, t0):
-        timings[phase] = timings.get(phase, 0.0) + time.perf_counter() - t0
+        _tick(timings, phase, t0)
 
     t0 = time.perf_counter()
     from .assumption1 import check_assumption1
@@ -221,58 +221,22 @@ def certify(config, *, tolerance: Fraction | None = None, time_budget: float = 1
     fstats = None
     outcomes: list[PieceOutcome] = []
     if falsify_first:
-        # adaptive sample budget (issue 14): the grid and breakpoint states first; when they show
-        # no negative float margin the provers go next and the random/refinement stages run only
-        # if some piece is not proven.
-        #
-        # worst-found: the full search is the state sequence of the one-shot falsifier and its
-        # counterexample wins over anything the provers found, so verdicts and counterexamples
-        # are those of the one-shot falsifier.
-        #
-        # first-confirmed (the default): a negative float margin of the grid (else of the grid and
-        # breakpoint states) is confirmed exactly and answers at once; the random/refinement
-        # stages run only when no quick state confirms (or, under a tolerance eps, none confirms
-        # below -eps, so that the tolerance decision sees the counterexamples the exhaustive
-        # search would). A confirmed prover candidate answers likewise.
         t0 = time.perf_counter()
         if progress:
             progress("falsifier", 0, 1)
         search = Search(config, b_max=float(pset.b_max), seed=seed)
         below = Fraction(0) if tolerance is None else -tolerance
         if worst_counterexample:
+            # worst-found: the full search is the state sequence of the one-shot falsifier and its
+            # counterexample wins over anything the provers found, so verdicts and counterexamples
+            # are those of the one-shot falsifier
             quick_min = search.quick()
-        else:
-            # first-confirmed: a negative margin on the grid is confirmed before the breakpoint
-            # states are sampled at all
-            if search.grid() < 0:
-                counterexample = search.confirm_worst(below=below)
-            quick_min = search.min_margin if counterexample is not None else search.breakpoints()
-        tick("falsifier", t0)
-        if counterexample is not None:
-            pass  # confirmed exactly on the grid: the answer
-        elif not quick_min >= 0:  # a negative float margin (or nothing sampled): search on
-            t0 = time.perf_counter()
-            if not worst_counterexample and quick_min < 0:
-                counterexample = search.confirm_worst(below=below)
-            if counterexample is None:
-                counterexample = search.finish(deadline=min(deadline, time.perf_counter() + 10))
             tick("falsifier", t0)
+            counterexample, outcomes = _search_then_prove(config, pset, search, quick_min, deadline, progress,
+                                                          tolerance, timings)
         else:
-            t0 = time.perf_counter()
-            outcomes, prover_cx = _prove_all(config, pset, deadline, progress, tolerance=None)
-            tick("provers", t0)
-            first = not worst_counterexample and prover_cx is not None and (
-                tolerance is None or prover_cx.margin < -tolerance)
-            if first:
-                counterexample = prover_cx
-            elif not pset.pieces or not _all_proven(outcomes, pset) or prover_cx is not None:
-                t0 = time.perf_counter()
-                counterexample = search.finish(deadline=min(deadline, time.perf_counter() + 10))
-                tick("falsifier", t0)
-                if counterexample is not None:
-                    outcomes = []  # as when the falsifier runs first: the counterexample decides
-                else:
-                    counterexample = prover_cx
+            counterexample, outcomes = _first_confirmed(config, pset, search, below, deadline, progress,
+                                                        tolerance, timings, t0)
         fstats = search.stats(CounterexampleSearch.WORST_FOUND if worst_counterexample
                               else CounterexampleSearch.FIRST_CONFIRMED)
     if counterexample is None and not outcomes:
@@ -332,6 +296,81 @@ def certify(config, *, tolerance: Fraction | None = None, time_budget: float = 1
         piece_set=pset, outcomes=outcomes, counterexample=counterexample, assumption1=a1res,
         cbf_valid=cbf_valid, collision_free=collision, falsifier=fstats, timings=timings,
         seconds=time.perf_counter() - t_start, notes=notes)
+
+
+def _tick(timings: dict[str, float], phase: str, t0: float) -> None:
+    timings[phase] = timings.get(phase, 0.0) + time.perf_counter() - t0
+
+
+def _first_confirmed(config, pset: PieceSet, search: Search, below: Fraction, deadline: float, progress,
+                     tolerance: Fraction | None, timings: dict[str, float], t0: float
+                     ) -> tuple[Counterexample | None, list[PieceOutcome]]:
+    """The default schedule (first-confirmed, issue 14's adaptive sample budget).
+
+    The coarse sub-grid (``N_COARSE^3`` states of the dense grid, under a millisecond) answers
+    almost every falsified instance: its negative float margins are confirmed exactly and the
+    first confirmed one (margin ``< below``) is the answer. When it shows no negative float
+    margin, the provers run at once -- a certified instance then pays the coarse grid only,
+    not the dense grid and the breakpoint states -- and the dense grid, the breakpoints, the
+    random and the refinement stages run only if some piece is not proven (or a prover's
+    candidate is not below the tolerance), confirming after each. The trade-off: a falsified
+    instance that only the dense stages reveal pays the provers first (a prover usually turns
+    the negative region into an exactly confirmed candidate itself). When the coarse grid has
+    negative float margins that do not confirm (margins near 0, or under a tolerance none below
+    ``-eps``), or no admissible state, the dense stages run before the provers, as the one-shot
+    search would.
+    """
+    counterexample: Counterexample | None = None
+    outcomes: list[PieceOutcome] = []
+    coarse_min = search.coarse()
+    if coarse_min < 0:
+        counterexample = search.confirm_worst(below=below)
+    _tick(timings, "falsifier", t0)
+    if counterexample is not None or not coarse_min >= 0:
+        if counterexample is None:
+            t0 = time.perf_counter()
+            counterexample = search.rest(below=below, deadline=min(deadline, time.perf_counter() + 10))
+            _tick(timings, "falsifier", t0)
+        return counterexample, outcomes
+    t0 = time.perf_counter()
+    outcomes, prover_cx = _prove_all(config, pset, deadline, progress, tolerance=None)
+    _tick(timings, "provers", t0)
+    if prover_cx is not None and (tolerance is None or prover_cx.margin < -tolerance):
+        return prover_cx, outcomes
+    if pset.pieces and _all_proven(outcomes, pset) and prover_cx is None:
+        return None, outcomes
+    t0 = time.perf_counter()
+    counterexample = search.rest(below=below, deadline=min(deadline, time.perf_counter() + 10))
+    _tick(timings, "falsifier", t0)
+    if counterexample is not None:
+        return counterexample, []  # as when the falsifier runs first: the counterexample decides
+    return prover_cx, outcomes
+
+
+def _search_then_prove(config, pset: PieceSet, search: Search, quick_min: float, deadline: float, progress,
+                       tolerance: Fraction | None, timings: dict[str, float]
+                       ) -> tuple[Counterexample | None, list[PieceOutcome]]:
+    """The worst-found schedule after the grid and breakpoint states: a negative float margin
+    (or nothing sampled) runs the random and refinement stages at once; otherwise the provers go
+    next and those stages run only if some piece is not proven. Its counterexample is the one of
+    the one-shot falsifier (:func:`verify.falsifier.falsify`, same states, same seed)."""
+    outcomes: list[PieceOutcome] = []
+    if not quick_min >= 0:
+        t0 = time.perf_counter()
+        counterexample = search.finish(deadline=min(deadline, time.perf_counter() + 10))
+        _tick(timings, "falsifier", t0)
+        return counterexample, outcomes
+    t0 = time.perf_counter()
+    outcomes, prover_cx = _prove_all(config, pset, deadline, progress, tolerance=None)
+    _tick(timings, "provers", t0)
+    if not pset.pieces or not _all_proven(outcomes, pset) or prover_cx is not None:
+        t0 = time.perf_counter()
+        counterexample = search.finish(deadline=min(deadline, time.perf_counter() + 10))
+        _tick(timings, "falsifier", t0)
+        if counterexample is not None:
+            return counterexample, []  # as when the falsifier runs first: the counterexample decides
+        return prover_cx, outcomes
+    return None, outcomes
 
 
 #: how the note on a tolerance claim that was asked for and not established starts

@@ -97,22 +97,24 @@ def margins_at_ends(config, b, v, v1, a1s: list) -> list:
     per state and ``base - rho_v1 a1 + gamma b`` is formed with the same float operations, in
     the same order, as :func:`margin_numpy`. Cache-sized blocks, on two threads for large inputs.
     """
+    base, rv1, gb = _blocks(config, b, v, v1)
+    return [base - rv1 * a1 + gb for a1 in a1s]
+
+
+def _blocks(config, b, v, v1):
+    """:func:`_margin_base` as three arrays of ``v``'s shape, in cache-sized blocks (on the
+    thread pool when there are more than two blocks; the blocks are elementwise, so the same bits)."""
     n = v.size
-    outs = [np.empty(n) for _ in a1s]
+    if n <= 2 * _CHUNK:
+        return tuple(np.broadcast_to(x, v.shape) for x in _margin_base(config, b, v, v1))
+    base, rv1, gb = np.empty(n), np.empty(n), np.empty(n)
 
     def job(i: int) -> None:
         s = slice(i, i + _CHUNK)
-        base, rv1, gb = _margin_base(config, b[s], v[s], v1[s])
-        for out, a1 in zip(outs, a1s):
-            out[s] = base - rv1 * a1[s] + gb
+        base[s], rv1[s], gb[s] = _margin_base(config, b[s], v[s], v1[s])
 
-    starts = range(0, n, _CHUNK)
-    if n <= 2 * _CHUNK:
-        for i in starts:
-            job(i)
-    else:
-        list(_pool().map(job, starts))
-    return outs
+    list(_pool().map(job, range(0, n, _CHUNK)))
+    return base, rv1, gb
 
 
 _POOL: list = []
@@ -127,6 +129,14 @@ def _pool():
         _POOL.append(ThreadPoolExecutor(2))
     return _POOL[0]
 
+
+#: points per axis of the coarse sub-grid that the default (first-confirmed) search samples
+#: before the provers run. Measured (issue 14) over the benchmark set and 100 random
+#: configurations, 102 of them falsified: 16 answered as many falsified instances at once as
+#: the whole 48^3 grid (101; the last one is found by the provers either way), 12 answered 97
+#: and 8 answered 93, at 0.5 ms against 6.5 ms (median CPU) for the whole grid. A miss costs
+#: the provers' time before the dense stages run, never a wrong answer.
+N_COARSE = 16
 
 _CHUNK = 16384  # states per block: keeps the ~20 temporaries of the law in L2 cache
 
@@ -203,8 +213,11 @@ class Search:
 
     def __init__(self, config, *, b_max: float, n_grid: int = 48, n_random: int = 200_000,
                  seed: int = 0, refine_rounds: int = 6, max_confirm: int = 20,
-                 below: Fraction = Fraction(0)) -> None:
+                 below: Fraction = Fraction(0), n_coarse: int = N_COARSE) -> None:
+        if n_grid < 2 or n_coarse < 2:
+            raise ValueError(f"Search: n_grid = {n_grid}, n_coarse = {n_coarse}: must be >= 2 (both ends of each axis)")
         self.config, self.b_max, self.n_grid, self.n_random = config, b_max, n_grid, n_random
+        self.n_coarse = n_coarse
         self.seed, self.refine_rounds, self.max_confirm, self.below = seed, refine_rounds, max_confirm, below
         dom = config.domain
         self.vlo, self.vhi = float(dom.v[0]), float(dom.v[1])
@@ -215,6 +228,7 @@ class Search:
         self.seconds = 0.0
         self.worst: list[tuple[float, float, float, float, float]] = []
         self.finished = False
+        self._coarse_done = self._grid_done = self._breakpoints_done = False
 
     @property
     def min_margin(self) -> float:
@@ -224,48 +238,87 @@ class Search:
         return FalsifierStats(states=self.total, seconds=self.seconds, min_margin=self.min_margin, search=search)
 
     def _evaluate(self, b, v, v1) -> None:
-        ok = np.ones_like(v, dtype=bool)
         if self.cm is not None:
-            ok &= np.abs(v - v1) <= self.cm
-        b, v, v1 = b[ok], v[ok], v1[ok]
-        ends = []
+            ok = np.abs(v - v1) <= self.cm
+            b, v, v1 = b[ok], v[ok], v1[ok]
+        n = v.size
+        self.total += n * len(self.a1s)
+        if not n:
+            return
+        # the margin is affine in a1 (eq:app_CBF): rho, the law and sat are evaluated once for
+        # both ends, and base - rho_v1 a1 + gamma b is formed with a scalar a1 -- the same float
+        # operations as margin_numpy on an a1 array, so the same bits
+        base, rv1, gb = _blocks(self.config, b, v, v1)
+        k = min(16, n)
         for a1 in self.a1s:
-            a1v = np.full_like(v, a1)
-            # boundary rules for the lead at the ends of its speed range
-            if a1 < 0:
-                a1v = np.where(v1 <= self.v1lo, 0.0, a1v)
-            if a1 > 0:
-                a1v = np.where(v1 >= self.v1hi, 0.0, a1v)
-            ends.append(a1v)
-        # the margin is affine in a1: the law, rho and sat are evaluated once for both ends
-        for a1v, m in zip(ends, margins_at_ends(self.config, b, v, v1, ends)):
-            self.total += m.size
-            if m.size:
-                k = min(16, m.size)
-                idx = np.argpartition(m, k - 1)[:k]
-                for i in idx:
-                    self.worst.append((float(m[i]), float(b[i]), float(v[i]), float(v1[i]), float(a1v[i])))
+            m = base - rv1 * a1 + gb
+            # boundary rules for the lead at the ends of its speed range: a1 = 0 there
+            at_end = (v1 <= self.v1lo) if a1 < 0 else (v1 >= self.v1hi) if a1 > 0 else None
+            if at_end is not None and at_end.any():
+                m[at_end] = base[at_end] - rv1[at_end] * 0.0 + gb[at_end]
+            idx = np.argpartition(m, k - 1)[:k]
+            for i in idx.tolist():
+                a1i = 0.0 if at_end is not None and at_end[i] else a1
+                self.worst.append((float(m[i]), float(b[i]), float(v[i]), float(v1[i]), a1i))
 
     def quick(self) -> float:
         """Grid and breakpoint states; returns the least float margin seen."""
         self.grid()
         return self.breakpoints()
 
-    def grid(self) -> float:
-        """The dense grid (the first half of :meth:`quick`); returns the least float margin seen."""
+    def _grid_axes(self):
+        """The dense grid's axes ``(b, v, v1)``: ``b = 0`` and a geometric ladder up to ``b_max``
+        (the boundary of C, where margins are smallest, sampled densely), uniform speeds."""
+        g = np.linspace(0.0, 1.0, self.n_grid)
+        bb = np.concatenate([[0.0], np.geomspace(1e-3, 1.0, self.n_grid - 1)]) * self.b_max
+        return bb, self.vlo + (self.vhi - self.vlo) * g, self.v1lo + (self.v1hi - self.v1lo) * g
+
+    def _coarse_index(self) -> np.ndarray:
+        """Indices along each axis of the coarse sub-grid (both ends of every axis included)."""
+        n = min(self.n_coarse, self.n_grid)
+        return np.unique(np.round(np.linspace(0, self.n_grid - 1, n)).astype(int))
+
+    def coarse(self) -> float:
+        """The coarse sub-grid (``n_coarse`` points per axis) of the dense grid; returns the least
+        float margin seen.
+
+        Its states are states of the dense grid: a later :meth:`grid` evaluates only the others,
+        so coarse + grid evaluate the dense grid once (the same states, in another order).
+        """
+        if self._coarse_done or self._grid_done:
+            raise RuntimeError("the coarse grid runs first, once")
         t0 = time.perf_counter()
-        n_grid, b_max = self.n_grid, self.b_max
-        vlo, vhi, v1lo, v1hi = self.vlo, self.vhi, self.v1lo, self.v1hi
-        # dense grid (b = 0 plane densely: the boundary of C)
-        g = np.linspace(0.0, 1.0, n_grid)
-        bb = np.concatenate([[0.0], np.geomspace(1e-3, 1.0, n_grid - 1)]) * b_max
-        B_, V_, W_ = np.meshgrid(bb, vlo + (vhi - vlo) * g, v1lo + (v1hi - v1lo) * g, indexing="ij")
+        ix = self._coarse_index()
+        bb, vv, ww = self._grid_axes()
+        B_, V_, W_ = np.meshgrid(bb[ix], vv[ix], ww[ix], indexing="ij")
         self._evaluate(B_.ravel(), V_.ravel(), W_.ravel())
+        self._coarse_done = True
+        self.seconds += time.perf_counter() - t0
+        return self.min_margin
+
+    def grid(self) -> float:
+        """The dense grid (the first half of :meth:`quick`; after :meth:`coarse` only the states
+        it did not evaluate); returns the least float margin seen."""
+        if self._grid_done:
+            raise RuntimeError("the dense grid runs once")
+        t0 = time.perf_counter()
+        B_, V_, W_ = np.meshgrid(*self._grid_axes(), indexing="ij")
+        if self._coarse_done:
+            rest = np.ones(B_.shape, dtype=bool)
+            ix = self._coarse_index()
+            rest[np.ix_(ix, ix, ix)] = False
+            self._evaluate(B_[rest], V_[rest], W_[rest])
+        else:
+            self._evaluate(B_.ravel(), V_.ravel(), W_.ravel())
+        self._grid_done = True
         self.seconds += time.perf_counter() - t0
         return self.min_margin
 
     def breakpoints(self) -> float:
         """States on the controller breakpoints (the second half of :meth:`quick`)."""
+        if self._breakpoints_done:
+            raise RuntimeError("the breakpoint states run once")
+        self._breakpoints_done = True
         t0 = time.perf_counter()
         n_grid = self.n_grid
         vlo, vhi, v1lo, v1hi = self.vlo, self.vhi, self.v1lo, self.v1hi
@@ -283,6 +336,17 @@ class Search:
                 self._evaluate(bh[sel], Vg[sel], Wg[sel])
         self.seconds += time.perf_counter() - t0
         return self.min_margin
+
+    def rest(self, *, below: Fraction | None = None, deadline: float | None = None) -> Counterexample | None:
+        """Every stage not run yet, confirming between them: the dense grid, then the breakpoint
+        states (after each, the worst states are confirmed exactly with margin ``< below`` and
+        a confirmed one is returned at once), then :meth:`finish`."""
+        for stage, done in ((self.grid, self._grid_done), (self.breakpoints, self._breakpoints_done)):
+            if not done and stage() < 0:
+                cx = self.confirm_worst(below=below)
+                if cx is not None:
+                    return cx
+        return self.finish(deadline=deadline)
 
     def finish(self, *, deadline: float | None = None) -> Counterexample | None:
         """Random states, local refinement, exact confirmation of the worst states."""
