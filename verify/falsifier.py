@@ -199,21 +199,26 @@ def confirm(config, b: float, v: float, v1: float, a1: float, *,
 
 
 class Search:
-    """The falsifier's sample sequence in two stages, so the engine can stop after the first.
+    """The falsifier's sample sequence in stages, so the engine can stop after any of them.
 
     ``quick()`` evaluates the dense grid and the controller breakpoints (no random numbers;
-    ``grid()`` then ``breakpoints()``, so the engine can confirm a grid state before the rest);
-    ``finish()`` then runs the random states and the local refinement and confirms the worst
-    states exactly. ``quick()`` followed by ``finish()`` evaluates exactly the states, in
-    exactly the order, of the one-shot :func:`falsify` (same seed, same float margins), so it
-    returns the same counterexample. The engine calls ``finish()`` only when the provers did not
-    prove every piece or the quick stage already saw a negative float margin (issue 14: the
-    sample budget is spent where the proofs fail).
+    ``grid()`` then ``breakpoints()``); ``finish()`` then runs the random states and the local
+    refinement and confirms the worst states exactly. ``quick()`` followed by ``finish()``
+    evaluates exactly the states, in exactly the order, of the one-shot :func:`falsify` (same
+    seed, same float margins), so it returns the same counterexample (the worst-found search).
+
+    The first-confirmed search starts with ``coarse()``, a sub-grid of the dense grid, and
+    ``rest()`` runs whatever has not run (the rest of the dense grid, the breakpoints, then
+    ``finish()``), confirming after each stage; coarse + rest evaluate the same states as
+    quick + finish. The engine calls ``rest()`` only when the provers did not prove every piece
+    or the coarse grid saw a negative float margin that did not confirm (issue 14: the sample
+    budget is spent where the proofs fail).
     """
 
     def __init__(self, config, *, b_max: float, n_grid: int = 48, n_random: int = 200_000,
                  seed: int = 0, refine_rounds: int = 6, max_confirm: int = 20,
-                 below: Fraction = Fraction(0), n_coarse: int = N_COARSE) -> None:
+                 below: Fraction = Fraction(0), n_coarse: int | None = None) -> None:
+        n_coarse = N_COARSE if n_coarse is None else n_coarse  # read here, so a test can lower it
         if n_grid < 2 or n_coarse < 2:
             raise ValueError(f"Search: n_grid = {n_grid}, n_coarse = {n_coarse}: must be >= 2 (both ends of each axis)")
         self.config, self.b_max, self.n_grid, self.n_random = config, b_max, n_grid, n_random
