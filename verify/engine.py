@@ -180,8 +180,9 @@ def certify(config, *, tolerance: Fraction | None = None, time_budget: float = 1
         ``inconclusive``.
     worst_counterexample : bool
         ``False`` (default, :attr:`CounterexampleSearch.FIRST_CONFIRMED`): stop at the first
-        exactly confirmed counterexample -- the least float margin of the grid and breakpoint
-        stage, else a prover's candidate. ``True`` (:attr:`CounterexampleSearch.WORST_FOUND`):
+        exactly confirmed counterexample -- the least float margin of the coarse grid, else a
+        prover's candidate, else of the dense stages (run only when some piece is not proven).
+        ``True`` (:attr:`CounterexampleSearch.WORST_FOUND`):
         run the random and refinement stages too and report the worst exactly confirmed state.
         Both verdicts rest on an exact margin ``< 0``; only which counterexample differs.
     """

@@ -5,7 +5,8 @@ docs/verification.md#the-margin) is evaluated in vectorised numpy over ``C ∩ D
 grid, uniform random states, states on the breakpoints ``h in {h_st, h_go, h_CC}`` (both
 sides of the jump), both ends of ``a1``, then local refinement around the worst states. A
 float result is only a candidate: :func:`exact_margin` re-evaluates it in rational
-arithmetic and only a negative exact margin is reported.
+arithmetic and only a negative exact margin is reported. :class:`Search` runs these stages one
+at a time, so the engine can stop after any of them (docs/proof-methods.md#sampling-falsifier).
 """
 
 from __future__ import annotations
@@ -31,9 +32,9 @@ class CounterexampleSearch(enum.Enum):
     """Which counterexample a ``falsified`` verdict carries (both are exactly confirmed).
 
     ``FIRST_CONFIRMED`` (the default of ``certify``): the search stops at the first state whose
-    exact margin is negative -- among the least float margins of the dense grid, else of the
-    grid and breakpoint states, else a prover's candidate -- so a falsified answer costs one
-    stage. ``WORST_FOUND``
+    exact margin is negative -- among the least float margins of the coarse grid, else of the
+    dense grid, else of the dense grid and breakpoint states, else a prover's candidate -- so a
+    falsified answer usually costs the coarse grid only. ``WORST_FOUND``
     (``certify --worst-counterexample``): the random and refinement stages run too and the
     counterexample is the exactly confirmed state of least float margin over all of them.
     """
