@@ -83,12 +83,13 @@ def margin_numpy(config, b, v, v1, a1):
 
 
 def _margin_base(config, b, v, v1):
-    """``((v1 - v) - rho_v u_eff, rho_v1, gamma b)``: the a1-free parts of :func:`margin_numpy`."""
+    """``((v1 - v) - rho_v u_eff, rho_v1, gamma b, h)``: the a1-free parts of :func:`margin_numpy`
+    and the headway ``h = rho + b`` [m]."""
     rho, rho_v, rho_v1 = config.rho.rho_and_partials(v, v1)
     h = rho + b
     u = ccc_command(config.ccc, h, v, v1)
     ueff = effective_input(u, v, config.limits)
-    return (v1 - v) - rho_v * ueff, rho_v1, float(config.gamma) * b
+    return (v1 - v) - rho_v * ueff, rho_v1, float(config.gamma) * b, h
 
 
 def margins_at_ends(config, b, v, v1, a1s: list) -> list:
@@ -98,24 +99,25 @@ def margins_at_ends(config, b, v, v1, a1s: list) -> list:
     per state and ``base - rho_v1 a1 + gamma b`` is formed with the same float operations, in
     the same order, as :func:`margin_numpy`. Cache-sized blocks, on two threads for large inputs.
     """
-    base, rv1, gb = _blocks(config, b, v, v1)
+    base, rv1, gb, _ = _blocks(config, b, v, v1)
     return [base - rv1 * a1 + gb for a1 in a1s]
 
 
 def _blocks(config, b, v, v1):
-    """:func:`_margin_base` as three arrays of ``v``'s shape, in cache-sized blocks (on the
+    """:func:`_margin_base` as four arrays of ``v``'s shape, in cache-sized blocks (on the
     thread pool when there are more than two blocks; the blocks are elementwise, so the same bits)."""
     n = v.size
     if n <= 2 * _CHUNK:
         return tuple(np.broadcast_to(x, v.shape) for x in _margin_base(config, b, v, v1))
-    base, rv1, gb = np.empty(n), np.empty(n), np.empty(n)
+    parts = tuple(np.empty(n) for _ in range(4))
 
     def job(i: int) -> None:
         s = slice(i, i + _CHUNK)
-        base[s], rv1[s], gb[s] = _margin_base(config, b[s], v[s], v1[s])
+        for out, x in zip(parts, _margin_base(config, b[s], v[s], v1[s])):
+            out[s] = x
 
     list(_pool().map(job, range(0, n, _CHUNK)))
-    return base, rv1, gb
+    return parts
 
 
 _POOL: list = []
@@ -138,6 +140,9 @@ def _pool():
 #: and 8 answered 93, at 0.5 ms against 6.5 ms (median CPU) for the whole grid. A miss costs
 #: the provers' time before the dense stages run, never a wrong answer.
 N_COARSE = 16
+
+#: headway [m] below 0 beyond which a float state is taken to lie outside C ∩ D (h >= 0)
+_H_SLACK = 1e-6
 
 _CHUNK = 16384  # states per block: keeps the ~20 temporaries of the law in L2 cache
 
@@ -254,7 +259,17 @@ class Search:
         # the margin is affine in a1 (eq:app_CBF): rho, the law and sat are evaluated once for
         # both ends, and base - rho_v1 a1 + gamma b is formed with a scalar a1 -- the same float
         # operations as margin_numpy on an a1 array, so the same bits
-        base, rv1, gb = _blocks(self.config, b, v, v1)
+        base, rv1, gb, h = _blocks(self.config, b, v, v1)
+        # a state with h < 0 is not in C ∩ D (exact_margin rejects it): never a candidate, so it
+        # takes no place among the least margins kept for confirmation (where rho < 0, the states
+        # with b < -rho). Float rounding of h = 0 is left in (-_H_SLACK): confirm decides those.
+        outside = h < -_H_SLACK
+        if outside.any():
+            keep = ~outside
+            b, v, v1, base, rv1, gb = b[keep], v[keep], v1[keep], base[keep], rv1[keep], gb[keep]
+            n = v.size
+            if not n:
+                return
         k = min(16, n)
         for a1 in self.a1s:
             m = base - rv1 * a1 + gb
@@ -279,10 +294,27 @@ class Search:
         bb = np.concatenate([[0.0], np.geomspace(1e-3, 1.0, self.n_grid - 1)]) * self.b_max
         return bb, self.vlo + (self.vhi - self.vlo) * g, self.v1lo + (self.v1hi - self.v1lo) * g
 
-    def _coarse_index(self) -> np.ndarray:
-        """Indices along each axis of the coarse sub-grid (both ends of every axis included)."""
-        n = min(self.n_coarse, self.n_grid)
-        return np.unique(np.round(np.linspace(0, self.n_grid - 1, n)).astype(int))
+    def _coarse_index(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Indices into the dense grid's ``(b, v, v1)`` axes of the coarse sub-grid.
+
+        ``n_coarse`` points per axis, both ends included. Under a closing bound the speed axes
+        are refined until neighbouring coarse speeds are at most ``closing_max`` apart (or, if
+        the dense grid is coarser than that, to the dense grid): otherwise only the states with
+        ``v = v1`` would pass the bound, and the states off the diagonal, where the margin is
+        often least, would be left to the dense stages.
+        """
+        n = self.n_grid - 1
+
+        def axis(k: int) -> np.ndarray:
+            return np.unique(np.round(np.linspace(0, n, min(k, self.n_grid))).astype(int))
+
+        k = self.n_coarse
+        if self.cm is not None:
+            step = max(self.vhi - self.vlo, self.v1hi - self.v1lo) / n  # dense grid spacing [m/s]
+            gap = max(1, math.floor(self.cm / step)) if step > 0 else n
+            # linspace(0, n, m) rounded has gaps of at most ceil(n / (m - 1)) indices
+            k = max(k, math.ceil(n / gap) + 1)
+        return axis(self.n_coarse), axis(k), axis(k)
 
     def coarse(self) -> float:
         """The coarse sub-grid (``n_coarse`` points per axis) of the dense grid; returns the least
@@ -294,9 +326,9 @@ class Search:
         if self._coarse_done or self._grid_done:
             raise RuntimeError("the coarse grid runs first, once")
         t0 = time.perf_counter()
-        ix = self._coarse_index()
+        ib, iv, iw = self._coarse_index()
         bb, vv, ww = self._grid_axes()
-        B_, V_, W_ = np.meshgrid(bb[ix], vv[ix], ww[ix], indexing="ij")
+        B_, V_, W_ = np.meshgrid(bb[ib], vv[iv], ww[iw], indexing="ij")
         self._evaluate(B_.ravel(), V_.ravel(), W_.ravel())
         self._coarse_done = True
         self.seconds += time.perf_counter() - t0
@@ -311,8 +343,7 @@ class Search:
         B_, V_, W_ = np.meshgrid(*self._grid_axes(), indexing="ij")
         if self._coarse_done:
             rest = np.ones(B_.shape, dtype=bool)
-            ix = self._coarse_index()
-            rest[np.ix_(ix, ix, ix)] = False
+            rest[np.ix_(*self._coarse_index())] = False
             self._evaluate(B_[rest], V_[rest], W_[rest])
         else:
             self._evaluate(B_.ravel(), V_.ravel(), W_.ravel())
