@@ -204,6 +204,21 @@ def confirm(config, b: float, v: float, v1: float, a1: float, *,
     return None
 
 
+def _sub_axis(n_points: int, k: int, step: float, closing_max: float | None) -> np.ndarray:
+    """Indices of ``k`` evenly spread points of an axis of ``n_points`` (both ends included).
+
+    Under a closing bound the speed axes get more points, until neighbours are at most
+    ``closing_max`` apart (``step`` [m/s]: the axis spacing), or all of them: otherwise only the
+    states with ``v = v1`` would pass the bound, and the states off the diagonal, where the
+    margin is often least, would be left to the dense stages.
+    """
+    n = n_points - 1
+    if closing_max is not None:
+        gap = max(1, math.floor(closing_max / step)) if step > 0 else n
+        k = max(k, math.ceil(n / gap) + 1)  # rounded linspace(0, n, k): gaps <= ceil(n / (k - 1))
+    return np.unique(np.round(np.linspace(0, n, min(k, n_points))).astype(int))
+
+
 class Search:
     """The falsifier's sample sequence in stages, so the engine can stop after any of them.
 
@@ -294,42 +309,46 @@ class Search:
         bb = np.concatenate([[0.0], np.geomspace(1e-3, 1.0, self.n_grid - 1)]) * self.b_max
         return bb, self.vlo + (self.vhi - self.vlo) * g, self.v1lo + (self.v1hi - self.v1lo) * g
 
+    def _speed_step(self, n_points: int) -> float:
+        """Spacing [m/s] of a speed axis of ``n_points`` (the wider of v and v1)."""
+        return max(self.vhi - self.vlo, self.v1hi - self.v1lo) / (n_points - 1)
+
     def _coarse_index(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Indices into the dense grid's ``(b, v, v1)`` axes of the coarse sub-grid.
+        """Indices into the dense grid's ``(b, v, v1)`` axes of the coarse sub-grid."""
+        n_grid, k = self.n_grid, self.n_coarse
+        step = self._speed_step(n_grid)
+        return (_sub_axis(n_grid, k, step, None), _sub_axis(n_grid, k, step, self.cm),
+                _sub_axis(n_grid, k, step, self.cm))
 
-        ``n_coarse`` points per axis, both ends included. Under a closing bound the speed axes
-        are refined until neighbouring coarse speeds are at most ``closing_max`` apart (or, if
-        the dense grid is coarser than that, to the dense grid): otherwise only the states with
-        ``v = v1`` would pass the bound, and the states off the diagonal, where the margin is
-        often least, would be left to the dense stages.
-        """
-        n = self.n_grid - 1
-
-        def axis(k: int) -> np.ndarray:
-            return np.unique(np.round(np.linspace(0, n, min(k, self.n_grid))).astype(int))
-
-        k = self.n_coarse
-        if self.cm is not None:
-            step = max(self.vhi - self.vlo, self.v1hi - self.v1lo) / n  # dense grid spacing [m/s]
-            gap = max(1, math.floor(self.cm / step)) if step > 0 else n
-            # linspace(0, n, m) rounded has gaps of at most ceil(n / (m - 1)) indices
-            k = max(k, math.ceil(n / gap) + 1)
-        return axis(self.n_coarse), axis(k), axis(k)
+    def _coarse_breakpoint_index(self) -> tuple[np.ndarray, np.ndarray]:
+        """Indices into the breakpoint stage's ``(v, v1)`` axes of its coarse part."""
+        n_bp, k = 4 * self.n_grid, self.n_coarse
+        step = self._speed_step(n_bp)
+        return _sub_axis(n_bp, k, step, self.cm), _sub_axis(n_bp, k, step, self.cm)
 
     def coarse(self) -> float:
-        """The coarse sub-grid (``n_coarse`` points per axis) of the dense grid; returns the least
-        float margin seen.
+        """The coarse stage: a sub-grid of the dense grid (``n_coarse`` points per axis) and of
+        the breakpoint states (``n_coarse`` speeds per axis); returns the least float margin seen.
 
-        Its states are states of the dense grid: a later :meth:`grid` evaluates only the others,
-        so coarse + grid evaluate the dense grid once (the same states, in another order).
+        Its states are states of the dense stages: a later :meth:`grid` and :meth:`breakpoints`
+        evaluate only the others, so coarse + grid + breakpoints evaluate the states of
+        :meth:`quick` once (in another order).
         """
-        if self._coarse_done or self._grid_done:
-            raise RuntimeError("the coarse grid runs first, once")
+        if self._coarse_done or self._grid_done or self._breakpoints_done:
+            raise RuntimeError("the coarse stage runs first, once")
         t0 = time.perf_counter()
         ib, iv, iw = self._coarse_index()
         bb, vv, ww = self._grid_axes()
-        B_, V_, W_ = np.meshgrid(bb[ib], vv[iv], ww[iw], indexing="ij")
-        self._evaluate(B_.ravel(), V_.ravel(), W_.ravel())
+        # the speed pairs outside the closing bound are dropped before the b axis multiplies
+        # them (the same states, in the same order, as the meshgrid filtered by _evaluate)
+        V2, W2 = self._closing_pairs(vv[iv], ww[iw])
+        grid = [np.repeat(bb[ib], V2.size), np.tile(V2, ib.size), np.tile(W2, ib.size)]
+        jv, jw = self._coarse_breakpoint_index()
+        vb, wb = self._breakpoint_axes()
+        bps = self._breakpoint_states(*self._closing_pairs(vb[jv], wb[jw]))
+        # one evaluation of all coarse states: on a few thousand states the per-call cost of the
+        # law and rho dominates (the least margins are kept over the whole stage)
+        self._evaluate(*(np.concatenate([g, *(st[k] for st in bps)]) for k, g in enumerate(grid)))
         self._coarse_done = True
         self.seconds += time.perf_counter() - t0
         return self.min_margin
@@ -351,26 +370,49 @@ class Search:
         self.seconds += time.perf_counter() - t0
         return self.min_margin
 
-    def breakpoints(self) -> float:
-        """States on the controller breakpoints (the second half of :meth:`quick`)."""
-        if self._breakpoints_done:
-            raise RuntimeError("the breakpoint states run once")
-        self._breakpoints_done = True
-        t0 = time.perf_counter()
-        n_grid = self.n_grid
-        vlo, vhi, v1lo, v1hi = self.vlo, self.vhi, self.v1lo, self.v1hi
+    def _closing_pairs(self, vs, ws):
+        """The pairs of ``vs x ws`` (``v`` outer) within the closing bound, as two flat arrays."""
+        V2, W2 = (x.ravel() for x in np.meshgrid(vs, ws, indexing="ij"))
+        if self.cm is None:
+            return V2, W2
+        ok = np.abs(V2 - W2) <= self.cm
+        return V2[ok], W2[ok]
+
+    def _breakpoint_axes(self):
+        """The breakpoint stage's speed axes: ``4 n_grid`` uniform points each."""
+        g = np.linspace(0, 1, 4 * self.n_grid)
+        return self.vlo + (self.vhi - self.vlo) * g, self.v1lo + (self.v1hi - self.v1lo) * g
+
+    def _breakpoint_states(self, Vg, Wg) -> list[tuple]:
+        """States ``(b, v, v1)`` on the controller breakpoints h = h_st, h_go, h_CC (and just
+        above and below the jump) over the speed pairs ``(Vg, Wg)``, one triple per breakpoint."""
         ccc = self.config.ccc
         h_breaks = [float(ccc.h_st), float(ccc.h_go)] + ([float(ccc.h_cc)] if ccc.variant.value == "tapered" else [])
-        # states on the controller breakpoints h = h_st, h_go, h_CC (and just above the jump)
-        Vg, Wg = np.meshgrid(vlo + (vhi - vlo) * np.linspace(0, 1, 4 * n_grid),
-                             v1lo + (v1hi - v1lo) * np.linspace(0, 1, 4 * n_grid), indexing="ij")
-        Vg, Wg = Vg.ravel(), Wg.ravel()
         rho_g = self.config.rho(Vg, Wg)
+        out = []
         for hb in h_breaks:
             for eps in (0.0, 1e-6, -1e-6):
                 bh = hb + eps - rho_g
                 sel = bh >= 0
-                self._evaluate(bh[sel], Vg[sel], Wg[sel])
+                out.append((bh[sel], Vg[sel], Wg[sel]))
+        return out
+
+    def breakpoints(self) -> float:
+        """States on the controller breakpoints (the second half of :meth:`quick`; after
+        :meth:`coarse` only the speed pairs it did not evaluate)."""
+        if self._breakpoints_done:
+            raise RuntimeError("the breakpoint states run once")
+        self._breakpoints_done = True
+        t0 = time.perf_counter()
+        Vg, Wg = np.meshgrid(*self._breakpoint_axes(), indexing="ij")
+        if self._coarse_done:
+            rest = np.ones(Vg.shape, dtype=bool)
+            rest[np.ix_(*self._coarse_breakpoint_index())] = False
+            Vg, Wg = Vg[rest], Wg[rest]
+        # one evaluation per breakpoint (the least margins kept per breakpoint, as the one-shot
+        # falsifier does)
+        for st in self._breakpoint_states(Vg.ravel(), Wg.ravel()):
+            self._evaluate(*st)
         self.seconds += time.perf_counter() - t0
         return self.min_margin
 

@@ -20,7 +20,7 @@ from hypothesis import HealthCheck, given, settings, strategies as st
 import verify.falsifier as falsifier
 from verify.certificate import certificate_from_result
 from verify.checker import verify_certificate
-from verify.config import load_config
+from verify.config import load_config, parse_config
 from verify.engine import Verdict, certify
 from verify.falsifier import Search, exact_margin
 from verify.pieces import build_pieces
@@ -45,15 +45,16 @@ def _coarse_states(name: str) -> int:
 
 @settings(max_examples=60, deadline=None)
 @given(name=st.sampled_from(sorted(CONFIGS)), n_grid=st.integers(2, 24), n_coarse=st.integers(2, 30))
-def test_coarse_then_grid_is_the_dense_grid_once(name, n_grid, n_coarse):
-    """coarse() + grid() evaluate the dense grid's states once: the same count, and the same
-    least float margins (bit for bit) as grid() alone."""
+def test_coarse_then_the_dense_stages_evaluate_the_quick_states_once(name, n_grid, n_coarse):
+    """coarse() + grid() + breakpoints() evaluate the states of quick() once: the same count,
+    and the same least float margins (bit for bit)."""
     cfg, b_max = CONFIGS[name], B_MAX[name]
     split = Search(cfg, b_max=b_max, n_grid=n_grid, n_coarse=n_coarse)
     split.coarse()
     split.grid()
+    split.breakpoints()
     whole = Search(cfg, b_max=b_max, n_grid=n_grid)
-    whole.grid()
+    whole.quick()
     assert split.total == whole.total
     # each keeps the 16 least margins per a1 end and per evaluation, so both hold the 16 least overall
     least = min(16, len(whole.worst))
@@ -83,12 +84,15 @@ def test_stages_run_once_and_the_coarse_grid_first():
         s.coarse()
     with pytest.raises(RuntimeError):
         s.grid()
+    s.breakpoints()
+    with pytest.raises(RuntimeError):
+        s.breakpoints()
     with pytest.raises(ValueError, match="n_coarse = 1"):
         Search(cfg, b_max=b_max, n_coarse=1)
 
 
 @pytest.mark.parametrize("name", ["touching_zero", "molnar_chart"])
-def test_a_certified_run_samples_the_coarse_grid_only(name):
+def test_a_certified_run_samples_the_coarse_stage_only(name):
     res = certify(CONFIGS[name], time_budget=60)
     assert res.verdict is Verdict.CERTIFIED
     assert res.falsifier.states == _coarse_states(name)
@@ -98,7 +102,7 @@ def test_a_certified_run_samples_the_coarse_grid_only(name):
 
 
 @pytest.mark.parametrize("name", ["track", "highway", "molnar_tolerance", "ttc"])
-def test_a_falsified_preset_is_answered_by_the_coarse_grid(name):
+def test_a_falsified_preset_is_answered_by_the_coarse_stage(name):
     cfg = CONFIGS[name]
     res = certify(cfg, time_budget=60)
     assert res.verdict is Verdict.FALSIFIED and "provers" not in res.timings
@@ -108,24 +112,57 @@ def test_a_falsified_preset_is_answered_by_the_coarse_grid(name):
     assert verify_certificate(certificate_from_result(res)).ok
 
 
-def test_a_coarse_grid_miss_is_answered_by_a_prover_and_verifies():
-    """With the coarse grid cut to the corners, track's corners show margin 0: the provers run
-    and their exactly confirmed candidate is the answer (the dense stages never ran)."""
-    cfg = CONFIGS["track"]
-    with mock.patch.object(falsifier, "N_COARSE", 2):
-        res = certify(cfg, time_budget=60)
-        assert res.falsifier.states == _coarse_states("track")
+#: braking rho below its threshold (tau = 1.0) under a narrow closing bound: falsified, but no
+#: sampled state of the coarse or the dense grid shows it (the benchmark's narrow/braking tau=1.0)
+NARROW_BRAKING = """name = "narrow_braking"
+[rho]
+model = "braking"
+d0 = 2.0
+tau = 1.0
+a_e = 3.0
+a_l = 3.0
+[limits]
+max_decel = 3.0
+max_accel = 2.0
+max_power = 93000.0
+[ccc]
+variant = "tapered"
+h_st = 5.0
+kappa = 0.4
+v_max = 32.0
+alpha = 0.4
+beta = 0.3
+alpha_cc = 0.7
+delta = 20.0
+[domain]
+v = [0.0, 32.0]
+v1 = [0.0, 32.0]
+a1 = [-3.0, 2.0]
+closing_max = 0.5
+[cbf]
+gamma = 0.5
+"""
+
+
+def test_a_coarse_miss_is_answered_by_a_prover_and_verifies():
+    """The coarse stage shows no negative margin: the provers run, and their exactly confirmed
+    candidate is the answer (the dense stages never ran)."""
+    cfg = parse_config(NARROW_BRAKING)
+    res = certify(cfg, time_budget=60)
+    s = Search(cfg, b_max=float(build_pieces(cfg).b_max))
+    assert s.coarse() >= 0
     assert res.verdict is Verdict.FALSIFIED and "provers" in res.timings
+    assert res.falsifier.states == s.total
     cx = res.counterexample
     assert exact_margin(cfg, cx.h, cx.v, cx.v1, cx.a1).margin == cx.margin < 0
     assert verify_certificate(certificate_from_result(res)).ok
 
 
 @settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(name=st.sampled_from(sorted(CONFIGS)), n_coarse=st.sampled_from([2, 3, 5]))
+@given(name=st.sampled_from(sorted(CONFIGS) + ["narrow_braking"]), n_coarse=st.sampled_from([2, 3, 5]))
 def test_coarse_grid_size_never_changes_the_verdict(name, n_coarse):
-    """Whatever the coarse grid misses, the verdict is the exhaustive search's."""
-    cfg = CONFIGS[name]
+    """Whatever the coarse stage misses, the verdict is the exhaustive search's."""
+    cfg = CONFIGS[name] if name in CONFIGS else parse_config(NARROW_BRAKING)
     with mock.patch.object(falsifier, "N_COARSE", n_coarse):
         fast = certify(cfg, time_budget=60)
     slow = certify(cfg, time_budget=60, worst_counterexample=True)
