@@ -308,18 +308,23 @@ def _first_confirmed(config, pset: PieceSet, search: Search, below: Fraction, de
                      ) -> tuple[Counterexample | None, list[PieceOutcome]]:
     """The default schedule (first-confirmed, issue 14's adaptive sample budget).
 
-    The coarse sub-grid (``N_COARSE^3`` states of the dense grid, under a millisecond) answers
-    almost every falsified instance: its negative float margins are confirmed exactly and the
-    first confirmed one (margin ``< below``) is the answer. When it shows no negative float
-    margin, the provers run at once -- a certified instance then pays the coarse grid only,
-    not the dense grid and the breakpoint states -- and the dense grid, the breakpoints, the
-    random and the refinement stages run only if some piece is not proven (or a prover's
-    candidate is not below the tolerance), confirming after each. The trade-off: a falsified
-    instance that only the dense stages reveal pays the provers first (a prover usually turns
-    the negative region into an exactly confirmed candidate itself). When the coarse grid has
-    negative float margins that do not confirm (margins near 0, or under a tolerance none below
-    ``-eps``), or no admissible state, the dense stages run before the provers, as the one-shot
-    search would.
+    The coarse stage (:meth:`Search.coarse`: a sub-grid of the dense grid and of the breakpoint
+    states, about a millisecond) answers almost every falsified instance: its negative float
+    margins are confirmed exactly and the first confirmed one (margin ``< below``) is the
+    answer. When it shows no negative float margin the provers run at once, so a certified
+    instance pays the coarse stage only, not the dense grid and the breakpoint states. The
+    dense stages (rest of the grid and breakpoints, random states, refinement; each confirmed)
+    run at the first piece that is not proven, and a counterexample they confirm ends the
+    proofs; or after the proofs when a prover's counterexample is not below the tolerance.
+
+    The trade-off: a falsified instance that only the dense stages reveal pays the provers up
+    to the first piece they do not prove (usually the prover itself turns the negative region
+    into an exactly confirmed candidate). Measured on the benchmark set and random
+    configurations, the coarse stage answers as many falsified instances as the whole grid
+    and breakpoint stage (docs/proof-methods.md#sampling-falsifier). When the coarse stage has
+    negative float margins of which none confirms (margins within rounding of 0, or under a
+    tolerance none below ``-eps``), or no admissible state, the dense stages run before the
+    provers, as in the one-shot search.
     """
     counterexample: Counterexample | None = None
     outcomes: list[PieceOutcome] = []
@@ -333,18 +338,29 @@ def _first_confirmed(config, pset: PieceSet, search: Search, below: Fraction, de
             counterexample = search.rest(below=below, deadline=min(deadline, time.perf_counter() + 10))
             _tick(timings, "falsifier", t0)
         return counterexample, outcomes
+    dense: list[Counterexample | None] = []  # the dense stages' answer, once they ran
+    dense_seconds = [0.0]
+
+    def run_dense() -> bool:
+        t1 = time.perf_counter()
+        dense.append(search.rest(below=below, deadline=min(deadline, time.perf_counter() + 10)))
+        dense_seconds[0] = time.perf_counter() - t1
+        _tick(timings, "falsifier", t1)
+        return dense[0] is not None
+
     t0 = time.perf_counter()
-    outcomes, prover_cx = _prove_all(config, pset, deadline, progress, tolerance=None)
-    _tick(timings, "provers", t0)
+    # the dense stages run as soon as a piece is not proven (certified is then out of reach): a
+    # counterexample they confirm ends the proofs of the remaining pieces
+    outcomes, prover_cx = _prove_all(config, pset, deadline, progress, tolerance=None, on_unproven=run_dense)
+    timings["provers"] = timings.get("provers", 0.0) + time.perf_counter() - t0 - dense_seconds[0]
+    if dense and dense[0] is not None:
+        return dense[0], []  # as when the falsifier runs first: the counterexample decides
     if prover_cx is not None and (tolerance is None or prover_cx.margin < -tolerance):
         return prover_cx, outcomes
     if pset.pieces and _all_proven(outcomes, pset) and prover_cx is None:
         return None, outcomes
-    t0 = time.perf_counter()
-    counterexample = search.rest(below=below, deadline=min(deadline, time.perf_counter() + 10))
-    _tick(timings, "falsifier", t0)
-    if counterexample is not None:
-        return counterexample, []  # as when the falsifier runs first: the counterexample decides
+    if not dense and run_dense():
+        return dense[0], []
     return prover_cx, outcomes
 
 
@@ -388,12 +404,15 @@ def _all_proven(outcomes: list[PieceOutcome], pset: PieceSet) -> bool:
     return len(outcomes) == len(pset.pieces) and all(o.proof.status is PieceStatus.PROVEN for o in outcomes)
 
 
-def _prove_all(config, pset: PieceSet, deadline: float, progress, *, tolerance: Fraction | None
-               ) -> tuple[list[PieceOutcome], Counterexample | None]:
+def _prove_all(config, pset: PieceSet, deadline: float, progress, *, tolerance: Fraction | None,
+               on_unproven: Callable[[], bool] | None = None) -> tuple[list[PieceOutcome], Counterexample | None]:
     """Prove every piece (``m >= -tolerance``); stop at the first exactly confirmed counterexample.
 
     A counterexample found under a tolerance is one of the exact claim too (its ``b >= 0`` and its
     margin is ``< -eps < 0``); candidates with ``b < 0`` are not states of C and are not reported.
+    ``on_unproven`` is called once, at the first piece that is neither proven nor refuted by a
+    confirmed candidate (the claim can then no longer be certified); if it returns True the
+    remaining pieces are not tried.
     """
     outcomes: list[PieceOutcome] = []
     below = Fraction(0) if tolerance is None else -tolerance
@@ -409,6 +428,10 @@ def _prove_all(config, pset: PieceSet, deadline: float, progress, *, tolerance: 
             cx = _confirm_candidates(config, pc, pr.candidates, below=below)
             if cx is not None:
                 return outcomes, cx
+        if pr.status is not PieceStatus.PROVEN and on_unproven is not None:
+            stop, on_unproven = on_unproven(), None
+            if stop:
+                return outcomes, None
     if progress:
         progress("provers", n, n)
     return outcomes, None
