@@ -14,10 +14,8 @@ from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import Callable
 
-import sympy
 
 from controllers.exact import fraction_str
-from controllers.symbols import v as V, v1 as V1
 
 from .claims import check_words, combine_no_brake_limit
 from .falsifier import Counterexample, CounterexampleSearch, FalsifierStats, Search, confirm
