@@ -133,12 +133,16 @@ def _pool():
     return _POOL[0]
 
 
-#: points per axis of the coarse sub-grid that the default (first-confirmed) search samples
-#: before the provers run. Measured (issue 14) over the benchmark set and 100 random
-#: configurations, 102 of them falsified: 16 answered as many falsified instances at once as
-#: the whole 48^3 grid (101; the last one is found by the provers either way), 12 answered 97
-#: and 8 answered 93, at 0.5 ms against 6.5 ms (median CPU) for the whole grid. A miss costs
-#: the provers' time before the dense stages run, never a wrong answer.
+#: points per axis of the coarse stage (a sub-grid of the dense grid and of the breakpoint
+#: states) that the default (first-confirmed) search samples before the provers run. Measured
+#: (issue 14; docs/proof-methods.md#sampling-falsifier) on the benchmark set with 100 random
+#: configurations (102 falsified) and on 80 random rho models of tests/property/strategies.py
+#: under the benchmark controller (74 falsified): 4, 8 and 16 points answer as many falsified
+#: instances at once as the whole grid and breakpoint stage (101 and 69), at under 1 ms
+#: against 7 to 16 ms (median CPU). Without the closing-bound refinement of the speed axes
+#: (_sub_axis) 16 points answered 51 of the 74. 16 leaves a margin on the b axis at no
+#: measurable cost (the stage is one evaluation, dominated by its fixed cost). A miss costs
+#: the provers' time up to the first unproven piece, never a wrong answer.
 N_COARSE = 16
 
 #: headway [m] below 0 beyond which a float state is taken to lie outside C ∩ D (h >= 0)
@@ -228,12 +232,13 @@ class Search:
     evaluates exactly the states, in exactly the order, of the one-shot :func:`falsify` (same
     seed, same float margins), so it returns the same counterexample (the worst-found search).
 
-    The first-confirmed search starts with ``coarse()``, a sub-grid of the dense grid, and
-    ``rest()`` runs whatever has not run (the rest of the dense grid, the breakpoints, then
-    ``finish()``), confirming after each stage; coarse + rest evaluate the same states as
-    quick + finish. The engine calls ``rest()`` only when the provers did not prove every piece
-    or the coarse grid saw a negative float margin that did not confirm (issue 14: the sample
-    budget is spent where the proofs fail).
+    The first-confirmed search starts with ``coarse()``, a sub-grid of the dense grid and of the
+    breakpoint states, and ``rest()`` runs whatever has not run (the rest of the dense grid, of
+    the breakpoints, then ``finish()``), confirming after each stage; coarse + rest evaluate the
+    same states as quick + finish (in another order, so the worst-found counterexample is not
+    theirs). The engine calls ``rest()`` only at the first piece the provers do not prove, or
+    when the coarse stage saw a negative float margin that did not confirm (issue 14: the
+    sample budget is spent where the proofs fail).
     """
 
     def __init__(self, config, *, b_max: float, n_grid: int = 48, n_random: int = 200_000,

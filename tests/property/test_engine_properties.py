@@ -1,7 +1,9 @@
 """Defining properties of the verdicts, on random configurations (Hypothesis).
 
 * ``certified`` is never contradicted by an independent, 10x denser float sampling;
-* every ``falsified`` counterexample has a negative exact margin, re-evaluated here.
+* every ``falsified`` counterexample has a negative exact margin, re-evaluated here;
+* the default search (first-confirmed: coarse stage, provers, dense stages where a piece is
+  not proven) and the exhaustive one give the same verdict, whatever the coarse stage's size.
 
 Each example runs the whole engine (about a second), so these properties use their own
 small example budget instead of the profile's.
@@ -12,7 +14,11 @@ from __future__ import annotations
 from fractions import Fraction as F
 
 import numpy as np
+from unittest import mock
+
 from hypothesis import HealthCheck, event, given, settings, strategies as st
+
+import verify.falsifier as falsifier
 
 from verify.config import parse_config
 from verify.engine import Verdict, certify
@@ -113,3 +119,20 @@ def test_first_confirmed_and_worst_found_agree(cfg):
             again = exact_margin(cfg, cx.h, cx.v, cx.v1, cx.a1)
             assert again is not None and again.margin == cx.margin < 0
         assert fast.falsifier.states <= slow.falsifier.states
+
+
+@settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(cfg=configurations(), n_coarse=st.sampled_from([2, 3]))
+def test_a_coarse_stage_miss_never_changes_the_verdict(cfg, n_coarse):
+    """With the coarse stage cut to 2 or 3 points per axis it misses more: the provers and the
+    dense stages then answer, with the verdict of the exhaustive search, and no more states."""
+    with mock.patch.object(falsifier, "N_COARSE", n_coarse):
+        fast = certify(cfg, time_budget=30)
+    slow = certify(cfg, time_budget=30, worst_counterexample=True)
+    event(f"{fast.verdict.value}, provers {'provers' in fast.timings}")
+    assert fast.verdict is slow.verdict
+    assert fast.falsifier.states <= slow.falsifier.states
+    if fast.verdict is Verdict.FALSIFIED:
+        cx = fast.counterexample
+        again = exact_margin(cfg, cx.h, cx.v, cx.v1, cx.a1)
+        assert again is not None and again.margin == cx.margin < 0
