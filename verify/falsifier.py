@@ -220,7 +220,8 @@ def _sub_axis(n_points: int, k: int, step: float, closing_max: float | None) -> 
     if closing_max is not None:
         gap = max(1, math.floor(closing_max / step)) if step > 0 else n
         k = max(k, math.ceil(n / gap) + 1)  # rounded linspace(0, n, k): gaps <= ceil(n / (k - 1))
-    return np.unique(np.round(np.linspace(0, n, min(k, n_points))).astype(int))
+    # k <= n_points: the points are at least one index apart, so the rounded ones are distinct
+    return np.round(np.linspace(0, n, min(k, n_points))).astype(int)
 
 
 class Search:
@@ -321,15 +322,14 @@ class Search:
     def _coarse_index(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Indices into the dense grid's ``(b, v, v1)`` axes of the coarse sub-grid."""
         n_grid, k = self.n_grid, self.n_coarse
-        step = self._speed_step(n_grid)
-        return (_sub_axis(n_grid, k, step, None), _sub_axis(n_grid, k, step, self.cm),
-                _sub_axis(n_grid, k, step, self.cm))
+        speeds = _sub_axis(n_grid, k, self._speed_step(n_grid), self.cm)
+        return _sub_axis(n_grid, k, 1.0, None), speeds, speeds
 
     def _coarse_breakpoint_index(self) -> tuple[np.ndarray, np.ndarray]:
         """Indices into the breakpoint stage's ``(v, v1)`` axes of its coarse part."""
-        n_bp, k = 4 * self.n_grid, self.n_coarse
-        step = self._speed_step(n_bp)
-        return _sub_axis(n_bp, k, step, self.cm), _sub_axis(n_bp, k, step, self.cm)
+        n_bp = 4 * self.n_grid
+        speeds = _sub_axis(n_bp, self.n_coarse, self._speed_step(n_bp), self.cm)
+        return speeds, speeds
 
     def coarse(self) -> float:
         """The coarse stage: a sub-grid of the dense grid (``n_coarse`` points per axis) and of
