@@ -14,6 +14,7 @@ import math
 from pathlib import Path
 from unittest import mock
 
+import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
@@ -171,3 +172,30 @@ def test_coarse_grid_size_never_changes_the_verdict(name, n_coarse):
         cx = fast.counterexample
         assert exact_margin(cfg, cx.h, cx.v, cx.v1, cx.a1).margin == cx.margin < 0
         assert fast.falsifier.states <= slow.falsifier.states
+
+
+def test_states_outside_c_are_never_candidates():
+    """Where rho < 0 the states with b < -rho have h < 0: not states of C ∩ D (exact_margin
+    rejects them). Their float margins can be the least of all (here about -85 at v = v1 = 32,
+    where rho is about -434 m); they must not take the places kept for exact confirmation."""
+    text = NARROW_BRAKING.replace('''model = "braking"
+d0 = 2.0
+tau = 1.0
+a_e = 3.0
+a_l = 3.0''', '''model = "sampled-braking"
+d0 = "51/10"
+b = "29/10"
+B = "4/5"
+A = "3/10"
+eps = "7/10"''')
+    cfg = parse_config(text)
+    assert float(cfg.rho(np.array([32.0]), np.array([32.0]))[0]) < -400
+    s = Search(cfg, b_max=float(build_pieces(cfg).b_max))
+    s.coarse()
+    h = cfg.rho(np.array([w[2] for w in s.worst]), np.array([w[3] for w in s.worst])) + np.array(
+        [w[1] for w in s.worst])
+    assert h.min() >= -1e-6
+    res = certify(cfg, time_budget=60)
+    assert res.verdict is Verdict.FALSIFIED and res.falsifier.states == s.total  # the coarse stage answered
+    cx = res.counterexample
+    assert exact_margin(cfg, cx.h, cx.v, cx.v1, cx.a1).margin == cx.margin < 0
