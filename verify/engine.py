@@ -14,7 +14,6 @@ from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import Callable
 
-
 from controllers.exact import fraction_str
 
 from .claims import check_words, combine_no_brake_limit
@@ -178,8 +177,9 @@ def certify(config, *, tolerance: Fraction | None = None, time_budget: float = 1
         ``inconclusive``.
     worst_counterexample : bool
         ``False`` (default, :attr:`CounterexampleSearch.FIRST_CONFIRMED`): stop at the first
-        exactly confirmed counterexample -- the least float margin of the coarse grid, else a
-        prover's candidate, else of the dense stages (run only when some piece is not proven).
+        exactly confirmed counterexample -- the least float margin of the coarse stage, else of the
+        dense stages (run from the first piece the provers do not prove), else a prover's
+        candidate.
         ``True`` (:attr:`CounterexampleSearch.WORST_FOUND`):
         run the random and refinement stages too and report the worst exactly confirmed state.
         Both verdicts rest on an exact margin ``< 0``; only which counterexample differs.
