@@ -14,10 +14,7 @@ from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import Callable
 
-import sympy
-
 from controllers.exact import fraction_str
-from controllers.symbols import v as V, v1 as V1
 
 from .claims import check_words, combine_no_brake_limit
 from .falsifier import Counterexample, CounterexampleSearch, FalsifierStats, Search, confirm
@@ -180,8 +177,10 @@ def certify(config, *, tolerance: Fraction | None = None, time_budget: float = 1
         ``inconclusive``.
     worst_counterexample : bool
         ``False`` (default, :attr:`CounterexampleSearch.FIRST_CONFIRMED`): stop at the first
-        exactly confirmed counterexample -- the least float margin of the grid and breakpoint
-        stage, else a prover's candidate. ``True`` (:attr:`CounterexampleSearch.WORST_FOUND`):
+        exactly confirmed counterexample -- the least float margin of the coarse stage, else of the
+        dense stages (run from the first piece the provers do not prove), else a prover's
+        candidate.
+        ``True`` (:attr:`CounterexampleSearch.WORST_FOUND`):
         run the random and refinement stages too and report the worst exactly confirmed state.
         Both verdicts rest on an exact margin ``< 0``; only which counterexample differs.
     """
@@ -191,7 +190,7 @@ def certify(config, *, tolerance: Fraction | None = None, time_budget: float = 1
     notes: list[str] = []
 
     def tick(phase, t0):
-        timings[phase] = timings.get(phase, 0.0) + time.perf_counter() - t0
+        _tick(timings, phase, t0)
 
     t0 = time.perf_counter()
     from .assumption1 import check_assumption1
@@ -221,58 +220,22 @@ def certify(config, *, tolerance: Fraction | None = None, time_budget: float = 1
     fstats = None
     outcomes: list[PieceOutcome] = []
     if falsify_first:
-        # adaptive sample budget (issue 14): the grid and breakpoint states first; when they show
-        # no negative float margin the provers go next and the random/refinement stages run only
-        # if some piece is not proven.
-        #
-        # worst-found: the full search is the state sequence of the one-shot falsifier and its
-        # counterexample wins over anything the provers found, so verdicts and counterexamples
-        # are those of the one-shot falsifier.
-        #
-        # first-confirmed (the default): a negative float margin of the grid (else of the grid and
-        # breakpoint states) is confirmed exactly and answers at once; the random/refinement
-        # stages run only when no quick state confirms (or, under a tolerance eps, none confirms
-        # below -eps, so that the tolerance decision sees the counterexamples the exhaustive
-        # search would). A confirmed prover candidate answers likewise.
         t0 = time.perf_counter()
         if progress:
             progress("falsifier", 0, 1)
         search = Search(config, b_max=float(pset.b_max), seed=seed)
         below = Fraction(0) if tolerance is None else -tolerance
         if worst_counterexample:
+            # worst-found: the full search is the state sequence of the one-shot falsifier and its
+            # counterexample wins over anything the provers found, so verdicts and counterexamples
+            # are those of the one-shot falsifier
             quick_min = search.quick()
-        else:
-            # first-confirmed: a negative margin on the grid is confirmed before the breakpoint
-            # states are sampled at all
-            if search.grid() < 0:
-                counterexample = search.confirm_worst(below=below)
-            quick_min = search.min_margin if counterexample is not None else search.breakpoints()
-        tick("falsifier", t0)
-        if counterexample is not None:
-            pass  # confirmed exactly on the grid: the answer
-        elif not quick_min >= 0:  # a negative float margin (or nothing sampled): search on
-            t0 = time.perf_counter()
-            if not worst_counterexample and quick_min < 0:
-                counterexample = search.confirm_worst(below=below)
-            if counterexample is None:
-                counterexample = search.finish(deadline=min(deadline, time.perf_counter() + 10))
             tick("falsifier", t0)
+            counterexample, outcomes = _search_then_prove(config, pset, search, quick_min, deadline, progress,
+                                                          tolerance, timings)
         else:
-            t0 = time.perf_counter()
-            outcomes, prover_cx = _prove_all(config, pset, deadline, progress, tolerance=None)
-            tick("provers", t0)
-            first = not worst_counterexample and prover_cx is not None and (
-                tolerance is None or prover_cx.margin < -tolerance)
-            if first:
-                counterexample = prover_cx
-            elif not pset.pieces or not _all_proven(outcomes, pset) or prover_cx is not None:
-                t0 = time.perf_counter()
-                counterexample = search.finish(deadline=min(deadline, time.perf_counter() + 10))
-                tick("falsifier", t0)
-                if counterexample is not None:
-                    outcomes = []  # as when the falsifier runs first: the counterexample decides
-                else:
-                    counterexample = prover_cx
+            counterexample, outcomes = _first_confirmed(config, pset, search, below, deadline, progress,
+                                                        tolerance, timings, t0)
         fstats = search.stats(CounterexampleSearch.WORST_FOUND if worst_counterexample
                               else CounterexampleSearch.FIRST_CONFIRMED)
     if counterexample is None and not outcomes:
@@ -334,6 +297,97 @@ def certify(config, *, tolerance: Fraction | None = None, time_budget: float = 1
         seconds=time.perf_counter() - t_start, notes=notes)
 
 
+def _tick(timings: dict[str, float], phase: str, t0: float) -> None:
+    timings[phase] = timings.get(phase, 0.0) + time.perf_counter() - t0
+
+
+def _first_confirmed(config, pset: PieceSet, search: Search, below: Fraction, deadline: float, progress,
+                     tolerance: Fraction | None, timings: dict[str, float], t0: float
+                     ) -> tuple[Counterexample | None, list[PieceOutcome]]:
+    """The default schedule (first-confirmed, issue 14's adaptive sample budget).
+
+    The coarse stage (:meth:`Search.coarse`: a sub-grid of the dense grid and of the breakpoint
+    states, about a millisecond) answers almost every falsified instance: its negative float
+    margins are confirmed exactly and the first confirmed one (margin ``< below``) is the
+    answer. When it shows no negative float margin the provers run at once, so a certified
+    instance pays the coarse stage only, not the dense grid and the breakpoint states. The
+    dense stages (rest of the grid and breakpoints, random states, refinement; each confirmed)
+    run at the first piece that is not proven, and a counterexample they confirm ends the
+    proofs; or after the proofs when a prover's counterexample is not below the tolerance.
+
+    The trade-off: a falsified instance that only the dense stages reveal pays the provers up
+    to the first piece they do not prove (usually the prover itself turns the negative region
+    into an exactly confirmed candidate). Measured on the benchmark set and random
+    configurations, the coarse stage answers as many falsified instances as the whole grid
+    and breakpoint stage (docs/proof-methods.md#sampling-falsifier). When the coarse stage has
+    negative float margins of which none confirms (margins within rounding of 0, or under a
+    tolerance none below ``-eps``), or no admissible state, the dense stages run before the
+    provers, as in the one-shot search.
+    """
+    counterexample: Counterexample | None = None
+    outcomes: list[PieceOutcome] = []
+    coarse_min = search.coarse()
+    if coarse_min < 0:
+        counterexample = search.confirm_worst(below=below)
+    _tick(timings, "falsifier", t0)
+    if counterexample is not None or not coarse_min >= 0:
+        if counterexample is None:
+            t0 = time.perf_counter()
+            counterexample = search.rest(below=below, deadline=min(deadline, time.perf_counter() + 10))
+            _tick(timings, "falsifier", t0)
+        return counterexample, outcomes
+    dense: list[Counterexample | None] = []  # the dense stages' answer, once they ran
+    dense_seconds = [0.0]
+
+    def run_dense() -> bool:
+        t1 = time.perf_counter()
+        dense.append(search.rest(below=below, deadline=min(deadline, time.perf_counter() + 10)))
+        dense_seconds[0] = time.perf_counter() - t1
+        _tick(timings, "falsifier", t1)
+        return dense[0] is not None
+
+    t0 = time.perf_counter()
+    # the dense stages run as soon as a piece is not proven (certified is then out of reach): a
+    # counterexample they confirm ends the proofs of the remaining pieces
+    outcomes, prover_cx = _prove_all(config, pset, deadline, progress, tolerance=None, on_unproven=run_dense)
+    timings["provers"] = timings.get("provers", 0.0) + time.perf_counter() - t0 - dense_seconds[0]
+    if dense and dense[0] is not None:
+        return dense[0], []  # as when the falsifier runs first: the counterexample decides
+    if prover_cx is not None and (tolerance is None or prover_cx.margin < -tolerance):
+        return prover_cx, outcomes
+    if pset.pieces and _all_proven(outcomes, pset) and prover_cx is None:
+        return None, outcomes
+    if not dense and run_dense():
+        return dense[0], []
+    return prover_cx, outcomes
+
+
+def _search_then_prove(config, pset: PieceSet, search: Search, quick_min: float, deadline: float, progress,
+                       tolerance: Fraction | None, timings: dict[str, float]
+                       ) -> tuple[Counterexample | None, list[PieceOutcome]]:
+    """The worst-found schedule after the grid and breakpoint states: a negative float margin
+    (or nothing sampled) runs the random and refinement stages at once; otherwise the provers go
+    next and those stages run only if some piece is not proven. Its counterexample is the one of
+    the one-shot falsifier (:func:`verify.falsifier.falsify`, same states, same seed)."""
+    outcomes: list[PieceOutcome] = []
+    if not quick_min >= 0:
+        t0 = time.perf_counter()
+        counterexample = search.finish(deadline=min(deadline, time.perf_counter() + 10))
+        _tick(timings, "falsifier", t0)
+        return counterexample, outcomes
+    t0 = time.perf_counter()
+    outcomes, prover_cx = _prove_all(config, pset, deadline, progress, tolerance=None)
+    _tick(timings, "provers", t0)
+    if not pset.pieces or not _all_proven(outcomes, pset) or prover_cx is not None:
+        t0 = time.perf_counter()
+        counterexample = search.finish(deadline=min(deadline, time.perf_counter() + 10))
+        _tick(timings, "falsifier", t0)
+        if counterexample is not None:
+            return counterexample, []  # as when the falsifier runs first: the counterexample decides
+        return prover_cx, outcomes
+    return None, outcomes
+
+
 #: how the note on a tolerance claim that was asked for and not established starts
 _TOLERANCE_NOTE = "the claim under tolerance"
 
@@ -348,12 +402,15 @@ def _all_proven(outcomes: list[PieceOutcome], pset: PieceSet) -> bool:
     return len(outcomes) == len(pset.pieces) and all(o.proof.status is PieceStatus.PROVEN for o in outcomes)
 
 
-def _prove_all(config, pset: PieceSet, deadline: float, progress, *, tolerance: Fraction | None
-               ) -> tuple[list[PieceOutcome], Counterexample | None]:
+def _prove_all(config, pset: PieceSet, deadline: float, progress, *, tolerance: Fraction | None,
+               on_unproven: Callable[[], bool] | None = None) -> tuple[list[PieceOutcome], Counterexample | None]:
     """Prove every piece (``m >= -tolerance``); stop at the first exactly confirmed counterexample.
 
     A counterexample found under a tolerance is one of the exact claim too (its ``b >= 0`` and its
     margin is ``< -eps < 0``); candidates with ``b < 0`` are not states of C and are not reported.
+    ``on_unproven`` is called once, at the first piece that is neither proven nor refuted by a
+    confirmed candidate (the claim can then no longer be certified); if it returns True the
+    remaining pieces are not tried.
     """
     outcomes: list[PieceOutcome] = []
     below = Fraction(0) if tolerance is None else -tolerance
@@ -369,6 +426,10 @@ def _prove_all(config, pset: PieceSet, deadline: float, progress, *, tolerance: 
             cx = _confirm_candidates(config, pc, pr.candidates, below=below)
             if cx is not None:
                 return outcomes, cx
+        if pr.status is not PieceStatus.PROVEN and on_unproven is not None:
+            stop, on_unproven = on_unproven(), None
+            if stop:
+                return outcomes, None
     if progress:
         progress("provers", n, n)
     return outcomes, None
