@@ -18,17 +18,22 @@ and shows its traceback.
 
 from __future__ import annotations
 
-import importlib
 import os
-import pkgutil
-import signal
 import sys
 
-import click
+from .interrupts import exit_while_loading, interrupt_guard, loading_done
 
-from controllers.errors import CbfcertError
+# a Ctrl-C while the program loads click and the commands exits 130 quietly (nothing to clean up)
+_LOADING = exit_while_loading(__name__ == "__main__" or os.path.basename(sys.argv[0]) == "cbfcert")
 
-from .exit_codes import ExitCode, Interrupted, exit_code_epilog
+import importlib  # noqa: E402
+import pkgutil  # noqa: E402
+
+import click  # noqa: E402
+
+from controllers.errors import CbfcertError  # noqa: E402
+
+from .exit_codes import ExitCode, Interrupted, exit_code_epilog  # noqa: E402
 
 __all__ = ["cli", "main", "EXIT_OK", "EXIT_FAIL", "EXIT_BAD_INPUT", "EXIT_UNDECIDED", "EXIT_INTERRUPTED"]
 
@@ -83,6 +88,7 @@ def _add_commands() -> None:
 
 
 _add_commands()
+loading_done(_LOADING)
 
 
 def _bad_input_reason(err: BaseException) -> str | None:
@@ -103,10 +109,6 @@ def _bad_input_reason(err: BaseException) -> str | None:
     return None
 
 
-def _on_sigterm(signum, frame):  # noqa: ARG001
-    raise Interrupted("terminated (SIGTERM)")
-
-
 def _interrupt_exit(exc: BaseException | None) -> None:
     line = exc.line() if isinstance(exc, Interrupted) else "interrupted"
     click.echo(f"{line}", err=True)
@@ -115,12 +117,7 @@ def _interrupt_exit(exc: BaseException | None) -> None:
 
 def main(argv: list[str] | None = None) -> None:
     """Console-script entry point: run the CLI, mapping errors to the codes of :mod:`verify.exit_codes`."""
-    previous = None
-    try:
-        previous = signal.signal(signal.SIGTERM, _on_sigterm)
-    except ValueError:  # not the main thread (e.g. called from a test thread)
-        previous = None
-    try:
+    with interrupt_guard():
         try:
             rv = cli.main(args=argv, prog_name="cbfcert", standalone_mode=False)
         except click.exceptions.Abort as err:  # click turns KeyboardInterrupt into Abort
@@ -147,9 +144,6 @@ def main(argv: list[str] | None = None) -> None:
                 _silence_stdout()
             click.echo(f"error: {reason}", err=True)
             sys.exit(EXIT_BAD_INPUT)
-    finally:
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
     sys.exit(rv if isinstance(rv, int) else EXIT_OK)
 
 
