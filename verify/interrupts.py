@@ -17,6 +17,9 @@ ten was lost that way and a 100000-trial search ran on for minutes.
   thread calls :func:`_thread.interrupt_main`, which runs the handler once more in the main
   thread at its next boundary, outside the callback, where the exception propagates (if that
   boundary is in a callback again, the hook sees it again). Nothing is printed for it;
+* a watchdog thread: while the command still runs 2 s after the signal (an interrupt
+  dropped where no hook sees it, e.g. a bare ``except:`` in a library), it delivers the
+  interrupt again, every 2 s;
 * a second signal while the first is unwinding (something is stuck: the user presses Ctrl-C
   again) kills the worker processes and exits 130 at once with :func:`os._exit`. Files are
   written atomically (:mod:`controllers.files`), so each is complete or absent; a sweep's
@@ -29,6 +32,7 @@ is nothing to clean up yet, and Python's default would print an import traceback
 
 from __future__ import annotations
 
+import _thread
 import contextlib
 import multiprocessing
 import os
@@ -45,6 +49,8 @@ __all__ = ["interrupt_guard", "InterruptState", "exit_while_loading", "loading_d
 
 #: Wait before delivering a dropped interrupt again [s].
 _REDELIVERY_DELAY = 0.02
+#: While a command interrupted this long ago still runs, it is interrupted again [s].
+_WATCHDOG_PERIOD = 2.0
 
 
 class InterruptState:
@@ -55,7 +61,7 @@ class InterruptState:
     signals : int
         Signals (SIGINT, SIGTERM) received from outside, not counting re-deliveries.
     redelivered : int
-        Interrupts dropped in a callback and delivered again.
+        Interrupts delivered again (dropped in a callback, or the watchdog's).
     """
 
     def __init__(self) -> None:
@@ -87,6 +93,8 @@ def _make_handler(state: InterruptState):
             state.last = signum
             if state.signals >= 2:
                 _hard_exit("interrupted again: stopped at once")
+            threading.Thread(target=_watch, args=(state,), name="cbfcert-interrupt-watchdog",
+                             daemon=True).start()
         if state.last == signal.SIGTERM:
             raise Interrupted("terminated (SIGTERM)")
         raise KeyboardInterrupt
@@ -100,7 +108,6 @@ def _make_unraisable_hook(state: InterruptState, previous):
             previous(unraisable)
             return
         # dropped in a gc callback / __del__: deliver it again from outside that frame
-        state.redelivered += 1
         threading.Thread(target=_redeliver, args=(state,), name="cbfcert-redeliver-interrupt",
                          daemon=True).start()
 
@@ -111,12 +118,29 @@ def _redeliver(state: InterruptState) -> None:
     # wait until the main thread has left the hook (an exception raised in the hook itself
     # would be dropped for good) and, very likely, the collection that called it
     time.sleep(_REDELIVERY_DELAY)
-    with state.lock:
-        if state.active:
-            state.pending_redelivery = True
-            import _thread
+    _interrupt_main(state)
 
-            _thread.interrupt_main(state.last)
+
+def _watch(state: InterruptState) -> None:
+    # the safety net for an interrupt dropped where no hook sees it (a bare ``except:`` in a
+    # library, a C extension clearing the error): while the command still runs, interrupt it
+    # again. A cleanup that must not be cut short ignores the signals meanwhile
+    # (verify.workers.shutdown_pool); interrupt_main is a no-op then.
+    while True:
+        time.sleep(_WATCHDOG_PERIOD)
+        if not _interrupt_main(state):
+            return
+
+
+def _interrupt_main(state: InterruptState) -> bool:
+    """Run the handler of ``state.last`` again in the main thread; ``False`` once the guard is off."""
+    with state.lock:
+        if not state.active:
+            return False
+        state.redelivered += 1
+        state.pending_redelivery = True
+        _thread.interrupt_main(state.last)
+        return True
 
 
 @contextlib.contextmanager
