@@ -4,6 +4,13 @@ Workers ignore SIGINT: a Ctrl-C in a terminal reaches the whole process group, a
 worker dying of ``KeyboardInterrupt`` prints its own traceback (one per worker and task).
 The parent alone handles the interrupt and then :func:`shutdown_pool` terminates the
 workers, so none is left running and nothing is printed twice.
+
+A worker ignores SIGINT from its first instruction, not only once its initializer runs: the
+pool starts workers (on ``submit``) with SIGINT *blocked* in the starting thread, and a
+blocked signal stays blocked across ``fork``/``exec``. Otherwise a Ctrl-C during a worker's
+start-up (its imports take about a second) printed a ``spawn_main`` traceback. The parent
+loses nothing: a SIGINT arriving meanwhile is handled by another thread's C handler, or
+stays pending until the mask is restored a few milliseconds later.
 """
 
 from __future__ import annotations
@@ -21,14 +28,36 @@ def _ignore_interrupts() -> None:  # runs in each worker (top-level: picklable f
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
+@contextlib.contextmanager
+def _sigint_blocked():
+    """SIGINT blocked in this thread for the ``with`` block (a process started meanwhile
+    inherits the block); nothing where the platform has no signal masks."""
+    if not hasattr(signal, "pthread_sigmask"):
+        yield
+        return
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
+class _InterruptProofPool(cf.ProcessPoolExecutor):
+    """A process pool whose workers are started with SIGINT blocked (they spawn on ``submit``)."""
+
+    def submit(self, fn, /, *args, **kwargs):  # noqa: D102
+        with _sigint_blocked():
+            return super().submit(fn, *args, **kwargs)
+
+
 def process_pool(workers: int | None) -> cf.ProcessPoolExecutor:
-    """A ``spawn`` process pool whose workers ignore SIGINT.
+    """A ``spawn`` process pool whose workers ignore SIGINT from their start.
 
     spawn: each worker starts clean with the parent's current ``sys.path`` (forkserver
     would freeze ``sys.path`` when its server first starts; fork is unsafe with threads).
     """
-    return cf.ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
-                                  initializer=_ignore_interrupts)
+    return _InterruptProofPool(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
+                               initializer=_ignore_interrupts)
 
 
 def shutdown_pool(pool: cf.ProcessPoolExecutor, *, interrupted: bool) -> None:

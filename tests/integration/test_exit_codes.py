@@ -45,10 +45,12 @@ def _running_in_group(pgid: int) -> list[str]:
     return [line for line in out.splitlines() if line.split() and not line.split()[1].startswith("Z")]
 
 
-def _interrupt(args: list[str], cwd: Path, *, after_cpu: float, to_group: bool) -> tuple[int, str, float]:
+def _interrupt(args: list[str], cwd: Path, *, after_cpu: float, to_group: bool,
+               ready=lambda: True) -> tuple[int, str, float]:
     """Run ``cbfcert ARGS`` in its own process group, send SIGINT once the group has used
     ``after_cpu`` CPU seconds (CPU, not wall time: on a loaded machine the imports alone can take
-    many wall seconds), to the whole group as a terminal does or to the command alone.
+    many wall seconds) and ``ready()`` holds, to the whole group as a terminal does or to the
+    command alone.
     Returns (exit code, stderr, seconds from SIGINT to exit); fails if it does not exit within
     :data:`PROMPT` or leaves a process of its group running."""
     env = dict(os.environ, PYTHONPATH=str(ROOT), PYTHONUNBUFFERED="1")
@@ -59,7 +61,7 @@ def _interrupt(args: list[str], cwd: Path, *, after_cpu: float, to_group: bool) 
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         deadline = time.monotonic() + 300
-        while (_group_cpu_seconds(proc.pid) < after_cpu and time.monotonic() < deadline
+        while ((_group_cpu_seconds(proc.pid) < after_cpu or not ready()) and time.monotonic() < deadline
                and proc.poll() is None):
             time.sleep(0.05)
         assert proc.poll() is None, ("finished before the interrupt", proc.communicate())
@@ -128,20 +130,22 @@ def test_ctrl_c_at_many_moments_under_load(tmp_path: Path) -> None:
             _assert_interrupted(code, err)
 
 
-#: The long commands: (name, arguments, CPU seconds of the group before the interrupt).
+#: The long commands: (name, arguments, CPU seconds of the group before the interrupt: about
+#: 40 % of the command's work on an idle machine, so the interrupt lands inside the work).
 LONG_COMMANDS = [
     # a robust certificate (lag and measurement errors): ~6 s of provers on an idle machine
     ("certify", ["certify", str(EXAMPLES / "touching_zero.toml"), "--lag", "0.5", "--error-h", "0.3",
-                 "--error-v", "0.1", "--time-budget", "600", "--no-report", "--out", "OUT"], 2.5),
+                 "--error-v", "0.1", "--time-budget", "600", "--no-report", "--out", "OUT"], 2.0),
     ("region", ["region", str(EXAMPLES / "molnar_chart.toml"), "--axes", "alpha,beta", "--range", "alpha=0:1.2",
-                "--range", "beta=0:1.2", "--tightness", "0.999", "--time-budget", "600", "--out", "OUT"], 4.0),
+                "--range", "beta=0:1.2", "--tightness", "0.999", "--time-budget", "600", "--out", "OUT"], 2.0),
     ("region-workers", ["region", str(EXAMPLES / "molnar_chart.toml"), "--axes", "alpha,beta",
                         "--range", "alpha=0:1.2", "--range", "beta=0:1.2", "--tightness", "0.999",
-                        "--time-budget", "600", "--workers", "2", "--out", "OUT"], 6.0),
-    ("sweep", ["sweep", str(EXAMPLES / "touching_zero.toml"), "--over", "alpha=0.1:0.9:9",
-               "--over", "beta=0.1,0.2,0.3", "--workers", "2", "--time-budget", "30", "--out", "OUT"], 6.0),
+                        "--time-budget", "600", "--workers", "2", "--out", "OUT"], 3.0),
+    # 1066 points (about a minute); interrupted once three are in sweep.jsonl (see below)
+    ("sweep", ["sweep", str(EXAMPLES / "touching_zero.toml"), "--over", "alpha=0.1:0.9:41",
+               "--over", "beta=0.1:0.6:26", "--workers", "2", "--time-budget", "30", "--out", "OUT"], 0.0),
     ("envelope", ["envelope", str(PRESETS / "highway.toml"), "--set", "domain.closing_max=1",
-                  "--over", "domain.v.lo", "--time-budget", "60", "--out", "OUT"], 4.0),
+                  "--over", "domain.v.lo", "--rel-width", "0.0000001", "--time-budget", "60", "--out", "OUT"], 4.0),
     ("implementation-limit", ["implementation-limit", str(EXAMPLES / "touching_zero.toml"), "--over", "lag",
                               "--out", "OUT"], 4.0),
 ]
@@ -152,9 +156,14 @@ LONG_COMMANDS = [
 def test_every_long_command_exits_130_on_ctrl_c(tmp_path: Path, name: str, args: list[str], after: float) -> None:
     out = tmp_path / "out"
     args = [str(out) if a == "OUT" else a for a in args]
-    code, err, seconds = _interrupt(args, tmp_path, after_cpu=after, to_group=True)
+    results = out / "sweep.jsonl"
+
+    def ready() -> bool:  # a sweep: inside the work once points are done (a header line, then one per point)
+        return name != "sweep" or (results.exists() and len(results.read_bytes().splitlines()) >= 4)
+
+    code, err, _ = _interrupt(args, tmp_path, after_cpu=after, to_group=True, ready=ready)
     _assert_interrupted(code, err)
-    if name == "sweep" and (out / "sweep.jsonl").exists():
-        # interrupted inside the sweep: the line says how to continue it
+    if name == "sweep":  # the finished points are kept, and the line says how to continue
         assert "--resume" in err.strip().splitlines()[-1], err
+        assert len(results.read_bytes().splitlines()) >= 4
     assert not list(out.rglob("*.tmp*")), "a half-written temporary file was left"

@@ -193,3 +193,20 @@ def test_sigterm_raises_interrupted_and_the_handlers_are_restored() -> None:
     """
     p = _run(code)
     assert p.stdout.split("\n")[:2] == ["terminated (SIGTERM)", "True"], p
+
+
+@pytest.mark.skipif(not hasattr(signal, "pthread_sigmask"), reason="no signal masks")
+def test_pool_workers_are_born_with_sigint_blocked() -> None:
+    # blocked from the first instruction (inherited), not only ignored once the initializer ran:
+    # a Ctrl-C during a worker's start-up must not print a spawn_main traceback
+    from verify.workers import process_pool, shutdown_pool
+
+    pool = process_pool(1)
+    try:
+        blocked = pool.submit(signal.pthread_sigmask, signal.SIG_BLOCK, []).result(timeout=120)
+        handler = pool.submit(signal.getsignal, signal.SIGINT).result(timeout=120)
+    finally:
+        shutdown_pool(pool, interrupted=False)
+    assert signal.SIGINT in blocked
+    assert handler == signal.SIG_IGN
+    assert signal.SIGINT not in signal.pthread_sigmask(signal.SIG_BLOCK, [])  # the parent: unchanged
