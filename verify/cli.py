@@ -21,7 +21,7 @@ from __future__ import annotations
 import os
 import sys
 
-from .interrupts import exit_while_loading, interrupt_guard, loading_done
+from .interrupts import exit_while_loading, forget_caught_interrupt, interrupt_guard, loading_done
 
 # a Ctrl-C while the program loads click and the commands exits 130 quietly (nothing to clean up)
 _LOADING = exit_while_loading(__name__ == "__main__" or os.path.basename(sys.argv[0]) == "cbfcert")
@@ -112,6 +112,7 @@ def _bad_input_reason(err: BaseException) -> str | None:
 def _interrupt_exit(exc: BaseException | None) -> None:
     line = exc.line() if isinstance(exc, Interrupted) else "interrupted"
     click.echo(f"{line}", err=True)
+    forget_caught_interrupt()  # else `python -m verify.cli` may end by SIGINT, not with 130
     sys.exit(EXIT_INTERRUPTED)
 
 

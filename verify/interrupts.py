@@ -44,7 +44,7 @@ from collections.abc import Iterator
 
 from .exit_codes import ExitCode, Interrupted
 
-__all__ = ["interrupt_guard", "InterruptState", "exit_while_loading", "loading_done"]
+__all__ = ["interrupt_guard", "InterruptState", "exit_while_loading", "loading_done", "forget_caught_interrupt"]
 
 
 #: Wait before delivering a dropped interrupt again [s].
@@ -192,3 +192,15 @@ def loading_done(previous: tuple | None) -> None:
     if previous is not None:
         signal.signal(signal.SIGINT, previous[0])
         signal.signal(signal.SIGTERM, previous[1])
+
+
+def forget_caught_interrupt() -> None:
+    """Let ``sys.exit(130)`` exit with 130 after an interrupt was caught.
+
+    CPython (3.11) marks an interrupt "unhandled" when a ``KeyboardInterrupt`` leaves code run
+    by ``exec`` of a *string* -- ``dataclasses`` and ``namedtuple`` build their methods that
+    way, so an interrupt during an import often does -- even when an outer ``except`` then
+    handles it; ``python -m`` then kills itself with SIGINT at exit (status -2, not 130). Each
+    ``exec`` of a string clears the mark first; an empty one clears it and sets nothing.
+    """
+    exec("pass")  # noqa: S102 -- a constant string: clears the mark (see the docstring)

@@ -167,3 +167,18 @@ def test_every_long_command_exits_130_on_ctrl_c(tmp_path: Path, name: str, args:
         assert "--resume" in err.strip().splitlines()[-1], err
         assert len(results.read_bytes().splitlines()) >= 4
     assert not list(out.rglob("*.tmp*")), "a half-written temporary file was left"
+
+
+@pytest.mark.slow
+def test_report_exits_130_on_ctrl_c(tmp_path: Path) -> None:
+    # the result to render: a certificate (certify writes it in ~3 s)
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    subprocess.run([sys.executable, "-m", "verify.cli", "certify", str(EXAMPLES / "touching_zero.toml"), "--no-report",
+                    "--out", str(tmp_path / "cert"), "--json"], env=env, cwd=tmp_path, check=True,
+                   capture_output=True, timeout=600)
+    out = tmp_path / "rep"
+    # md and pdf take ~1.5 CPU s in all; 0.6 s is inside the imports of the renderer or the rendering
+    code, err, _ = _interrupt(["report", str(tmp_path / "cert" / "certificate.json"), "--format", "md,pdf",
+                               "--out", str(out)], tmp_path, after_cpu=0.6, to_group=True)
+    _assert_interrupted(code, err)
+    assert not list(out.rglob("*.tmp*")) if out.exists() else True, "a half-written temporary file was left"

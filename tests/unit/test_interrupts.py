@@ -210,3 +210,22 @@ def test_pool_workers_are_born_with_sigint_blocked() -> None:
     assert signal.SIGINT in blocked
     assert handler == signal.SIG_IGN
     assert signal.SIGINT not in signal.pthread_sigmask(signal.SIG_BLOCK, [])  # the parent: unchanged
+
+
+def test_an_interrupt_caught_after_an_exec_of_a_string_still_exits_130(tmp_path: Path) -> None:
+    # CPython marks it "unhandled" when it leaves exec(str) (dataclasses build methods so) and
+    # `python -m` then kills itself by SIGINT at exit, whatever sys.exit said
+    (tmp_path / "interrupted_in_exec.py").write_text(textwrap.dedent("""
+        import sys
+        from verify.interrupts import forget_caught_interrupt
+        try:
+            exec("raise KeyboardInterrupt")
+        except KeyboardInterrupt:
+            if sys.argv[1:] == ["forget"]:
+                forget_caught_interrupt()
+        sys.exit(130)
+    """))
+    env = dict(os.environ, PYTHONPATH=f"{ROOT}{os.pathsep}{tmp_path}")
+    codes = [subprocess.run([sys.executable, "-m", "interrupted_in_exec", *arg], env=env, cwd=tmp_path,
+                            timeout=60).returncode for arg in ([], ["forget"])]
+    assert codes == [-signal.SIGINT, 130]
