@@ -54,7 +54,8 @@ _WATCHDOG_PERIOD = 2.0
 
 
 class InterruptState:
-    """What the guard of one command has seen (mutable: the signal handlers update it).
+    """What the guard of one command has seen. Mutable (not a frozen result): the signal
+    handlers, the unraisable hook and the helper threads update it while the command runs.
 
     Attributes
     ----------
@@ -62,6 +63,14 @@ class InterruptState:
         Signals (SIGINT, SIGTERM) received from outside, not counting re-deliveries.
     redelivered : int
         Interrupts delivered again (dropped in a callback, or the watchdog's).
+    active : bool
+        The guard is installed (re-deliveries stop once it is not).
+    last : int
+        The last signal received (what a re-delivery repeats: SIGINT or SIGTERM).
+    pending_redelivery : bool
+        The next handler call is a re-delivery, not a new signal (it is not counted).
+    lock : threading.Lock
+        Orders a re-delivery against the guard's removal.
     """
 
     def __init__(self) -> None:
