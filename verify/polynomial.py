@@ -517,19 +517,40 @@ def to_unit_box(p: Poly, lo: Sequence[Fraction], hi: Sequence[Fraction],
     """:func:`_to_unit_box` memoised on ``(p, lo, hi, degrees)``: pieces of one configuration
     share constraints on the same boxes (half the transforms of a certify run are repeats).
 
+    The memo key is made of Python integers only: the terms ``(e, numerator, denominator)`` of
+    ``p`` and, per axis, the integers ``(a, c, d)`` of ``lo = a/d``, ``hi = (a + c)/d`` (which
+    the transform needs anyway). Hashing ``Fraction`` objects instead (``Fraction.__hash__``
+    is a modular inverse, recomputed at every call) was a third of the cost of a memo hit.
+    The key determines the value exactly (a different term order is merely a miss).
+
     The result is shared, so its tensor is made read-only; the value is the same either way.
     """
-    # equal rationals hash and compare equal whether int or Fraction: no conversion needed
-    key = (tuple(sorted(p.items())), tuple(lo), tuple(hi), tuple(degrees))
+    terms = []
+    for e, c in p.items():
+        c = _rational(c)
+        terms.append((e, c.numerator, c.denominator))
+    axes = tuple(_axis_ints(lo[ax], hi[ax]) for ax in range(len(degrees)))
+    key = (tuple(terms), axes, tuple(degrees))
     hit = _UNIT_MEMO.get(key)
     if hit is not None:
         return hit
-    up = _to_unit_box(p, lo, hi, degrees)
+    up = _unit_from_ints(terms, axes, tuple(degrees))
     up.coeffs.flags.writeable = False
     if len(_UNIT_MEMO) >= _UNIT_MEMO_MAX:
         _UNIT_MEMO.clear()
     _UNIT_MEMO[key] = up
     return up
+
+
+def _axis_ints(lo, hi) -> tuple[int, int, int]:
+    """``(a, c, d)`` with ``lo = a/d``, ``hi - lo = c/d`` and ``d`` the lcm of the reduced
+    denominators of ``lo`` and ``hi`` (equal to that of ``lo`` and ``hi - lo``: each of the
+    three denominators divides the lcm of the other two), without a ``Fraction`` subtraction."""
+    lo_f, hi_f = _rational(lo), _rational(hi)
+    ld, hd = lo_f.denominator, hi_f.denominator
+    d = ld if ld == hd else lcm(ld, hd)
+    a = lo_f.numerator * (d // ld)
+    return a, hi_f.numerator * (d // hd) - a, d
 
 
 def _to_unit_box(p: Poly, lo: Sequence[Fraction], hi: Sequence[Fraction],
@@ -542,36 +563,55 @@ def _to_unit_box(p: Poly, lo: Sequence[Fraction], hi: Sequence[Fraction],
     by the gcd ``g`` of ``K`` and all its coefficients gives exactly the reduced tensor and
     scale of :func:`to_unit_box_reference` (the lcm of the reduced denominators is ``K / g``).
     """
+    terms = []
+    for e, c in p.items():
+        c = _rational(c)
+        terms.append((e, c.numerator, c.denominator))
+    axes = tuple(_axis_ints(lo[ax], hi[ax]) for ax in range(len(degrees)))
+    return _unit_from_ints(terms, axes, tuple(degrees))
+
+
+def _unit_from_ints(terms, axes, degrees: tuple[int, ...]) -> UnitPolynomial:
+    """:func:`_to_unit_box` on integers: ``terms`` ``(e, num, den)``, ``axes`` ``(a, c, d)``.
+
+    The tensor is accumulated in a flat list of Python ints (row-major, the layout of
+    ``np.ndarray.flat``) and wrapped in an array once: indexing an object array per term
+    cost more than the products on the small tensors of a piece."""
     n = len(degrees)
-    for e in p:
+    for e, _, _ in terms:
         if any(k > d for k, d in zip(e, degrees)):
             raise ValueError("degree tuple too small for polynomial")
     shape = tuple(d + 1 for d in degrees)
-    L = 1
-    for c in p.values():
-        L = lcm(L, _rational(c).denominator)
-    axes = []
+    size = 1
+    strides = [0] * n
+    for ax in range(n - 1, -1, -1):
+        strides[ax] = size
+        size *= shape[ax]
+    L = lcm(*(den for _, _, den in terms)) if terms else 1
     K = L
+    rows_of = []
     for ax in range(n):
-        lo_f = _rational(lo[ax])
-        w_f = _rational(hi[ax]) - lo_f
-        d = lcm(lo_f.denominator, w_f.denominator)
-        a, c = lo_f.numerator * (d // lo_f.denominator), w_f.numerator * (d // w_f.denominator)
-        axes.append(_axis_rows(a, c, d, degrees[ax]))
+        a, c, d = axes[ax]
+        rows_of.append(_axis_rows(a, c, d, degrees[ax]))
         K *= d ** degrees[ax]
     # Python integers on both backends: for these small tensors they beat fmpz_mpoly products
     # (measured 2.5x on the pieces of the benchmark set, tests/benchmarks/bench_engine.py)
-    ints = np.zeros(shape, dtype=object)
-    _unit_tensor_python(p, L, axes, ints, n)
-    g = K
-    for x in ints.flat:
-        if x:
-            g = gcd(g, x)
-            if g == 1:
-                break
+    flat = [0] * size
+    for e, num, den in terms:
+        # the partial products over the axes, with their flat offsets: (offset, value) pairs
+        acc = [(0, num * (L // den))]
+        for ax in range(n):
+            row = rows_of[ax][e[ax]]
+            st = strides[ax]
+            acc = [(off + m * st, v * r) for off, v in acc for m, r in enumerate(row)]
+        for off, v in acc:
+            flat[off] += v
+    g = gcd(K, *flat)
     if g != 1:
-        ints = ints // g
-    return UnitPolynomial(coeffs=ints, scale=Fraction(K // g))
+        flat = [x // g for x in flat]
+    ints = np.empty(size, dtype=object)
+    ints[:] = flat
+    return UnitPolynomial(coeffs=ints.reshape(shape), scale=Fraction(K // g))
 
 
 def _rational(x):
@@ -588,20 +628,6 @@ def _axis_rows(a: int, c: int, d: int, deg: int) -> tuple[tuple[int, ...], ...]:
     for i in range(deg + 1):
         rows.append(tuple(comb(i, m) * a ** (i - m) * c ** m * d ** (deg - i) for m in range(i + 1)))
     return tuple(rows)
-
-
-def _unit_tensor_python(p: Poly, L: int, axes, ints: np.ndarray, n: int) -> None:
-    from itertools import product
-
-    for e, c in p.items():
-        c = _rational(c)
-        k = c.numerator * (L // c.denominator)
-        rows = [axes[ax][e[ax]] for ax in range(n)]
-        for idx in product(*(range(len(r)) for r in rows)):
-            t = k
-            for r, m in zip(rows, idx):
-                t *= r[m]
-            ints[idx] += t
 
 
 def _axis_matrix(lo: Fraction, w: Fraction, d: int) -> list[list[Fraction]]:
