@@ -211,8 +211,10 @@ def ipoly_bounder(p: IPoly):
     An affine ``p = c00 + c10 v + c01 v1`` with rational (point) coefficients has as its
     centred and its corner form the exact range ``c00 + min/max(c10 vlo, c10 vhi) +
     min/max(c01 v1lo, c01 v1hi)`` (a point scaling and a sum of independent intervals are
-    exact in interval arithmetic), so that range is computed directly; every other ``p`` goes
-    through :func:`ipoly_bounds`. The branch-and-bound of Assumption 1 bounds the same
+    exact in interval arithmetic), so that range is computed directly; any other ``p`` with
+    rational coefficients gets the same two enclosures in integers (:func:`_exact_bounder`,
+    the same rationals), and a ``p`` with interval coefficients goes through
+    :func:`ipoly_bounds`. The branch-and-bound of Assumption 1 bounds the same
     polynomials on thousands of boxes (closing-speed bands, affine ``rho_v``).
     """
     if all(i + j <= 1 for i, j in p) and ipoly_is_exact(p):
@@ -231,7 +233,82 @@ def ipoly_bounder(p: IPoly):
             return Interval(c00 + a + c, c00 + b + d)
 
         return affine
+    if ipoly_is_exact(p):
+        return _exact_bounder(p)
     return lambda box: ipoly_bounds(p, box)
+
+
+def _exact_bounder(p: IPoly):
+    """:func:`ipoly_bounds` of a polynomial with rational (point) coefficients, in integers.
+
+    The same two enclosures, term by term in closed form, so the same rationals: with the
+    coefficients ``c_ij = n_ij / L`` and, per axis, the box ``[A/l, C/l]`` written over ``D =
+    2 l``, the centred form shifts to ``(A + C)/D`` with half-width ``(C - A)/D`` and the corner
+    form to ``2A/D`` with width ``2(C - A)/D``. Times ``L D_v^dv D_v1^dv1`` every shifted
+    coefficient ``W_ab`` is an integer, and the enclosure of ``W_ab x^a y^b`` over
+    ``|x| <= r_x, |y| <= r_y`` (centred) is ``W_ab`` at ``a = b = 0``, ``+-|W_ab| r_x^a r_y^b``
+    when ``a`` or ``b`` is odd, else between ``0`` and ``W_ab r_x^a r_y^b``; over ``0 <= x <=
+    w_x, 0 <= y <= w_y`` (corner) between ``0`` and ``W_ab w_x^a w_y^b`` (exact interval powers
+    and products of these symmetric or non-negative intervals, as in :func:`_eval_interval`).
+    Both forms share the denominator, so their intersection is an integer max/min.
+    Exact arithmetic throughout: the result equals :func:`ipoly_bounds_reference` (tested).
+    """
+    raw = [(i, j, c.lo) for (i, j), c in p.items() if c.lo != 0]
+    L = math.lcm(*(c.denominator for _, _, c in raw)) if raw else 1
+    terms = [(i, j, c.numerator * (L // c.denominator)) for i, j, c in raw]
+    dv = max((i for i, _, _ in terms), default=0)
+    dw = max((j for _, j, _ in terms), default=0)
+    # per term: its (a, b) targets with the binomial products C(i, a) C(j, b)
+    plan = [(i, j, n, [(a, b, math.comb(i, a) * math.comb(j, b)) for a in range(i + 1) for b in range(j + 1)])
+            for i, j, n in terms]
+
+    def axis(lo, hi):
+        ld, hd = lo.denominator, hi.denominator
+        lcd = ld if ld == hd else math.lcm(ld, hd)
+        return lo.numerator * (lcd // ld), hi.numerator * (lcd // hd), 2 * lcd
+
+    def form(px, rx, Dx, py, ry, Dy, centred):
+        pxp = [px ** k for k in range(dv + 1)]
+        pyp = [py ** k for k in range(dw + 1)]
+        Dxp = [Dx ** k for k in range(dv + 1)]
+        Dyp = [Dy ** k for k in range(dw + 1)]
+        W: dict = {}
+        for i, j, n, targets in plan:
+            base_x = [pxp[i - a] * Dxp[dv - i] for a in range(i + 1)]
+            base_y = [pyp[j - b] * Dyp[dw - j] for b in range(j + 1)]
+            for a, b, cb in targets:
+                key = (a, b)
+                W[key] = W.get(key, 0) + n * cb * base_x[a] * base_y[b]
+        rxp = [rx ** k for k in range(dv + 1)]
+        ryp = [ry ** k for k in range(dw + 1)]
+        lo = hi = 0
+        for (a, b), w in W.items():
+            if not w:
+                continue
+            if a == 0 and b == 0:
+                lo += w
+                hi += w
+                continue
+            m = w * rxp[a] * ryp[b]
+            if centred and (a & 1 or b & 1):
+                m = abs(m)
+                lo -= m
+                hi += m
+            elif m > 0:
+                hi += m
+            else:
+                lo += m
+        return lo, hi
+
+    def bound(box: Box) -> Interval:
+        A, C, Dx = axis(*box.v)
+        B, E, Dy = axis(*box.v1)
+        c_lo, c_hi = form(A + C, C - A, Dx, B + E, E - B, Dy, True)
+        k_lo, k_hi = form(2 * A, 2 * (C - A), Dx, 2 * B, 2 * (E - B), Dy, False)
+        den = L * Dx ** dv * Dy ** dw
+        return Interval(Fraction(max(c_lo, k_lo), den), Fraction(min(c_hi, k_hi), den))
+
+    return bound
 
 
 def _imul_q(alo, ahi, blo, bhi):

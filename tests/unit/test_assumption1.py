@@ -264,6 +264,24 @@ def test_non_affine_bounder_delegates_to_ipoly_bounds():
     assert ipoly_bounder(p)(box) == ipoly_bounds(p, box)
 
 
+@settings(max_examples=200, deadline=None)
+@given(terms=_st.dictionaries(_st.tuples(_st.integers(0, 3), _st.integers(0, 3)),
+                              _st.fractions(-9, 9, max_denominator=11), min_size=1, max_size=7),
+       v=_st.tuples(_st.fractions(-5, 5, max_denominator=13), _st.fractions(0, 4, max_denominator=9)),
+       w=_st.tuples(_st.fractions(-5, 5, max_denominator=13), _st.fractions(0, 4, max_denominator=9)))
+def test_exact_non_affine_bounder_is_the_same_rationals_as_ipoly_bounds(terms, v, w):
+    # polynomials with rational coefficients are bounded in integers (verify/_interval.py
+    # _exact_bounder): the two enclosures must be exactly those of the Fraction reference,
+    # also on degenerate (zero-width) boxes and with zero coefficients
+    from verify._interval import Box, Interval, ipoly_bounder, ipoly_bounds, ipoly_bounds_reference
+
+    p = {e: Interval.point(x) for e, x in terms.items()}
+    box = Box((v[0], v[0] + v[1]), (w[0], w[0] + w[1]))
+    got = ipoly_bounder(p)(box)
+    assert got == ipoly_bounds_reference(p, box) == ipoly_bounds(p, box)
+    assert type(got.lo) is Fraction and type(got.hi) is Fraction
+
+
 _q = st.fractions(min_value=-20, max_value=20, max_denominator=12)
 
 
