@@ -800,12 +800,16 @@ def search_tree(p: UnitPolynomial, gs: Sequence[UnitPolynomial], *, max_boxes: i
 def _round_multipliers(mus, tmap, scales, path) -> Leaf:
     """Rational multipliers from an LP's float ones, accepted only if the exact check passes."""
     last = None
+    s0n, s0d = scales[0].numerator, scales[0].denominator
+    ratios = [(i, float(mu).as_integer_ratio()) for i, mu in mus]
     for den in (10**3, 10**6, 10**9, None):
         lams = []
-        for i, mu in mus:
-            q = Fraction(mu) if den is None else Fraction(mu).limit_denominator(den)
-            if q > 0:
-                lams.append((i, q * scales[i + 1] / scales[0]))
+        for i, (n, d) in ratios:
+            qn, qd = (n, d) if den is None else _limit_denominator(n, d, den)
+            if qn > 0:
+                # q * S_i / S_p as one Fraction (the same value as the Fraction products)
+                si = scales[i + 1]
+                lams.append((i, Fraction(qn * si.numerator * s0d, qd * si.denominator * s0n)))
         leaf = Leaf("L", lambdas=tuple(lams))
         try:
             _check_leaf(leaf, tmap, scales, path)
@@ -813,6 +817,30 @@ def _round_multipliers(mus, tmap, scales, path) -> Leaf:
         except CertificateError as err:
             last = err
     raise CertificateError(f"LP multipliers do not survive exact rounding at {path or 'root'}: {last}")
+
+
+def _limit_denominator(n: int, d: int, max_den: int) -> tuple[int, int]:
+    """``Fraction(n, d).limit_denominator(max_den)`` as an integer pair (``d > 0``, ``n/d`` in
+    lowest terms): the same continued-fraction steps and the same choice between the two last
+    candidates (ties to the convergent), compared by cross-multiplication instead of
+    ``Fraction`` differences; the multipliers of a search are rounded thousands of times."""
+    if d <= max_den:
+        return n, d
+    p0, q0, p1, q1 = 0, 1, 1, 0
+    nn, dd = n, d
+    while True:
+        a = nn // dd
+        q2 = q0 + a * q1
+        if q2 > max_den:
+            break
+        p0, q0, p1, q1 = p1, q1, p0 + a * p1, q2
+        nn, dd = dd, nn - a * dd
+    k = (max_den - q0) // q1
+    b1n, b1d = p0 + k * p1, q0 + k * q1
+    # |p1/q1 - n/d| <= |b1n/b1d - n/d|, both sides times d q1 b1d > 0
+    if abs(p1 * d - n * q1) * b1d <= abs(b1n * d - n * b1d) * q1:
+        return p1, q1
+    return b1n, b1d
 
 
 def finalize_tree(tree: BernsteinTree, p: UnitPolynomial, gs: Sequence[UnitPolynomial]) -> BernsteinTree:

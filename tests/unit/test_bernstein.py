@@ -7,7 +7,7 @@ from fractions import Fraction as F
 
 import pytest
 import sympy
-from hypothesis import given, settings, strategies as st
+from hypothesis import example, given, settings, strategies as st
 
 from controllers.errors import CertificateError
 from controllers.symbols import b, v, v1
@@ -96,6 +96,25 @@ def test_simplest_between(lo, w):
     # and no rational with a smaller denominator lies in the interval
     for q in range(1, x.denominator):
         assert not any(lo <= F(k, q) <= lo + w for k in range(math.floor(lo * q), math.ceil((lo + w) * q) + 1))
+
+
+@settings(max_examples=300, deadline=None)
+@given(x=st.one_of(st.floats(min_value=0, max_value=1e12, allow_nan=False),
+                   st.floats(min_value=-1e6, max_value=1e6, allow_nan=False),
+                   st.fractions(min_value=-100, max_value=100)),
+       den=st.one_of(st.sampled_from([1, 2, 10**3, 10**6, 10**9]), st.integers(1, 10**12)))
+@example(x=F(1, 2), den=1).via("a tie: 0 and 1 are equally close")
+@example(x=F(-5, 2), den=1).via("a tie below zero")
+@example(x=F(7, 12), den=4).via("a tie between a convergent and a semiconvergent")
+def test_integer_limit_denominator_is_fraction_limit_denominator(x, den):
+    # the multipliers of the search are rounded in integers (verify/bernstein.py
+    # _round_multipliers): the same rational as Fraction.limit_denominator, ties included
+    from verify.bernstein import _limit_denominator
+
+    q = F(x)
+    want = q.limit_denominator(den)
+    n, d = _limit_denominator(q.numerator, q.denominator, den)
+    assert d > 0 and F(n, d) == want
 
 
 @given(st.integers(1, 3).flatmap(lambda k: st.tuples(
