@@ -614,6 +614,12 @@ def search_tree(p: UnitPolynomial, gs: Sequence[UnitPolynomial], *, max_boxes: i
     for i, g in enumerate(gs):
         if max(bernstein_int(g).flat) < 0:
             return SearchResult(BernsteinTree([Leaf("X", index=i)]), 1, [])
+    # then a single multiplier, also in exact integers (the next priority of the float tests):
+    # most of the remaining root boxes are decided so, without the float arrays of a level;
+    # finalize_tree turns the leaf into its exact multiplier and check_tree re-checks it
+    for i, g in enumerate(gs):
+        if _exact_single_lambda(bernstein_int(p), bernstein_int(g)) is not None:
+            return SearchResult(BernsteinTree([("L1", i)]), 1, [])
     Pf, norm_p = _float_bernstein(p)
     gnorm = [_float_bernstein(g) for g in gs]
     norm_g = [m for _, m in gnorm]
