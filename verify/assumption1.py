@@ -27,6 +27,7 @@ from __future__ import annotations
 import enum
 from dataclasses import dataclass, fields
 from fractions import Fraction
+from math import lcm
 from typing import Callable
 
 import sympy
@@ -443,7 +444,7 @@ def _upper_below_zero(g: IPoly) -> Callable[[Box], bool]:
 
     For an affine ``g = c00 + c10 v + c01 v1`` with rational coefficients the bound is its
     exact maximum (verify/_interval.py ``ipoly_bounder``), taken at the corner the signs of
-    ``c10``, ``c01`` pick: the same rational with half the products."""
+    ``c10``, ``c01`` pick; only its sign matters, decided in integers (no ``Fraction``)."""
     if all(i + j <= 1 for i, j in g) and ipoly_is_exact(g):
         zero = Fraction(0)
         c00 = g[(0, 0)].lo if (0, 0) in g else zero
@@ -451,9 +452,15 @@ def _upper_below_zero(g: IPoly) -> Callable[[Box], bool]:
         c01 = g[(0, 1)].lo if (0, 1) in g else zero
         iv = 1 if c10 > 0 else 0
         iw = 1 if c01 > 0 else 0
+        # in integers: times L (the coefficients' common denominator) and the corner's positive
+        # denominators, the sign of c00 + c10 x + c01 y is that of an integer sum
+        L = lcm(c00.denominator, c10.denominator, c01.denominator)
+        n00, n10, n01 = (c.numerator * (L // c.denominator) for c in (c00, c10, c01))
 
         def affine(box: Box) -> bool:
-            return c00 + c10 * box.v[iv] + c01 * box.v1[iw] < 0
+            x, y = box.v[iv], box.v1[iw]
+            xd, yd = x.denominator, y.denominator
+            return n00 * xd * yd + n10 * x.numerator * yd + n01 * y.numerator * xd < 0
 
         return affine
     bound = ipoly_bounder(g)
