@@ -514,8 +514,9 @@ _UNIT_MEMO_MAX = 4096
 
 def to_unit_box(p: Poly, lo: Sequence[Fraction], hi: Sequence[Fraction],
                 degrees: Sequence[int]) -> UnitPolynomial:
-    """:func:`_to_unit_box` memoised on ``(p, lo, hi, degrees)``: pieces of one configuration
-    share constraints on the same boxes (half the transforms of a certify run are repeats).
+    """Map ``p`` from the box to the unit cube exactly (:func:`_unit_from_ints`), memoised on
+    ``(p, lo, hi, degrees)``: pieces of one configuration share constraints on the same boxes
+    (half the transforms of a certify run are repeats).
 
     The memo key is made of Python integers only: the terms ``(e, numerator, denominator)`` of
     ``p`` and, per axis, the integers ``(a, c, d)`` of ``lo = a/d``, ``hi = (a + c)/d`` (which
@@ -553,26 +554,15 @@ def _axis_ints(lo, hi) -> tuple[int, int, int]:
     return a, hi_f.numerator * (d // hd) - a, d
 
 
-def _to_unit_box(p: Poly, lo: Sequence[Fraction], hi: Sequence[Fraction],
-                 degrees: Sequence[int]) -> UnitPolynomial:
-    """Map ``p`` from the box to the unit cube exactly; pad to ``degrees`` per axis.
+def _unit_from_ints(terms, axes, degrees: tuple[int, ...]) -> UnitPolynomial:
+    """The unit-box transform from integers: ``terms`` ``(e, num, den)``, ``axes`` ``(a, c, d)``;
+    padded to ``degrees`` per axis.
 
     Exact integer arithmetic: with ``lo_i = a_i / d_i`` and ``w_i = hi_i - lo_i = c_i / d_i``,
     ``K x^e = K' c_e prod_i (a_i + c_i s_i)^(e_i) d_i^(D_i - e_i)`` is an integer polynomial
     in ``s`` (``K = L prod d_i^(D_i)``, ``L`` the lcm of the coefficient denominators); dividing
     by the gcd ``g`` of ``K`` and all its coefficients gives exactly the reduced tensor and
     scale of :func:`to_unit_box_reference` (the lcm of the reduced denominators is ``K / g``).
-    """
-    terms = []
-    for e, c in p.items():
-        c = _rational(c)
-        terms.append((e, c.numerator, c.denominator))
-    axes = tuple(_axis_ints(lo[ax], hi[ax]) for ax in range(len(degrees)))
-    return _unit_from_ints(terms, axes, tuple(degrees))
-
-
-def _unit_from_ints(terms, axes, degrees: tuple[int, ...]) -> UnitPolynomial:
-    """:func:`_to_unit_box` on integers: ``terms`` ``(e, num, den)``, ``axes`` ``(a, c, d)``.
 
     The tensor is accumulated in a flat list of Python ints (row-major, the layout of
     ``np.ndarray.flat``) and wrapped in an array once: indexing an object array per term
