@@ -446,4 +446,37 @@ def _confirm_candidates(config, piece: Piece, candidates, *, below: Fraction = F
             cx = confirm(config, b + db, v, v1, float(a1), below=below)
             if cx is not None:
                 return cx
+        cx = _confirm_off_the_face(config, vals, a1, below=below)
+        if cx is not None:
+            return cx
+    return None
+
+
+def _confirm_off_the_face(config, vals: dict, a1: Fraction, *, below: Fraction) -> Counterexample | None:
+    """A candidate on a face ``v1 = v1_lo`` with ``a1 < 0`` (or ``v1 = v1_hi`` with ``a1 > 0``)
+    is not a state of D: the lead cannot slow below (speed up beyond) its range there
+    (docs/verification.md#the-domain-d). The piece's ``a1`` end still holds next to the face, and
+    the margin is continuous in ``v1`` there, so the states just inside are tried, exactly (in
+    rationals, no float rounding that would put them back on the face): the least negative
+    margins next to a face may be of the order of the offset (about -5e-9 m/s at 1e-9 m/s on
+    the near-threshold IDM instance of the benchmark)."""
+    from .margin import exact_margin, rho_upper
+
+    dom = config.domain
+    v1 = vals["v1"]
+    if v1 == dom.v1[0] and a1 < 0:
+        sign = 1
+    elif v1 == dom.v1[1] and a1 > 0:
+        sign = -1
+    else:
+        return None
+    b, v = vals["b"], vals.get("v", Fraction(0))
+    for k in (12, 9, 6, 3):
+        v1n = v1 + sign * Fraction(1, 10 ** k)
+        rho = rho_upper(config, v, v1n)
+        if rho is None:
+            continue
+        cx = exact_margin(config, rho + b, v, v1n, a1)
+        if cx is not None and cx.margin < below:
+            return cx
     return None
