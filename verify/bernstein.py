@@ -799,6 +799,10 @@ def search_tree(p: UnitPolynomial, gs: Sequence[UnitPolynomial], *, max_boxes: i
 
 def _round_multipliers(mus, tmap, scales, path) -> Leaf:
     """Rational multipliers from an LP's float ones, accepted only if the exact check passes."""
+    if not all(math.isfinite(mu) for _, mu in mus):
+        # an inf / nan from a float solver has no rational value (Fraction() would raise
+        # OverflowError / ValueError, a traceback): no multipliers, the caller may refine
+        raise CertificateError(f"LP multipliers at {path or 'root'} are not finite: {list(mus)}")
     last = None
     for den in (10**3, 10**6, 10**9, None):
         lams = []
