@@ -215,3 +215,48 @@ def test_an_edited_implementation_table_is_rejected(robust_doc, old, new):
 def test_mutated_robust_certificate_is_rejected_unless_informational(robust_doc, data):
     path = data.draw(st.sampled_from([p for p, _ in leaves(robust_doc)]), label="leaf")
     _check_one(robust_doc, path)
+
+
+# ---- review (round 5, issue 14): certificates of the new search and schedule ----------------
+@pytest.fixture(scope="module")
+def issue14_docs() -> dict:
+    """A certificate with root P/X leaves and simplex multiplier leaves (2-3 lambdas at the
+    root box: the cubic rho on the power-limited heavy truck), and a falsified one whose
+    counterexample the coarse stage confirms (the IDM gap below its threshold T)."""
+    import sys
+
+    from verify.config import parse_config
+
+    sys.path.insert(0, str(ROOT / "tests" / "benchmarks"))
+    import bench_engine as be
+
+    out = {
+        "certified-simplex": _cert(parse_config(be.HARD["cubic heavy-truck"], source="<bench cubic heavy-truck>")),
+        "falsified-coarse": _cert(parse_config(be.HARD["idm T=21/16"], source="<bench idm T=21/16>")),
+    }
+    assert out["certified-simplex"]["verdict"] == "certified"
+    assert out["falsified-coarse"]["verdict"] == "falsified"
+    trees = [p["certificate"]["tree"] for p in out["certified-simplex"]["pieces"] if "tree" in (p.get("certificate") or {})]
+    assert any(len(t) == 1 and t[0][0] == "L" and len(t[0][1]) >= 2 for t in trees)  # simplex leaves
+    for kind, d in out.items():
+        assert verify_certificate(d).ok, (kind, verify_certificate(d).failures())
+    return out
+
+
+@pytest.mark.parametrize("kind", ["certified-simplex", "falsified-coarse"])
+def test_every_claim_field_of_an_issue14_certificate_is_rejected(issue14_docs, kind):
+    """Every leaf outside proofs and informational fields (all but the middle pieces), edited
+    with the digest recomputed, is rejected; leaves inside proofs are rejected or still valid."""
+    doc = issue14_docs[kind]
+    for path in _audit_paths(doc):
+        outcome = _check_one(doc, path)
+        if not (in_proof(path) or is_informational(path)):
+            assert outcome == "rejected", path
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(data=st.data())
+def test_mutated_issue14_certificate_is_rejected_unless_informational(issue14_docs, data):
+    doc = issue14_docs[data.draw(st.sampled_from(sorted(issue14_docs)), label="kind")]
+    path = data.draw(st.sampled_from([p for p, _ in leaves(doc)]), label="leaf")
+    _check_one(doc, path)
