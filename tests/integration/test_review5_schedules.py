@@ -16,12 +16,15 @@ import sys
 from fractions import Fraction as F
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from verify.certificate import certificate_from_result
 from verify.checker import verify_certificate
 from verify.config import parse_config
 from verify.engine import Verdict, certify
+from verify.falsifier import Search
+from verify.pieces import build_pieces
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 import bench_engine as be  # noqa: E402
@@ -69,3 +72,39 @@ def test_both_schedules_give_the_same_decided_verdict_near_a_threshold(name):
             # a counterexample of the exact claim (under a tolerance the notes name the state of
             # the inflated set below -eps that refutes the tolerance claim: docs/verdicts.md)
             assert res.counterexample.margin < 0
+
+
+def test_states_on_h_equal_0_stay_candidates_whatever_the_float_rounding():
+    """Review of "states with h < 0 are not candidates": a state with exact ``h = 0`` where
+    ``rho < 0`` (``b = -rho``) is a state of C ∩ D; the float ``h = rho + b`` of it rounds to a
+    few ulps either side of 0, and it must stay among the candidates (only ``h < -1e-6 m`` is
+    dropped). Where rho is about -434 m the rounding is ~1e-13 m, far inside the slack."""
+    from verify.falsifier import _H_SLACK
+
+    text = """name = "sampled"
+[rho]
+model = "sampled-braking"
+d0 = "51/10"
+b = "29/10"
+B = "4/5"
+A = "3/10"
+eps = "7/10"
+""" + be.NARROW
+    cfg = parse_config(text)
+    s = Search(cfg, b_max=float(build_pieces(cfg).b_max))
+    v = np.linspace(20.0, 32.0, 400)
+    w = v - 0.25
+    rho = cfg.rho(v, w)
+    assert rho.max() < -100  # rho < 0 on all these speeds
+    # b = -rho, plus one ulp either way: exact h within an ulp of 0
+    for b in (-rho, np.nextafter(-rho, -np.inf), np.nextafter(-rho, np.inf)):
+        h = cfg.rho(v, w) + b
+        assert np.abs(h).max() < _H_SLACK / 1e3
+        for i in range(0, v.size, 7):  # one state at a time: each must be kept
+            s.worst.clear()
+            s._evaluate(b[i:i + 1], v[i:i + 1], w[i:i + 1])
+            assert s.worst, f"the state with h = 0 (up to rounding) at v = {v[i]} was dropped"
+    # states 1 mm below h = 0 are outside C ∩ D and are dropped
+    s.worst.clear()
+    s._evaluate(-rho - 1e-3, v, w)
+    assert not s.worst
