@@ -606,6 +606,9 @@ def search_tree(p: UnitPolynomial, gs: Sequence[UnitPolynomial], *, max_boxes: i
     shape = p.coeffs.shape
     n = len(shape)
     k = len(gs)
+    if deadline is not None and time.perf_counter() > deadline:
+        # the budget holds for the exact root decisions below too: a run out of time proves nothing more
+        return SearchResult(None, 0, [], "time budget exhausted")
     # the root box decided in exact integers first (a third of the pieces of a configuration):
     # every coefficient of p >= 0 is a P leaf, every coefficient of some g_i < 0 an X leaf; the
     # same priority as the float tests below, a few integer comparisons instead of the float arrays
