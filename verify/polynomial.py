@@ -371,31 +371,21 @@ def sign_oracle(polys: Sequence[Poly], n: int, *, strict: bool = False):
     powers ``n_i^k d_i^(D_i - k)`` (a positive factor ``prod d_i^(D_i)`` away from ``x^k``) are
     shared by all of them: only signs are needed (the coverage check of the checker).
     """
-    forms, degs = _sign_forms(polys, n)
+    values = sign_values(polys, n)
 
     def at(point: Sequence[Fraction]):
-        powers = _scaled_powers(point, degs)
-        memo: dict[int, bool] = {}
-
-        def nonneg(k: int) -> bool:
-            hit = memo.get(k)
-            if hit is None:
-                total = 0
-                for e, c in forms[k]:
-                    for i in range(n):
-                        c *= powers[i][e[i]]
-                    total += c
-                hit = memo[k] = total > 0 if strict else total >= 0
-            return hit
-
-        return nonneg
+        sign = values(point)
+        if strict:
+            return lambda k: sign(k) > 0
+        return lambda k: sign(k) >= 0
 
     return at
 
 
 def sign_values(polys: Sequence[Poly], n: int):
-    """``point -> (k -> sign of polys[k](point))`` in ``{-1, 0, 1}``: :func:`sign_oracle`'s
-    integer evaluation, for callers that need both ``>= 0`` and ``> 0`` at the same point."""
+    """``point -> (k -> sign of polys[k](point))`` in ``{-1, 0, 1}``, exact, each sign computed at
+    most once per point (the integer evaluation of :func:`sign_oracle`), for callers that need
+    both ``>= 0`` and ``> 0`` at the same point."""
     forms, degs = _sign_forms(polys, n)
 
     def at(point: Sequence[Fraction]):
