@@ -133,19 +133,23 @@ def test_ctrl_c_at_many_moments_under_load(tmp_path: Path) -> None:
 #: The long commands: (name, arguments, CPU seconds of the group before the interrupt: about
 #: 40 % of the command's work on an idle machine, so the interrupt lands inside the work).
 LONG_COMMANDS = [
-    # a robust certificate (lag and measurement errors): ~6 s of provers on an idle machine
+    # a robust certificate (lag and measurement errors) under a tolerance: the exact pieces, then
+    # the inflated set's; ~2.2 CPU s in all on an idle machine, ~0.9 s of it imports (issue 14
+    # made the provers fast: there is no certify of many seconds left among the examples)
     ("certify", ["certify", str(EXAMPLES / "touching_zero.toml"), "--lag", "0.5", "--error-h", "0.3",
-                 "--error-v", "0.1", "--time-budget", "600", "--no-report", "--out", "OUT"], 2.0),
+                 "--error-v", "0.1", "--tolerance", "1", "--time-budget", "600", "--no-report", "--out", "OUT"], 1.3),
     ("region", ["region", str(EXAMPLES / "molnar_chart.toml"), "--axes", "alpha,beta", "--range", "alpha=0:1.2",
                 "--range", "beta=0:1.2", "--tightness", "0.999", "--time-budget", "600", "--out", "OUT"], 2.0),
-    ("region-workers", ["region", str(EXAMPLES / "molnar_chart.toml"), "--axes", "alpha,beta",
-                        "--range", "alpha=0:1.2", "--range", "beta=0:1.2", "--tightness", "0.999",
-                        "--time-budget", "600", "--workers", "2", "--out", "OUT"], 3.0),
+    # the robust region of the truck at 10 Hz with 0.5 s lag: more than a minute with two workers
+    ("region-workers", ["region", str(EXAMPLES / "touching_zero_truck.toml"), "--dt-c", "0.1", "--lag", "0.5",
+                        "--lag-window", "0.5", "--time-budget", "600", "--workers", "2", "--out", "OUT"], 3.0),
     # 1066 points (about a minute); interrupted once three are in sweep.jsonl (see below)
     ("sweep", ["sweep", str(EXAMPLES / "touching_zero.toml"), "--over", "alpha=0.1:0.9:41",
                "--over", "beta=0.1:0.6:26", "--workers", "2", "--time-budget", "30", "--out", "OUT"], 0.0),
-    ("envelope", ["envelope", str(PRESETS / "highway.toml"), "--set", "domain.closing_max=1",
-                  "--over", "domain.v.lo", "--rel-width", "0.0000001", "--time-budget", "60", "--out", "OUT"], 4.0),
+    # a robust envelope of the truck along alpha: ~4.3 CPU s on an idle machine, ~1 s of it imports
+    ("envelope", ["envelope", str(EXAMPLES / "touching_zero_truck.toml"), "--dt-c", "0.1", "--lag", "0.5",
+                  "--lag-window", "0.5", "--over", "ccc.alpha", "--rel-width", "0.0000001", "--time-budget", "60",
+                  "--out", "OUT"], 2.0),
     ("implementation-limit", ["implementation-limit", str(EXAMPLES / "touching_zero.toml"), "--over", "lag",
                               "--out", "OUT"], 4.0),
 ]
