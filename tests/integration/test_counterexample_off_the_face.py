@@ -63,3 +63,41 @@ def test_the_violation_next_to_the_face_is_found(cfg, worst):
     again = exact_margin(cfg, cx.h, cx.v, cx.v1, cx.a1)
     assert again is not None and again.margin < 0
     assert verify_certificate(certificate_from_result(res), coverage_samples=40).ok
+
+
+#: domains that move the face or squeeze the room next to it: v1 starting above 0 (the violation
+#: is then outside D), a v1 range narrower than the largest offset tried (10^-3), a closing bound
+#: of 10^-3, no lead acceleration
+_DOMAINS = {
+    "v1 from 1/10000": ("v1 = [0.0, 32.0]", 'v1 = ["1/10000", 32.0]'),
+    "v1 in [0, 1/2000]": ("v1 = [0.0, 32.0]", 'v1 = [0.0, "1/2000"]'),
+    "closing 1/1000": ("closing_max = 2.0", 'closing_max = "1/1000"'),
+    "a1 up to 0": ("a1 = [-3.0, 2.0]", "a1 = [-3.0, 0.0]"),
+}
+
+
+@pytest.mark.parametrize("name", list(_DOMAINS))
+def test_states_off_the_face_stay_in_the_domain(cfg, name):
+    """Attack: the offset must never carry a counterexample out of D. Checked here from the
+    domain's definition (docs/verification.md#the-domain-d), not through exact_margin, and the
+    verdict against Z3's where Z3 decides."""
+    old, new = _DOMAINS[name]
+    text = cfg.source_text
+    assert old in text, old
+    c = parse_config(text.replace(old, new), source=f"<idm {name}>")
+    res = certify(c, time_budget=60)
+    dom = c.domain
+    if res.verdict is Verdict.FALSIFIED:
+        cx = res.counterexample
+        assert dom.v[0] <= cx.v <= dom.v[1] and dom.v1[0] <= cx.v1 <= dom.v1[1]
+        assert dom.a1[0] <= cx.a1 <= dom.a1[1]
+        assert dom.closing_max is None or abs(cx.v - cx.v1) <= dom.closing_max
+        assert not (cx.v1 == dom.v1[0] and cx.a1 < 0) and not (cx.v1 == dom.v1[1] and cx.a1 > 0)
+        assert cx.h >= 0 and cx.margin < 0
+        assert verify_certificate(certificate_from_result(res), coverage_samples=40).ok
+    z3 = pytest.importorskip("z3")  # noqa: F841
+    from verify.z3_check import decide_config_z3
+
+    z3_verdict, _ = decide_config_z3(c, timeout_s=30)
+    if z3_verdict in ("certified", "falsified") and res.verdict in (Verdict.CERTIFIED, Verdict.FALSIFIED):
+        assert z3_verdict == res.verdict.value, (name, z3_verdict, res.verdict)
